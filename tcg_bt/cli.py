@@ -1,0 +1,150 @@
+"""The `tcg-bt` command line. Bad input exits with status 2 and writes nothing."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from .errors import InputError, TCGError
+
+DATA = Path(__file__).parent / "data"
+
+
+def _transitions(value: str | None) -> list[str]:
+    return [t.strip() for t in value.split(",") if t.strip()] if value else []
+
+
+def _cmd_learn(args) -> int:
+    from .demonstrations import read_demonstrations
+    from .learning import learn
+    from .model import save
+    if args.bag:
+        from .ros.bags import read_bags
+        demos, trans = read_bags(args.bag, robot_topic=args.robot_topic, human_topic=args.human_topic,
+                                 transitions=_transitions(args.transitions),
+                                 session_topic=args.session_topic)
+        demos_from = [str(b) for b in args.bag]
+    else:
+        if not args.demos:
+            raise InputError("give demonstration files or folders, or --bag", field="DEMOS")
+        demos, trans = read_demonstrations(args.demos, _transitions(args.transitions))
+        demos_from = [str(p) for p in args.demos]
+    model = learn(demos, trans, tolerance=args.tolerance,
+                  fallback=None if args.fallback == "end" else args.fallback,
+                  sources=demos_from)
+    if args.output:
+        save(model, args.output)
+        print(f"learned {len(model.nodes)} nodes, {len(model.edges)} edges from "
+              f"{len(demos)} demonstrations -> {args.output}", file=sys.stderr)
+    else:
+        from .model import dumps
+        sys.stdout.write(dumps(model))
+    return 0
+
+
+def _cmd_show(args) -> int:
+    from .model import load
+    model = load(args.model)
+    print(model.to_dot() if args.dot else model.describe())
+    return 0
+
+
+def _cmd_replay(args) -> int:
+    from .demonstrations import read_demonstrations
+    from .model import load
+    from .replay import replay
+    model = load(args.model)
+    demos, _ = read_demonstrations(args.demos, model.transitions)
+    report = replay(model, demos)
+    if args.json:
+        print(json.dumps(report.to_dict(), indent=2))
+    else:
+        print(format_report(report))
+    return 0
+
+
+def format_report(report) -> str:
+    lines = []
+    for r in report.results:
+        mark = "ok " if r.match else "BAD"
+        lines.append(f"{mark} {r.name}: {' '.join(r.produced)}"
+                     + ("" if r.match else f"  [{r.reason}; recorded {' '.join(r.recorded)}]"))
+    d = report.to_dict()
+    lines.append(f"reproduced {d['reproduced']}/{d['demos']} sessions ({100 * d['rate']:.1f}%), "
+                 f"decisions {d['decisions_correct']}/{d['decisions']} correct")
+    return "\n".join(lines)
+
+
+def _cmd_demos(args) -> int:
+    from sim_humans.operator import TRANSITIONS, generate, write_set
+    if args.n < 1:
+        raise InputError(f"--n must be at least 1, got {args.n}", field="--n")
+    demos = generate(args.task, args.n, args.seed, max_prompts=args.max_prompts, items=args.items)
+    write_set(demos, args.out, fmt=args.format, transitions=TRANSITIONS[args.task])
+    print(f"wrote {len(demos)} {args.task} demonstrations to {args.out}", file=sys.stderr)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="tcg-bt", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser("learn", help="learn a model from demonstrations (Algorithm 1)")
+    s.add_argument("demos", nargs="*", metavar="DEMOS", help="demonstration files or folders")
+    s.add_argument("-o", "--output", help="model file to write (default: print it)")
+    s.add_argument("--transitions", help="comma-separated transition labels (text format)")
+    s.add_argument("--tolerance", type=float, default=0.05,
+                   help="end points closer than this (s) count as equal (default 0.05)")
+    s.add_argument("--fallback", default="auto",
+                   help="action when nothing can be inferred: auto (ABORT if present), a label, or end")
+    s.add_argument("--bag", nargs="+", help="rosbag2 recordings to learn from instead of files")
+    s.add_argument("--robot-topic", default="/robot/action")
+    s.add_argument("--human-topic", default="/human/action")
+    s.add_argument("--session-topic", default=None, help="topic whose messages separate sessions")
+    s.set_defaults(func=_cmd_learn)
+
+    s = sub.add_parser("show", help="print a model's nodes and edges")
+    s.add_argument("model")
+    s.add_argument("--dot", action="store_true", help="Graphviz DOT instead of text")
+    s.set_defaults(func=_cmd_show)
+
+    s = sub.add_parser("replay", help="replay held-out demonstrations through a model (sec. VI-A)")
+    s.add_argument("model")
+    s.add_argument("demos", nargs="+", metavar="DEMOS")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=_cmd_replay)
+
+    s = sub.add_parser("demos", help="write a simulated demonstration set")
+    s.add_argument("task", choices=["object_naming", "packaging"])
+    s.add_argument("out")
+    s.add_argument("--n", type=int, default=20)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--max-prompts", type=int, default=4)
+    s.add_argument("--items", type=int, default=6)
+    s.add_argument("--format", choices=["text", "yaml"], default="text")
+    s.set_defaults(func=_cmd_demos)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:   # argparse already said what is wrong; its status is 2
+        return int(exc.code or 0)
+    try:
+        return args.func(args)
+    except InputError as exc:
+        print(f"tcg-bt {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except TCGError as exc:
+        print(f"tcg-bt {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,87 @@
+"""The temporal context of a decision, computed the same way when learning and when acting.
+
+A decision is taken after robot action i has ended: pick the next robot action
+(or END). Its context is a handful of features, each a string:
+
+- ``L``: the label of action i (the current node);
+- ``T``: the trigger, the latest valid transition observation that began during
+  or after action i, or ``TIMEOUT``;
+- ``R``: the Allen relation of the latest transition observation (whenever it
+  began) to action i, or ``none``: this is where intervals decide;
+- ``K``: the occurrence index of action i among the actions of its role group
+  (actions that are alternatives at one decision share a counter, so that "the
+  sixth placement ends the session" holds whatever mix of placements it was);
+- ``H``: the previous step, ``LABEL/TRIGGER`` (the n-gram's history).
+
+Learning chooses, per role group, the smallest subset of these that makes the
+training decisions unambiguous; the chosen subset is the n-gram order.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+from .intervals import POINT, relation
+
+FEATURES = ("L", "T", "R", "K", "H")
+# Back-off drops the occurrence index first, then history, then the relation...
+BACKOFF_ORDER = ("K", "H", "R", "T", "L")
+TIMEOUT = "TIMEOUT"
+END = "END"
+NONE = "none"
+
+
+@dataclass(frozen=True)
+class Span:
+    """A timed interval with a label; `end` is math.inf while it is still going on."""
+
+    label: str
+    start: float
+    end: float = math.inf
+
+
+def trigger_of(node: Span, observations: Sequence[Span], before: float, tol: float,
+               valid: Callable[[str], bool] | None = None) -> Span | None:
+    """The latest observation that began in [node.start - tol, before) and is a valid trigger."""
+    best = None
+    lo = node.start - tol
+    for o in observations:
+        if lo <= o.start < before and (valid is None or valid(o.label)):
+            if best is None or o.start >= best.start:
+                best = o
+    return best
+
+
+def latest_of(observations: Sequence[Span], before: float) -> Span | None:
+    best = None
+    for o in observations:
+        if o.start < before and (best is None or o.start >= best.start):
+            best = o
+    return best
+
+
+def context(node: Span, occurrence: int, previous: str, observations: Sequence[Span],
+            before: float, tol: float, relations: str = "allen",
+            valid: Callable[[str], bool] | None = None) -> dict[str, str]:
+    """The feature values of the decision after `node` (see the module docstring)."""
+    trig = trigger_of(node, observations, before, tol, valid)
+    last = latest_of(observations, before)
+    if last is None:
+        rel = NONE
+    else:
+        rel = relation((last.start, last.end), (node.start, node.end), tol)
+        if relations == "point":
+            rel = POINT[rel]
+    return {
+        "L": node.label,
+        "T": trig.label if trig is not None else TIMEOUT,
+        "R": rel,
+        "K": str(occurrence),
+        "H": previous,
+    }
+
+
+def step_token(label: str, trigger: str) -> str:
+    """How a step appears as history (`H`) for the next decision."""
+    return f"{label}/{trigger}"

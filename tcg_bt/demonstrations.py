@@ -1,0 +1,336 @@
+"""Demonstrations: timed actions read from the authors' text format or from YAML.
+
+An action is the paper's quartet {l, s_t, e_t, tau}; a demonstration is a named
+list of actions. Readers validate everything and raise `InputError` naming the
+file, the line and what is wrong, so nothing half-read is ever learned from.
+
+Text format (one file per demonstration, one end point per line)::
+
+    COMMAND_0_s 0.0
+    COMMAND_0_e 2.1
+    INCORRECT_0_s 3.0
+    INCORRECT_0_e 3.6
+
+`LABEL_k_s` / `LABEL_k_e`, where k counts the occurrences of LABEL in the file.
+Labels may contain underscores (`P_DQA_0_s`). Blank lines and `#` comments are
+ignored. Which labels are transitions is said on the command line.
+
+YAML format (several demonstrations per file)::
+
+    format: tcg-bt-demos/1
+    transitions: [CORRECT, INCORRECT]
+    demonstrations:
+      - name: session_001
+        actions:
+          - [COMMAND, 0.0, 2.1]
+          - {label: INCORRECT, start: 3.0, end: 3.6}
+"""
+from __future__ import annotations
+
+import math
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import yaml
+
+from .errors import InputError
+
+DEMOS_FORMAT = "tcg-bt-demos/1"
+_LINE = re.compile(r"^(?P<label>.+)_(?P<k>\d+)_(?P<end>[se])$")
+
+
+@dataclass(frozen=True)
+class Action:
+    """One atomic action {l, s_t, e_t, tau}; `index` is its occurrence k in the demonstration."""
+
+    label: str
+    start: float
+    end: float
+    transition: bool = False
+    index: int = 0
+
+    @property
+    def duration(self) -> float:
+        return self.end - self.start
+
+
+@dataclass
+class Demonstration:
+    """A named, validated list of actions, kept sorted by start time (robot actions first on ties)."""
+
+    name: str
+    actions: list[Action]
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        self.actions = sort_actions(self.actions)
+
+    @property
+    def robot_actions(self) -> list[Action]:
+        return [a for a in self.actions if not a.transition]
+
+    @property
+    def transitions(self) -> list[Action]:
+        return [a for a in self.actions if a.transition]
+
+    @property
+    def start(self) -> float:
+        return min(a.start for a in self.actions)
+
+    @property
+    def end(self) -> float:
+        return max(a.end for a in self.actions)
+
+
+def sort_actions(actions: Iterable[Action]) -> list[Action]:
+    """Sort by start; at equal starts a robot action comes first, so a response that
+    starts with a prompt never becomes the node that starts the sequence."""
+    return sorted(actions, key=lambda a: (a.start, a.transition, a.end, a.label, a.index))
+
+
+def _check_time(value: float, path: str, line: int | None, fld: str) -> float:
+    if not math.isfinite(value):
+        raise InputError(f"time is {value}, must be a finite number", path, line, fld)
+    return value
+
+
+def _finish(name: str, actions: list[Action], transitions: set[str], path: str,
+            line: int | None = None) -> Demonstration:
+    if not actions:
+        raise InputError("demonstration has no actions", path, line)
+    if not any(not a.transition for a in actions):
+        raise InputError("demonstration has no non-transition (robot) action; "
+                         f"transitions are {sorted(transitions)}", path, line)
+    return Demonstration(name=name, actions=actions, source=path)
+
+
+def parse_text(text: str, path: str, transitions: Iterable[str] = (), name: str | None = None
+               ) -> Demonstration:
+    """Parse one demonstration in the authors' `LABEL_k_s TIME` format."""
+    transitions = set(transitions)
+    starts: dict[tuple[str, int], tuple[float, int]] = {}
+    ends: dict[tuple[str, int], tuple[float, int]] = {}
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        parts = line.split()
+        if len(parts) != 2:
+            raise InputError(f"expected 'LABEL_k_s TIME' or 'LABEL_k_e TIME', got {raw.strip()!r}",
+                             path, lineno)
+        key, value = parts
+        match = _LINE.match(key)
+        if not match:
+            raise InputError(f"cannot read end point {key!r}: expected LABEL_k_s or LABEL_k_e",
+                             path, lineno, "label")
+        try:
+            t = float(value)
+        except ValueError:
+            raise InputError(f"cannot read time {value!r}", path, lineno, "time") from None
+        _check_time(t, path, lineno, "time")
+        ident = (match["label"], int(match["k"]))
+        table = starts if match["end"] == "s" else ends
+        if ident in table:
+            raise InputError(f"duplicate end point {key} (first on line {table[ident][1]})",
+                             path, lineno, "label")
+        table[ident] = (t, lineno)
+    if not starts and not ends:
+        raise InputError("empty demonstration file", path)
+    actions = []
+    for ident, (s, sline) in starts.items():
+        if ident not in ends:
+            raise InputError(f"start of {ident[0]}_{ident[1]} has no end", path, sline, "label")
+        e, eline = ends[ident]
+        if e < s:
+            raise InputError(f"{ident[0]}_{ident[1]} ends at {e} before it starts at {s}",
+                             path, eline, "time")
+        actions.append(Action(ident[0], s, e, ident[0] in transitions, ident[1]))
+    for ident, (_, eline) in ends.items():
+        if ident not in starts:
+            raise InputError(f"end of {ident[0]}_{ident[1]} has no start", path, eline, "label")
+    return _finish(name or Path(path).stem, actions, transitions, path)
+
+
+def format_text(demo: Demonstration) -> str:
+    """Write a demonstration in the authors' text format (inverse of `parse_text`)."""
+    counts: dict[str, int] = {}
+    points = []
+    for a in demo.actions:
+        k = counts.get(a.label, 0)
+        counts[a.label] = k + 1
+        points.append((a.start, 0, f"{a.label}_{k}_s {a.start!r}"))
+        points.append((a.end, 1, f"{a.label}_{k}_e {a.end!r}"))
+    points.sort(key=lambda p: (p[0], p[1]))
+    return "".join(p[2] + "\n" for p in points)
+
+
+def _scalar(node):
+    """The Python value of a YAML scalar node ('.nan' is NaN, '3' is 3)."""
+    if not isinstance(node, yaml.ScalarNode):
+        return node
+    return yaml.constructor.SafeConstructor().construct_object(node)
+
+
+def _yaml_line(node) -> int | None:
+    mark = getattr(node, "start_mark", None)
+    return mark.line + 1 if mark is not None else None
+
+
+def parse_yaml(text: str, path: str, transitions: Iterable[str] = ()) -> tuple[list[Demonstration], set[str]]:
+    """Parse a YAML demonstration file; returns the demonstrations and the transition labels."""
+    try:
+        root = yaml.compose(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        raise InputError(f"not valid YAML: {getattr(exc, 'problem', exc)}", path,
+                         mark.line + 1 if mark else None) from None
+    if root is None:
+        raise InputError("empty demonstration file", path)
+    if not isinstance(root, yaml.MappingNode):
+        raise InputError("expected a mapping with 'demonstrations'", path, _yaml_line(root))
+    top = {k.value: v for k, v in root.value}
+    fmt = top.get("format")
+    if fmt is not None and fmt.value != DEMOS_FORMAT:
+        raise InputError(f"unknown format {fmt.value!r}, expected {DEMOS_FORMAT!r}", path,
+                         _yaml_line(fmt), "format")
+    trans = set(transitions)
+    if "transitions" in top:
+        node = top["transitions"]
+        if not isinstance(node, yaml.SequenceNode):
+            raise InputError("must be a list of labels", path, _yaml_line(node), "transitions")
+        trans |= {str(n.value) for n in node.value}
+    if "demonstrations" not in top:
+        raise InputError("missing 'demonstrations'", path, _yaml_line(root), "demonstrations")
+    demos_node = top["demonstrations"]
+    if not isinstance(demos_node, yaml.SequenceNode) or not demos_node.value:
+        raise InputError("must be a non-empty list", path, _yaml_line(demos_node), "demonstrations")
+    demos = []
+    names: set[str] = set()
+    for i, dnode in enumerate(demos_node.value):
+        dline = _yaml_line(dnode)
+        if not isinstance(dnode, yaml.MappingNode):
+            raise InputError("each demonstration must be a mapping with 'name' and 'actions'",
+                             path, dline, f"demonstrations[{i}]")
+        d = {k.value: v for k, v in dnode.value}
+        name = d["name"].value if "name" in d else f"{Path(path).stem}_{i}"
+        if name in names:
+            raise InputError(f"duplicate demonstration name {name!r}", path, dline, "name")
+        names.add(name)
+        if "actions" not in d or not isinstance(d["actions"], yaml.SequenceNode):
+            raise InputError("missing list 'actions'", path, dline, f"demonstrations[{i}].actions")
+        counts: dict[str, int] = {}
+        actions = []
+        for j, anode in enumerate(d["actions"].value):
+            aline = _yaml_line(anode)
+            fld = f"demonstrations[{i}].actions[{j}]"
+            if isinstance(anode, yaml.SequenceNode) and len(anode.value) == 3:
+                label, s, e = (_scalar(n) for n in anode.value)
+            elif isinstance(anode, yaml.MappingNode):
+                a = {k.value: _scalar(v) for k, v in anode.value}
+                missing = [k for k in ("label", "start", "end") if k not in a]
+                if missing:
+                    raise InputError(f"missing {', '.join(missing)}", path, aline, fld)
+                label, s, e = a["label"], a["start"], a["end"]
+            else:
+                raise InputError("an action is [LABEL, START, END] or {label, start, end}",
+                                 path, aline, fld)
+            times = []
+            for what, v in (("start", s), ("end", e)):
+                try:
+                    if isinstance(v, (bool, yaml.Node)):
+                        raise TypeError
+                    t = float(v)
+                except (TypeError, ValueError):
+                    raise InputError(f"cannot read time {v!r}", path, aline, f"{fld}.{what}") from None
+                times.append(_check_time(t, path, aline, f"{fld}.{what}"))
+            if times[1] < times[0]:
+                raise InputError(f"{label} ends at {times[1]} before it starts at {times[0]}",
+                                 path, aline, f"{fld}.end")
+            k = counts.get(label, 0)
+            counts[label] = k + 1
+            actions.append(Action(str(label), times[0], times[1], str(label) in trans, k))
+        demos.append(_finish(name, actions, trans, path, dline))
+    return demos, trans
+
+
+def format_yaml(demos: Sequence[Demonstration], transitions: Iterable[str]) -> str:
+    """Write demonstrations as YAML (inverse of `parse_yaml`)."""
+    lines = [f"format: {DEMOS_FORMAT}",
+             f"transitions: [{', '.join(sorted(set(transitions)))}]",
+             "demonstrations:"]
+    for d in demos:
+        lines.append(f"  - name: {d.name}")
+        lines.append("    actions:")
+        for a in d.actions:
+            lines.append(f"      - [{a.label}, {a.start!r}, {a.end!r}]")
+    return "\n".join(lines) + "\n"
+
+
+def _files(paths: Iterable[str | os.PathLike]) -> list[Path]:
+    out: list[Path] = []
+    for p in paths:
+        p = Path(p)
+        if p.is_dir():
+            found = sorted(f for f in p.rglob("*") if f.is_file() and not f.name.startswith("."))
+            if not found:
+                raise InputError("folder holds no demonstration files", str(p))
+            out.extend(found)
+        elif p.is_file():
+            out.append(p)
+        else:
+            raise InputError("no such file or folder", str(p))
+    return out
+
+
+def read_demonstrations(paths: Iterable[str | os.PathLike], transitions: Iterable[str] = ()
+                        ) -> tuple[list[Demonstration], set[str]]:
+    """Read files and folders of demonstrations (text or YAML by extension).
+
+    Returns the demonstrations and the set of transition labels (given plus
+    declared in YAML files). Every transition label must occur somewhere.
+    """
+    given = set(transitions)
+    trans = set(given)
+    demos: list[Demonstration] = []
+    text_files = []
+    for f in _files(paths):
+        try:
+            text = f.read_text()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InputError(f"cannot read file: {exc}", str(f)) from None
+        if f.suffix in (".yaml", ".yml"):
+            ds, t = parse_yaml(text, str(f), given)
+            trans |= t
+            demos.extend(ds)
+        else:
+            text_files.append((f, text))
+    # Text files learn their transitions from the command line and YAML files.
+    for f, text in text_files:
+        demos.append(parse_text(text, str(f), trans))
+    if not demos:
+        raise InputError("no demonstrations given")
+    demos = [_mark(d, trans) for d in demos]
+    seen = {a.label for d in demos for a in d.actions}
+    for label in sorted(trans - seen):
+        raise InputError(f"transition label {label!r} never occurs in the demonstrations",
+                         field="transitions")
+    for d in demos:
+        if not d.robot_actions:
+            raise InputError("demonstration has no non-transition (robot) action; "
+                             f"transitions are {sorted(trans)}", d.source)
+    names: dict[str, str] = {}
+    for d in demos:
+        if d.name in names and names[d.name] != d.source:
+            d.name = f"{d.name}@{d.source}"
+        names[d.name] = d.source
+    return demos, trans
+
+
+def _mark(demo: Demonstration, transitions: set[str]) -> Demonstration:
+    if all(a.transition == (a.label in transitions) for a in demo.actions):
+        return demo
+    actions = [Action(a.label, a.start, a.end, a.label in transitions, a.index) for a in demo.actions]
+    return Demonstration(demo.name, actions, demo.source)

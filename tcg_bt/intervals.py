@@ -1,0 +1,70 @@
+"""Allen's interval algebra with a tolerance.
+
+`relation(x, y)` names the relation of interval x to reference interval y
+("x b y": x before y), computed from the temporal distance of the paper's
+equation (3). End points closer than `tol` count as equal, because times from
+a ticking executive are quantised to the tick. The function is built from four
+symmetric comparisons, so `relation(y, x) == CONVERSE[relation(x, y)]` always
+holds and exactly one relation is returned for any pair.
+"""
+from __future__ import annotations
+
+import math
+
+RELATIONS = ("b", "bi", "m", "mi", "o", "oi", "s", "si", "d", "di", "f", "fi", "e")
+NAMES = {
+    "b": "before", "bi": "after", "m": "meets", "mi": "met-by",
+    "o": "overlaps", "oi": "overlapped-by", "s": "starts", "si": "started-by",
+    "d": "during", "di": "contains", "f": "finishes", "fi": "finished-by", "e": "equals",
+}
+CONVERSE = {"b": "bi", "bi": "b", "m": "mi", "mi": "m", "o": "oi", "oi": "o",
+            "s": "si", "si": "s", "d": "di", "di": "d", "f": "fi", "fi": "f", "e": "e"}
+# What a point-based (HMM-style) model can tell apart: the order of the start points.
+POINT = {"b": "before", "m": "before", "o": "before", "fi": "before", "di": "before",
+         "bi": "after", "mi": "after", "oi": "after", "d": "after", "f": "after",
+         "s": "equal", "si": "equal", "e": "equal"}
+
+_INTERIOR = {(0, -1): "s", (0, 1): "si", (1, 0): "f", (-1, 0): "fi",
+             (1, -1): "d", (-1, 1): "di", (-1, -1): "o", (1, 1): "oi"}
+
+
+def _cmp(a: float, b: float, tol: float) -> int:
+    if a == b:  # also covers inf == inf
+        return 0
+    diff = a - b
+    if math.isnan(diff):
+        return 0
+    if diff > tol:
+        return 1
+    if diff < -tol:
+        return -1
+    return 0
+
+
+def distance(x: tuple[float, float], y: tuple[float, float]) -> tuple[float, float, float, float]:
+    """Equation (3): d(x, y) with y the temporal reference of x."""
+    (sx, ex), (sy, ey) = x, y
+    return (sx - sy, ex - ey, sx - ey, ex - sy)
+
+
+def relation(x: tuple[float, float], y: tuple[float, float], tol: float = 0.0) -> str:
+    """The Allen relation of x to y; `end` may be `math.inf` for an interval still going on."""
+    (sx, ex), (sy, ey) = x, y
+    c_ss = _cmp(sx, sy, tol)
+    c_ee = _cmp(ex, ey, tol)
+    c_se = _cmp(sx, ey, tol)
+    c_es = _cmp(ex, sy, tol)
+    if c_ss == 0 and c_ee == 0:
+        return "e"
+    if c_es < 0:
+        return "b"
+    if c_se > 0:
+        return "bi"
+    if c_es == 0 and c_se == 0:  # both intervals within tolerance of a point
+        first = c_ss if c_ss != 0 else c_ee
+        return "m" if first < 0 else "mi"
+    if c_es == 0:
+        return "m"
+    if c_se == 0:
+        return "mi"
+    return _INTERIOR[(c_ss, c_ee)]

@@ -1,0 +1,317 @@
+"""The learned TCG as plain data: nodes, edges, factored n-gram tables; save, load, diff, print.
+
+Learning (`tcg_bt.learning.learn`) produces a `TCGModel`; everything that uses
+it (policy selection, behaviour trees, the ROS node) only reads it. The file
+is versioned, human-readable YAML; `load(save(m)) == m`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .context import END, FEATURES
+from .errors import ModelError
+
+FORMAT = "tcg-bt/1"
+SEP = "|"
+
+
+@dataclass
+class Node:
+    """{alpha, delta, omega_n, Omega}: an action, its mean duration, its timeout wait, terminal."""
+
+    label: str
+    duration: float          # delta: mean duration, each occurrence counted once
+    timeout: float           # omega_n: mean wait after the action before a timeout transition
+    count: int = 0           # occurrences in training
+    terminal: int = 0        # demonstrations that ended with this action
+    start: int = 0           # demonstrations that began with this action
+    waits: bool = True       # the demonstrator waited for a response to end before acting
+    group: int = 0           # role group (actions that are alternatives at one decision)
+
+    @property
+    def is_terminal(self) -> bool:
+        return self.terminal > 0
+
+
+@dataclass
+class Edge:
+    """{eta_o, eta_d, epsilon, omega_e}: origin, destination, trigger, wait after the trigger ends."""
+
+    origin: str
+    destination: str
+    trigger: str
+    wait: float
+    count: int = 0
+
+
+@dataclass
+class Table:
+    """n-gram counts: a context key (factor ids of `features`) -> next action -> count."""
+
+    features: tuple[str, ...]
+    counts: dict[tuple[str, ...], dict[str, int]]
+
+
+@dataclass
+class Group:
+    """The decisions taken after the actions of one role group."""
+
+    members: tuple[str, ...]
+    features: tuple[str, ...]                 # the chosen context: the n-gram order is len + 1
+    factors: dict[str, dict[str, str]]        # feature -> raw value -> factor id (ITR factoring)
+    tables: list[Table]                       # tables[0] uses `features`; the rest are back-offs
+    ambiguous: int = 0                        # training decisions the chosen context could not separate
+
+
+@dataclass
+class TCGModel:
+    nodes: dict[str, Node]
+    edges: list[Edge]
+    groups: list[Group]
+    transitions: tuple[str, ...]
+    tolerance: float = 0.05
+    relations: str = "allen"                  # "allen" (13 relations) or "point" (baseline)
+    fallback: str | None = None               # action chosen when nothing can be inferred
+    max_wait: float = 10.0                    # longest wait for a response that never ends
+    summary: dict[str, Any] = field(default_factory=dict)
+
+    # --- derived look-ups (not stored) ---------------------------------------------------
+    def __post_init__(self) -> None:
+        self._index()
+
+    def _index(self) -> None:
+        self.triggers: dict[str, set[str]] = {}
+        self.destinations: dict[str, set[str]] = {}
+        waits: dict[tuple[str, str], list[float]] = {}
+        for e in self.edges:
+            self.triggers.setdefault(e.origin, set()).add(e.trigger)
+            self.destinations.setdefault(e.origin, set()).add(e.destination)
+            waits.setdefault((e.origin, e.trigger), []).extend([e.wait * e.count, e.count])
+        self.trigger_wait = {k: (sum(v[0::2]) / max(1, sum(v[1::2]))) for k, v in waits.items()}
+        for label, node in self.nodes.items():
+            if node.is_terminal:
+                self.destinations.setdefault(label, set()).add(END)
+
+    @property
+    def actions(self) -> list[str]:
+        return sorted(self.nodes)
+
+    @property
+    def start_node(self) -> str:
+        return max(self.nodes.values(), key=lambda n: (n.start, n.count, n.label)).label
+
+    def group_of(self, label: str) -> Group | None:
+        node = self.nodes.get(label)
+        return self.groups[node.group] if node is not None else None
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, TCGModel) and to_dict(self) == to_dict(other)
+
+    def describe(self) -> str:
+        """Nodes and edges, readably (`tcg-bt show`)."""
+        lines = [f"TCG model ({self.summary.get('demonstrations', '?')} demonstrations, "
+                 f"tolerance {self.tolerance} s, relations {self.relations}, "
+                 f"fallback {self.fallback or 'end session'})", "", "nodes:"]
+        for n in sorted(self.nodes.values(), key=lambda n: (-n.start, n.label)):
+            flags = [f for f, on in (("start", n.start), ("terminal", n.terminal)) if on]
+            lines.append(f"  {n.label:<10} duration {n.duration:6.2f} s  timeout {n.timeout:6.2f} s  "
+                         f"seen {n.count:>5}  {'waits' if n.waits else 'acts during responses'}"
+                         f"{'  [' + ', '.join(flags) + ']' if flags else ''}")
+        lines += ["", "edges:"]
+        for e in self.edges:
+            lines.append(f"  {e.origin:<10} --{e.trigger}--> {e.destination:<10} "
+                         f"wait {e.wait:6.2f} s  seen {e.count:>5}")
+        lines += ["", "decisions (context features per role group; order n = features + 1):"]
+        for g in self.groups:
+            lines.append(f"  after {', '.join(g.members)}: context {'+'.join(g.features) or '(none)'}"
+                         f" (order {len(g.features) + 1}), {len(g.tables[0].counts)} contexts"
+                         f"{f', {g.ambiguous} ambiguous' if g.ambiguous else ''}")
+        return "\n".join(lines)
+
+    def to_dot(self) -> str:
+        """Graphviz DOT in the style of the paper's Fig. 4 and 5."""
+        out = ["digraph TCG {", "  rankdir=LR;", '  node [shape=circle, fontname="Helvetica"];']
+        for n in sorted(self.nodes.values(), key=lambda n: n.label):
+            shape = "doublecircle" if n.is_terminal else "circle"
+            out.append(f'  "{n.label}" [shape={shape}];')
+        starts = [n.label for n in self.nodes.values() if n.start]
+        for s in sorted(starts):
+            out.append(f'  "__start_{s}" [shape=point]; "__start_{s}" -> "{s}";')
+        aliased = self._aliased()
+        for e in self.edges:
+            label = "T/O" if e.trigger == "TIMEOUT" else e.trigger
+            color = ', color=red, fontcolor=red' if (e.origin, e.trigger) in aliased else ""
+            out.append(f'  "{e.origin}" -> "{e.destination}" [label="{label}"{color}];')
+        out.append("}")
+        return "\n".join(out)
+
+    def _aliased(self) -> set[tuple[str, str]]:
+        """(origin, trigger) pairs leading to more than one action: perceptual aliasing."""
+        dests: dict[tuple[str, str], set[str]] = {}
+        for e in self.edges:
+            dests.setdefault((e.origin, e.trigger), set()).add(e.destination)
+        return {k for k, v in dests.items() if len(v) > 1}
+
+
+def _key(k: tuple[str, ...]) -> str:
+    return SEP.join(k) if k else "()"
+
+
+def _unkey(s: str, n: int, where: str) -> tuple[str, ...]:
+    parts = tuple() if s == "()" else tuple(s.split(SEP))
+    if len(parts) != n:
+        raise ModelError(f"context key {s!r} has {len(parts)} parts, expected {n}", field=where)
+    return parts
+
+
+def to_dict(model: TCGModel) -> dict[str, Any]:
+    return {
+        "format": FORMAT,
+        "tolerance": model.tolerance,
+        "relations": model.relations,
+        "fallback": model.fallback,
+        "max_wait": model.max_wait,
+        "transitions": list(model.transitions),
+        "nodes": {k: {f: v for f, v in asdict(n).items() if f != "label"}
+                  for k, n in sorted(model.nodes.items())},
+        "edges": [asdict(e) for e in model.edges],
+        "groups": [{
+            "members": list(g.members),
+            "features": list(g.features),
+            "ambiguous": g.ambiguous,
+            "factors": {f: dict(sorted(m.items())) for f, m in g.factors.items()},
+            "tables": [{"features": list(t.features),
+                        "counts": {_key(k): dict(sorted(c.items())) for k, c in sorted(t.counts.items())}}
+                       for t in g.tables],
+        } for g in model.groups],
+        "summary": model.summary,
+    }
+
+
+def save(model: TCGModel, path: str | Path) -> None:
+    """Write the model atomically (a half-written model file never exists)."""
+    path = Path(path)
+    text = yaml.safe_dump(to_dict(model), sort_keys=False, default_flow_style=None, width=100)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+def dumps(model: TCGModel) -> str:
+    return yaml.safe_dump(to_dict(model), sort_keys=False, default_flow_style=None, width=100)
+
+
+def _need(d: dict, key: str, kind, where: str):
+    if key not in d:
+        raise ModelError(f"missing field", field=f"{where}{key}")
+    v = d[key]
+    if kind is float and isinstance(v, int) and not isinstance(v, bool):
+        v = float(v)
+    if not isinstance(v, kind):
+        raise ModelError(f"expected {getattr(kind, '__name__', kind)}, got {type(v).__name__}",
+                         field=f"{where}{key}")
+    if kind is float and not math.isfinite(v):
+        raise ModelError(f"must be finite, got {v}", field=f"{where}{key}")
+    return v
+
+
+def from_dict(d: Any, source: str = "<model>") -> TCGModel:
+    try:
+        return _from_dict(d)
+    except ModelError as exc:
+        raise ModelError(exc.reason, source, exc.line, exc.field) from None
+
+
+def _from_dict(d: Any) -> TCGModel:
+    if not isinstance(d, dict):
+        raise ModelError("not a tcg-bt model (expected a mapping)")
+    fmt = d.get("format")
+    if fmt != FORMAT:
+        raise ModelError(f"unsupported model format {fmt!r}, expected {FORMAT!r}", field="format")
+    nodes = {}
+    raw_nodes = _need(d, "nodes", dict, "")
+    if not raw_nodes:
+        raise ModelError("model has no nodes", field="nodes")
+    for label, nd in raw_nodes.items():
+        w = f"nodes.{label}."
+        if not isinstance(nd, dict):
+            raise ModelError("expected a mapping", field=w[:-1])
+        nodes[str(label)] = Node(str(label), _need(nd, "duration", float, w), _need(nd, "timeout", float, w),
+                                 _need(nd, "count", int, w), _need(nd, "terminal", int, w),
+                                 _need(nd, "start", int, w), _need(nd, "waits", bool, w),
+                                 _need(nd, "group", int, w))
+    edges = []
+    for i, ed in enumerate(_need(d, "edges", list, "")):
+        w = f"edges[{i}]."
+        if not isinstance(ed, dict):
+            raise ModelError("expected a mapping", field=w[:-1])
+        e = Edge(_need(ed, "origin", str, w), _need(ed, "destination", str, w), _need(ed, "trigger", str, w),
+                 _need(ed, "wait", float, w), _need(ed, "count", int, w))
+        for end in ("origin", "destination"):
+            if getattr(e, end) not in nodes:
+                raise ModelError(f"unknown node {getattr(e, end)!r}", field=f"{w}{end}")
+        edges.append(e)
+    groups = []
+    for i, gd in enumerate(_need(d, "groups", list, "")):
+        w = f"groups[{i}]."
+        if not isinstance(gd, dict):
+            raise ModelError("expected a mapping", field=w[:-1])
+        feats = tuple(_need(gd, "features", list, w))
+        for f in feats:
+            if f not in FEATURES:
+                raise ModelError(f"unknown context feature {f!r}", field=f"{w}features")
+        factors = {str(f): {str(k): str(v) for k, v in m.items()}
+                   for f, m in _need(gd, "factors", dict, w).items()}
+        tables = []
+        for j, td in enumerate(_need(gd, "tables", list, w)):
+            tw = f"{w}tables[{j}]."
+            tf = tuple(_need(td, "features", list, tw))
+            counts = {}
+            for k, c in _need(td, "counts", dict, tw).items():
+                if not isinstance(c, dict) or not all(isinstance(n, int) for n in c.values()):
+                    raise ModelError("counts must map actions to integers", field=f"{tw}counts.{k}")
+                for a in c:
+                    if a != END and a not in nodes:
+                        raise ModelError(f"unknown action {a!r}", field=f"{tw}counts.{k}")
+                counts[_unkey(str(k), len(tf), f"{tw}counts")] = {str(a): n for a, n in c.items()}
+            tables.append(Table(tf, counts))
+        if not tables:
+            raise ModelError("group has no tables", field=f"{w}tables")
+        groups.append(Group(tuple(_need(gd, "members", list, w)), feats, factors, tables,
+                            int(gd.get("ambiguous", 0))))
+    for n in nodes.values():
+        if not 0 <= n.group < len(groups):
+            raise ModelError(f"group {n.group} does not exist", field=f"nodes.{n.label}.group")
+    fallback = d.get("fallback")
+    if fallback is not None and fallback not in nodes:
+        raise ModelError(f"fallback {fallback!r} is not a node", field="fallback")
+    return TCGModel(nodes=nodes, edges=edges, groups=groups,
+                    transitions=tuple(_need(d, "transitions", list, "")),
+                    tolerance=_need(d, "tolerance", float, ""),
+                    relations=_need(d, "relations", str, ""), fallback=fallback,
+                    max_wait=_need(d, "max_wait", float, ""), summary=dict(d.get("summary") or {}))
+
+
+def load(path: str | Path) -> TCGModel:
+    """Read a model file; a wrong version or a corrupt file gives a `ModelError` naming it."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ModelError(f"cannot read model: {exc.strerror}", str(path)) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        raise ModelError(f"corrupt model file: {getattr(exc, 'problem', exc)}", str(path),
+                         mark.line + 1 if mark else None) from None
+    return from_dict(data, str(path))
+
+
+def loads(text: str, source: str = "<string>") -> TCGModel:
+    return from_dict(yaml.safe_load(text), source)

@@ -1,0 +1,334 @@
+"""Algorithm 2: policy selection with a learned TCG, on time it is given.
+
+`PolicySelector` has no clock of its own: every call carries the current time.
+The executive tells it when each robot action really started and ended, and
+perception feeds it observations; `step(t)` returns the next `Decision` when
+its deadline has passed. Nothing here raises on bad observations: they are
+discarded and counted.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from .context import END, TIMEOUT, Span, context, step_token
+from .model import TCGModel
+from .observation import Observation
+
+HISTORY = 64   # observations kept: contexts only need the latest few
+
+
+@dataclass
+class Decision:
+    """One selection: what, when, why."""
+
+    time: float
+    origin: str | None              # the node the decision was taken after (None: session start)
+    action: str | None              # the next action; None ends the session
+    probability: float = 1.0
+    candidates: dict[str, float] = field(default_factory=dict)
+    context: dict[str, str] = field(default_factory=dict)
+    features: tuple[str, ...] = ()  # the context features the deciding n-gram used
+    order: int = 1                  # n-gram order: len(features) + 1
+    backoff: int = 0                # 0: the learned context; k: k back-off steps
+    fallback: bool = False
+    reason: str = ""
+
+    @property
+    def label(self) -> str:
+        return self.action if self.action is not None else END
+
+    def explain(self) -> str:
+        ctx = " ".join(f"{f}={self.context[f]}" for f in self.features) or "-"
+        cands = ", ".join(f"{a} {p:.2f}" for a, p in sorted(self.candidates.items(), key=lambda x: -x[1]))
+        text = (f"t={self.time:.2f} after {self.origin or 'START'}: {self.label} "
+                f"p={self.probability:.2f} order {self.order} [{ctx}]")
+        if self.backoff:
+            text += f" backoff {self.backoff}"
+        if cands:
+            text += f" candidates {{{cands}}}"
+        if self.reason:
+            text += f" ({self.reason})"
+        return text
+
+
+def predict(model: TCGModel, ctx: dict[str, str]) -> Decision | None:
+    """The n-gram inference with back-off; None when no action can be inferred."""
+    label = ctx["L"]
+    node = model.nodes.get(label)
+    if node is None:
+        return None
+    group = model.groups[node.group]
+    allowed = model.destinations.get(label, set())
+    for level, table in enumerate(group.tables):
+        key = []
+        for f in table.features:
+            v = group.factors[f].get(ctx[f])
+            if v is None:
+                break
+            key.append(v)
+        else:
+            counts = table.counts.get(tuple(key))
+            if not counts:
+                continue
+            counts = {a: n for a, n in counts.items() if a in allowed}
+            if not counts:
+                continue
+            total = sum(counts.values())
+            best = max(sorted(counts), key=lambda a: counts[a])
+            return Decision(time=math.nan, origin=label, action=None if best == END else best,
+                            probability=counts[best] / total,
+                            candidates={a: n / total for a, n in counts.items()},
+                            context=dict(ctx), features=table.features,
+                            order=len(table.features) + 1, backoff=level)
+    return None
+
+
+@dataclass
+class _Obs:
+    label: str
+    start: float
+    end: float | None
+    valid: bool
+
+
+class PolicySelector:
+    """Runs one session at a time over a model; see the module docstring.
+
+    fallback: "auto" (the model's fallback, by default its ABORT node, else end
+    the session as failed), an action label, or None (end as failed).
+    """
+
+    def __init__(self, model: TCGModel, fallback: str | None = "auto",
+                 max_wait: float | None = None, min_confidence: float = 0.0,
+                 tolerance: float | None = None):
+        self.model = model
+        self.tol = model.tolerance if tolerance is None else tolerance
+        self.fallback = model.fallback if fallback == "auto" else fallback
+        if self.fallback is not None and self.fallback not in model.nodes:
+            raise ValueError(f"fallback {self.fallback!r} is not an action of the model "
+                             f"(actions: {', '.join(model.actions)})")
+        self.max_wait = model.max_wait if max_wait is None else max_wait
+        self.min_confidence = min_confidence
+        longest = int(model.summary.get("longest", 25))
+        self.max_actions = 2 * longest + 2
+        self.reset()
+
+    # --- session -------------------------------------------------------------------------
+    def reset(self) -> None:
+        self.actions: list[list[Any]] = []      # [label, start, end|None]
+        self.observations: list[_Obs] = []
+        self.decisions: list[Decision] = []
+        self.occurrence: dict[int, int] = {}
+        self.previous = "START"
+        self.outcome: str | None = None         # "success" | "fallback" | "failed"
+        self.fallback_used = False
+        self.counts = {"observations": 0, "discarded": 0, "unknown": 0, "invalid": 0,
+                       "malformed": 0, "low_confidence": 0, "duplicates": 0, "late_reports": 0}
+        self._deadline_cache: float | None = None
+        self._dirty = True
+        self.started = False
+
+    @property
+    def ended(self) -> bool:
+        return self.outcome is not None
+
+    @property
+    def current(self) -> str | None:
+        return self.actions[-1][0] if self.actions else None
+
+    @property
+    def last_decision(self) -> Decision | None:
+        return self.decisions[-1] if self.decisions else None
+
+    def start(self, t: float) -> Decision:
+        """Begin a session at the model's start node."""
+        self.reset()
+        self.started = True
+        label = self.model.start_node
+        node = self.model.nodes[label]
+        total = sum(n.start for n in self.model.nodes.values()) or 1
+        d = Decision(time=t, origin=None, action=label, probability=node.start / total,
+                     candidates={n.label: n.start / total for n in self.model.nodes.values() if n.start},
+                     reason="start node")
+        self._begin(label, t)
+        self.decisions.append(d)
+        return d
+
+    def _begin(self, label: str, t: float) -> None:
+        g = self.model.nodes[label].group
+        self.occurrence[g] = self.occurrence.get(g, 0) + 1
+        self.actions.append([label, t, None])
+        if len(self.actions) > HISTORY:
+            del self.actions[0]
+        self._dirty = True
+
+    # --- what the executive reports --------------------------------------------------------
+    def action_started(self, label: str, t: float) -> None:
+        """The current action really started at t (default: when it was selected)."""
+        if self.actions and self.actions[-1][0] == label and self.actions[-1][2] is None \
+                and _finite(t):
+            self.actions[-1][1] = t
+            self._dirty = True
+        else:
+            self.counts["late_reports"] += 1
+
+    def action_ended(self, label: str, t: float) -> None:
+        """The current action really ended at t; the deadline runs from here."""
+        if self.actions and self.actions[-1][0] == label and self.actions[-1][2] is None \
+                and _finite(t):
+            self.actions[-1][2] = max(t, self.actions[-1][1])
+            self._dirty = True
+        else:
+            self.counts["late_reports"] += 1
+
+    # --- what perception reports -----------------------------------------------------------
+    def observe(self, obs: Any) -> bool:
+        """Take one observation; returns False when it was discarded (and counts why)."""
+        self.counts["observations"] += 1
+        try:
+            label, start, end = obs.label, obs.start, obs.end
+            conf = getattr(obs, "confidence", None)
+            start = float(start)
+            end = None if end is None else float(end)
+            if not isinstance(label, str) or not math.isfinite(start) \
+                    or (end is not None and (math.isnan(end) or end < start - self.tol)):
+                raise ValueError
+        except (AttributeError, TypeError, ValueError):
+            return self._discard("malformed")
+        if conf is not None:
+            try:
+                if not float(conf) >= self.min_confidence:
+                    return self._discard("low_confidence")
+            except (TypeError, ValueError):
+                return self._discard("malformed")
+        if label not in self.model.transitions:
+            return self._discard("unknown")
+        if end is not None and math.isinf(end):
+            end = None
+        for o in reversed(self.observations):
+            if o.label == label and abs(o.start - start) <= self.tol:
+                if o.end is None and end is not None:
+                    o.end = max(end, o.start)
+                    self._dirty = True
+                    return True
+                self.counts["duplicates"] += 1
+                return False
+        current = self.current
+        valid = current is not None and label in self.model.triggers.get(current, ())
+        if not valid:
+            self.counts["invalid"] += 1
+            self.counts["discarded"] += 1
+        self.observations.append(_Obs(label, start, end, valid))
+        if len(self.observations) > HISTORY:
+            del self.observations[0]
+        self._dirty = True
+        return valid
+
+    def _discard(self, why: str) -> bool:
+        self.counts[why] += 1
+        self.counts["discarded"] += 1
+        return False
+
+    # --- deciding --------------------------------------------------------------------------
+    def _trigger(self) -> _Obs | None:
+        label, start, _ = self.actions[-1]
+        triggers = self.model.triggers.get(label, ())
+        best = None
+        for o in self.observations:
+            if o.start >= start - self.tol and o.label in triggers:
+                if best is None or o.start >= best.start:
+                    best = o
+        return best
+
+    @property
+    def deadline(self) -> float | None:
+        """When `step` will next decide, given what is known now; None while an action runs."""
+        if self.outcome is not None or not self.actions or self.actions[-1][2] is None:
+            return None
+        if not self._dirty:
+            return self._deadline_cache
+        label, _start, end = self.actions[-1]
+        node = self.model.nodes[label]
+        deadline = end + node.timeout
+        if node.waits:
+            trig = self._trigger()
+            if trig is not None and trig.start <= deadline:
+                if trig.end is None:   # wait for the response to end, but not for ever
+                    deadline = max(end, trig.start) + node.timeout + self.max_wait
+                else:
+                    wait = self.model.trigger_wait.get((label, trig.label), node.timeout)
+                    deadline = max(end, trig.end + wait)
+        self._deadline_cache = deadline
+        self._dirty = False
+        return deadline
+
+    def step(self, t: float) -> Decision | None:
+        """Decide if the deadline has passed: returns the decision, else None."""
+        deadline = self.deadline
+        if deadline is None or t < deadline or not _finite(t):
+            return None
+        return self._decide(t)
+
+    def _spans(self) -> list[Span]:
+        return [Span(o.label, o.start, math.inf if o.end is None else o.end) for o in self.observations]
+
+    def _decide(self, t: float) -> Decision:
+        label, start, end = self.actions[-1]
+        node = Span(label, start, end)
+        g = self.model.nodes[label].group
+        triggers = self.model.triggers.get(label, ())
+        ctx = context(node, self.occurrence.get(g, 1), self.previous, self._spans(),
+                      t - self.tol, self.tol, self.model.relations, valid=triggers.__contains__)
+        d = predict(self.model, ctx)
+        if d is None:
+            if self.fallback is not None and not self.fallback_used:
+                d = Decision(time=t, origin=label, action=self.fallback, probability=0.0,
+                             context=ctx, fallback=True, order=0,
+                             reason=f"no action can be inferred from this context: "
+                                    f"fallback {self.fallback}")
+                self.fallback_used = True
+            else:
+                d = Decision(time=t, origin=label, action=None, probability=0.0, context=ctx,
+                             fallback=True, order=0,
+                             reason="no action can be inferred: session failed")
+                self.outcome = "failed"
+        elif d.action is not None and len(self.decisions) >= self.max_actions:
+            d = Decision(time=t, origin=label, action=None, probability=0.0, context=ctx,
+                         fallback=True, order=0,
+                         reason=f"more than {self.max_actions} actions: session cut")
+            self.outcome = "failed"
+        d.time = t
+        self.decisions.append(d)
+        self.previous = step_token(label, ctx["T"])
+        if d.action is None:
+            if self.outcome is None:
+                self.outcome = "fallback" if self.fallback_used else "success"
+        else:
+            self._begin(d.action, t)
+        self._dirty = True
+        return d
+
+    # --- status ----------------------------------------------------------------------------
+    def context_line(self, n: int = 4) -> str:
+        """The temporal context as one line: the last robot steps and their triggers."""
+        parts = []
+        for d in self.decisions[-n:]:
+            trig = d.context.get("T")
+            rel = d.context.get("R")
+            if d.origin is not None:
+                parts.append(f"·{trig}{'(' + rel + ')' if rel and rel != 'none' else ''}·")
+            parts.append(d.label)
+        return " ".join(parts)
+
+    def status(self) -> dict[str, Any]:
+        return {"node": self.current, "deadline": self.deadline, "outcome": self.outcome,
+                "decisions": len(self.decisions), **self.counts}
+
+
+def _finite(t: Any) -> bool:
+    try:
+        return math.isfinite(float(t))
+    except (TypeError, ValueError):
+        return False

@@ -1,0 +1,192 @@
+"""The paper's validation experiment (section VI-A): play held-out demonstrations back.
+
+Each recorded human response keeps its offset from the start of the robot action
+it answered (the latest robot action started before the response began; the
+k-th robot action of the replay stands for the k-th of the recording). A robot
+action lasts as long as the recorded one at the same position when the labels
+agree, else the model's mean duration. The session is event-driven: it jumps
+from event to event (action ends, response onsets and offsets, the selector's
+deadline), so it is exact and fast.
+"""
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Iterable, Sequence
+
+from .context import END, Span, context
+from .demonstrations import Demonstration
+from .model import TCGModel
+from .observation import Observation
+from .policy import PolicySelector, predict
+
+
+@dataclass
+class ReplayResult:
+    name: str
+    recorded: list[str]
+    produced: list[str]
+    match: bool
+    outcome: str
+    reason: str = ""
+    decisions: int = 0
+    decisions_correct: int = 0
+    orders: list[int] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class ReplayReport:
+    results: list[ReplayResult]
+
+    @property
+    def reproduced(self) -> int:
+        return sum(r.match for r in self.results)
+
+    @property
+    def decisions(self) -> int:
+        return sum(r.decisions for r in self.results)
+
+    @property
+    def decisions_correct(self) -> int:
+        return sum(r.decisions_correct for r in self.results)
+
+    def to_dict(self) -> dict:
+        n = len(self.results)
+        return {"demos": n, "reproduced": self.reproduced,
+                "rate": self.reproduced / n if n else 0.0,
+                "decisions": self.decisions, "decisions_correct": self.decisions_correct,
+                "results": [r.to_dict() for r in self.results]}
+
+
+def anchored_responses(demo: Demonstration, tol: float) -> list[tuple[int, str, float, float]]:
+    """(k, label, start offset, end offset) of each response from the k-th robot action."""
+    robot = demo.robot_actions
+    out = []
+    for o in demo.transitions:
+        k = 0
+        for i, a in enumerate(robot):
+            if a.start <= o.start + tol:
+                k = i
+        out.append((k, o.label, o.start - robot[k].start, o.end - robot[k].start))
+    return out
+
+
+def decision_accuracy(model: TCGModel, demo: Demonstration) -> tuple[int, int]:
+    """Teacher forcing: at each recorded decision, does the model pick the recorded next action?"""
+    tol = model.tolerance
+    robot = [Span(a.label, a.start, a.end) for a in demo.robot_actions]
+    obs = [Span(a.label, a.start, a.end) for a in demo.transitions]
+    occurrence: dict[int, int] = {}
+    previous = "START"
+    correct = 0
+    for i, a in enumerate(robot):
+        node = model.nodes.get(a.label)
+        if node is None:
+            return len(robot), correct
+        occurrence[node.group] = occurrence.get(node.group, 0) + 1
+        before = robot[i + 1].start - tol if i + 1 < len(robot) else math.inf
+        triggers = model.triggers.get(a.label, set())
+        ctx = context(a, occurrence[node.group], previous, obs, before, tol, model.relations,
+                      valid=triggers.__contains__)
+        d = predict(model, ctx)
+        target = robot[i + 1].label if i + 1 < len(robot) else END
+        correct += d is not None and d.label == target
+        previous = f"{a.label}/{ctx['T']}"
+    return len(robot), correct
+
+
+def replay_one(model: TCGModel, demo: Demonstration, selector: PolicySelector | None = None,
+               perception=None) -> ReplayResult:
+    """Replay one demonstration closed-loop through a `PolicySelector`.
+
+    `perception`, if given, maps the list of observations of each robot action
+    to what perception reports (the noise stage of the experiments).
+    """
+    sel = selector or PolicySelector(model)
+    robot = demo.robot_actions
+    recorded = [a.label for a in robot]
+    anchored: dict[int, list[tuple[str, float, float]]] = {}
+    for k, label, s, e in anchored_responses(demo, model.tolerance):
+        anchored.setdefault(k, []).append((label, s, e))
+    t0 = robot[0].start
+    horizon = t0 + 2 * max(demo.end - demo.start, 1.0)
+    events: list[tuple[float, int, str, object]] = []
+    seq = 0
+
+    def push(t: float, kind: str, payload: object) -> None:
+        nonlocal seq
+        heapq.heappush(events, (t, seq, kind, payload))
+        seq += 1
+
+    produced: list[str] = []
+
+    def begin(label: str, t: float) -> None:
+        k = len(produced)
+        produced.append(label)
+        sel.action_started(label, t)
+        if k < len(robot) and robot[k].label == label:
+            duration = robot[k].duration
+        else:
+            duration = model.nodes[label].duration
+        push(t + duration, "end", label)
+        responses = [(lab, t + s, t + e) for lab, s, e in anchored.get(k, ())]
+        if perception is not None:
+            responses = perception(responses, (label, t, t + duration))
+        for lab, s, e in responses:
+            push(max(s, t), "onset", (lab, max(s, t)))
+            push(max(e, s, t), "offset", (lab, max(s, t), max(e, s, t)))
+
+    first = sel.start(t0)
+    begin(first.action, t0)
+    reason = ""
+    t = t0
+    while not sel.ended:
+        deadline = sel.deadline
+        nxt = events[0][0] if events else math.inf
+        if deadline is not None and deadline <= nxt:
+            t = max(t, deadline)
+            if t > horizon:
+                reason = "cut: ran past twice the recording's length"
+                break
+            d = sel.step(t)
+            if d is not None and d.action is not None:
+                begin(d.action, t)
+            continue
+        if not events:
+            reason = "stalled: nothing left to happen"
+            break
+        t, _, kind, payload = heapq.heappop(events)
+        if t > horizon:
+            reason = "cut: ran past twice the recording's length"
+            break
+        if kind == "end":
+            sel.action_ended(payload, t)
+        elif kind == "onset":
+            lab, s = payload
+            sel.observe(Observation(lab, s))
+        else:
+            lab, s, e = payload
+            sel.observe(Observation(lab, s, e))
+    outcome = sel.outcome or "cut"
+    match = produced == recorded and outcome == "success"
+    if not reason:
+        if produced != recorded:
+            k = next((i for i, (a, b) in enumerate(zip(produced, recorded)) if a != b),
+                     min(len(produced), len(recorded)))
+            reason = (f"differs at action {k}: recorded "
+                      f"{recorded[k] if k < len(recorded) else 'END'}, produced "
+                      f"{produced[k] if k < len(produced) else 'END'}")
+        elif outcome != "success":
+            reason = f"session ended by {outcome}"
+    n, correct = decision_accuracy(model, demo)
+    orders = [d.order for d in sel.decisions[1:]]
+    return ReplayResult(demo.name, recorded, produced, match, outcome, "" if match else reason,
+                        n, correct, orders)
+
+
+def replay(model: TCGModel, demos: Iterable[Demonstration], **kwargs) -> ReplayReport:
+    return ReplayReport([replay_one(model, d, **kwargs) for d in demos])
