@@ -81,8 +81,15 @@ def _cmd_demos(args) -> int:
     from sim_humans.operator import TRANSITIONS, generate, write_set
     if args.n < 1:
         raise InputError(f"--n must be at least 1, got {args.n}", field="--n")
+    if args.split is not None and not 0 < args.split < args.n:
+        raise InputError(f"--split must be between 1 and {args.n - 1}, got {args.split}", field="--split")
     demos = generate(args.task, args.n, args.seed, max_prompts=args.max_prompts, items=args.items)
-    write_set(demos, args.out, fmt=args.format, transitions=TRANSITIONS[args.task])
+    trans = TRANSITIONS[args.task]
+    if args.split is None:
+        write_set(demos, args.out, fmt=args.format, transitions=trans)
+    else:
+        write_set(demos[:args.split], Path(args.out) / "train", fmt=args.format, transitions=trans)
+        write_set(demos[args.split:], Path(args.out) / "validation", fmt=args.format, transitions=trans)
     print(f"wrote {len(demos)} {args.task} demonstrations to {args.out}", file=sys.stderr)
     return 0
 
@@ -124,6 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--max-prompts", type=int, default=4)
     s.add_argument("--items", type=int, default=6)
     s.add_argument("--format", choices=["text", "yaml"], default="text")
+    s.add_argument("--split", type=int, help="write the first K to OUT/train, the rest to OUT/validation")
     s.set_defaults(func=_cmd_demos)
     return p
 

@@ -1,0 +1,150 @@
+import math
+import random
+
+import pytest
+
+from sim_humans.inspector import Inspector
+from sim_humans.operator import TRANSITIONS, demonstrate, generate, generate_heldout
+from sim_humans.participant import Participant
+from tcg_bt import Observation, PolicySelector, learn
+from tcg_bt.replay import replay, replay_one
+
+
+@pytest.fixture(scope="module")
+def naming():
+    return learn(generate("object_naming", 123, seed=1), TRANSITIONS["object_naming"])
+
+
+@pytest.fixture(scope="module")
+def packaging():
+    return learn(generate("packaging", 30, seed=1), TRANSITIONS["packaging"])
+
+
+def scripted(task, script, seed=0, **kw):
+    human = Participant.scripted(script) if task == "object_naming" else Inspector.scripted(script)
+    return demonstrate(task, random.Random(seed), human, **kw)
+
+
+def labels(model, demo):
+    r = replay_one(model, demo)
+    assert r.match, r.reason
+    return r.produced
+
+
+def test_correct_after_command_is_rewarded(naming):
+    assert labels(naming, scripted("object_naming", "correct")) == ["COMMAND", "REWARD"]
+
+
+def test_never_correct_gives_four_prompts_then_abort(naming):
+    demo = scripted("object_naming", "incorrect, silent, incorrect, silent, silent")
+    assert labels(naming, demo) == ["COMMAND"] + ["PROMPT"] * 4 + ["ABORT"]
+
+
+def test_overlapping_and_during_responses(naming):
+    demo = scripted("object_naming", "incorrect@during, silent, correct@overlap")
+    assert labels(naming, demo) == ["COMMAND", "PROMPT", "PROMPT", "REWARD"]
+
+
+def test_three_prompt_protocol_is_learned_as_three():
+    m = learn(generate("object_naming", 123, seed=2, max_prompts=3), TRANSITIONS["object_naming"])
+    demo = scripted("object_naming", "silent, silent, silent, silent", max_prompts=3)
+    assert labels(m, demo) == ["COMMAND"] + ["PROMPT"] * 3 + ["ABORT"]
+
+
+def test_held_out_mixes_are_all_reproduced(naming, packaging):
+    train_n = generate("object_naming", 123, seed=1)
+    held = generate_heldout("object_naming", 30, seed=5, train_demos=train_n)
+    rep = replay(naming, held)
+    assert rep.reproduced == len(held), [r.reason for r in rep.results if not r.match]
+    train_p = generate("packaging", 30, seed=1)
+    held = generate_heldout("packaging", 20, seed=5, train_demos=train_p)
+    rep = replay(packaging, held)
+    assert rep.reproduced == len(held), [r.reason for r in rep.results if not r.match]
+
+
+def test_placement_follows_the_inspection_relation(packaging):
+    # first inspection 2.5 s (ends during the next PICK) -> P_SQA; the second one is long
+    # (still running at the end of the PICK) -> P_BOX; then it ends before the next PICK -> P_DQA
+    demo = scripted("packaging", [(0.2, 2.5), (0.2, 7.0), (0.2, 2.0)])
+    produced = labels(packaging, demo)
+    assert produced[:6] == ["PICK", "P_DQA", "PICK", "P_SQA", "PICK", "P_BOX"]
+    assert produced.count("PICK") == 6 and len(produced) == 12
+
+
+def test_decisions_are_explained_with_order(naming):
+    r = replay_one(naming, scripted("object_naming", "incorrect, correct"))
+    assert r.orders and all(o >= 1 for o in r.orders)
+    sel = PolicySelector(naming)
+    sel.start(0.0)
+    sel.action_ended("COMMAND", 2.5)
+    d = sel.step(100.0)
+    text = d.explain()
+    assert "after COMMAND: PROMPT" in text and "order" in text and "T=TIMEOUT" in text
+
+
+def test_unknown_label_and_garbage_are_discarded_and_counted(naming):
+    sel = PolicySelector(naming)
+    sel.start(0.0)
+    assert sel.observe(Observation("SNEEZE", 1.0, 1.2)) is False
+    assert sel.observe(Observation("CORRECT", math.nan)) is False
+    assert sel.observe(object()) is False
+    assert sel.observe(Observation("CORRECT", 5.0, 1.0)) is False   # ends before it starts
+    assert sel.counts["unknown"] == 1 and sel.counts["malformed"] == 3
+    assert sel.counts["discarded"] == 4
+
+
+def test_observation_that_never_ends_does_not_hang(naming):
+    sel = PolicySelector(naming)
+    sel.start(0.0)
+    sel.observe(Observation("INCORRECT", 1.0))        # onset, never an offset
+    sel.action_ended("COMMAND", 2.5)
+    assert sel.step(5.0) is None                      # waits for the response to end ...
+    deadline = sel.deadline
+    assert deadline < 2.5 + naming.nodes["COMMAND"].timeout + naming.max_wait + 1e-9
+    d = sel.step(deadline)                            # ... but not for ever
+    assert d is not None and d.action == "PROMPT"
+
+
+def test_fallback_fires_once(naming):
+    sel = PolicySelector(naming, fallback="ABORT")
+    sel.start(0.0)
+    # sabotage: make the COMMAND decision unanswerable
+    sel.model = naming
+    sel.actions[-1][0] = "COMMAND"
+    import copy
+    broken = copy.deepcopy(naming)
+    for g in broken.groups:
+        for t in g.tables:
+            t.counts = {}
+    sel.model = broken
+    sel.action_ended("COMMAND", 2.0)
+    d = sel.step(50.0)
+    assert d.fallback and d.action == "ABORT" and "fallback ABORT" in d.reason
+    sel.action_ended("ABORT", 52.0)
+    d = sel.step(80.0)
+    assert d.action is None and sel.outcome == "failed"
+    assert sum(x.fallback and x.action is not None for x in sel.decisions) == 1
+
+
+def test_no_fallback_ends_session_failed(naming):
+    sel = PolicySelector(naming, fallback=None)
+    sel.start(0.0)
+    import copy
+    broken = copy.deepcopy(naming)
+    for g in broken.groups:
+        for t in g.tables:
+            t.counts = {}
+    sel.model = broken
+    sel.action_ended("COMMAND", 2.0)
+    d = sel.step(50.0)
+    assert d.action is None and sel.outcome == "failed"
+
+
+def test_transition_unseen_in_training_is_discarded():
+    demos = generate("object_naming", 40, seed=3)
+    m = learn(demos, TRANSITIONS["object_naming"])
+    sel = PolicySelector(m)
+    sel.start(0.0)
+    assert sel.observe(Observation("LAUGH", 0.5, 0.9)) is False
+    sel.action_ended("COMMAND", 2.5)
+    assert sel.step(100.0).action == "PROMPT"
