@@ -17,6 +17,9 @@ from .context import END, FEATURES
 from .errors import ModelError
 
 FORMAT = "tcg-bt/1"
+# libyaml's C loader and dumper when present: same output, several times faster.
+_Loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+_Dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 SEP = "|"
 
 
@@ -196,14 +199,15 @@ def to_dict(model: TCGModel) -> dict[str, Any]:
 def save(model: TCGModel, path: str | Path) -> None:
     """Write the model atomically (a half-written model file never exists)."""
     path = Path(path)
-    text = yaml.safe_dump(to_dict(model), sort_keys=False, default_flow_style=None, width=100)
+    text = dumps(model)
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(text)
     tmp.replace(path)
 
 
 def dumps(model: TCGModel) -> str:
-    return yaml.safe_dump(to_dict(model), sort_keys=False, default_flow_style=None, width=100)
+    return yaml.dump(to_dict(model), Dumper=_Dumper, sort_keys=False, default_flow_style=None,
+                     width=100)
 
 
 def _need(d: dict, key: str, kind, where: str):
@@ -305,7 +309,7 @@ def load(path: str | Path) -> TCGModel:
     except OSError as exc:
         raise ModelError(f"cannot read model: {exc.strerror}", str(path)) from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_Loader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         raise ModelError(f"corrupt model file: {getattr(exc, 'problem', exc)}", str(path),
@@ -314,4 +318,8 @@ def load(path: str | Path) -> TCGModel:
 
 
 def loads(text: str, source: str = "<string>") -> TCGModel:
-    return from_dict(yaml.safe_load(text), source)
+    try:
+        data = yaml.load(text, Loader=_Loader)
+    except yaml.YAMLError as exc:
+        raise ModelError(f"corrupt model: {exc}", source) from None
+    return from_dict(data, source)
