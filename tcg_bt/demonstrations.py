@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Sequence
@@ -39,7 +38,6 @@ import yaml
 from .errors import InputError
 
 DEMOS_FORMAT = "tcg-bt-demos/1"
-_LINE = re.compile(r"^(?P<label>.+)_(?P<k>\d+)_(?P<end>[se])$")
 
 
 @dataclass(frozen=True)
@@ -113,26 +111,28 @@ def parse_text(text: str, path: str, transitions: Iterable[str] = (), name: str 
     transitions = set(transitions)
     starts: dict[tuple[str, int], tuple[float, int]] = {}
     ends: dict[tuple[str, int], tuple[float, int]] = {}
+    isfinite = math.isfinite
     for lineno, raw in enumerate(text.splitlines(), start=1):
-        line = raw.split("#", 1)[0].strip()
-        if not line:
-            continue
+        line = raw.split("#", 1)[0] if "#" in raw else raw
         parts = line.split()
+        if not parts:
+            continue
         if len(parts) != 2:
             raise InputError(f"expected 'LABEL_k_s TIME' or 'LABEL_k_e TIME', got {raw.strip()!r}",
                              path, lineno)
         key, value = parts
-        match = _LINE.match(key)
-        if not match:
+        pieces = key.rsplit("_", 2)
+        if len(pieces) != 3 or pieces[2] not in ("s", "e") or not pieces[1].isdigit() or not pieces[0]:
             raise InputError(f"cannot read end point {key!r}: expected LABEL_k_s or LABEL_k_e",
                              path, lineno, "label")
         try:
             t = float(value)
         except ValueError:
             raise InputError(f"cannot read time {value!r}", path, lineno, "time") from None
-        _check_time(t, path, lineno, "time")
-        ident = (match["label"], int(match["k"]))
-        table = starts if match["end"] == "s" else ends
+        if not isfinite(t):
+            _check_time(t, path, lineno, "time")
+        ident = (pieces[0], int(pieces[1]))
+        table = starts if pieces[2] == "s" else ends
         if ident in table:
             raise InputError(f"duplicate end point {key} (first on line {table[ident][1]})",
                              path, lineno, "label")
@@ -269,12 +269,20 @@ def format_yaml(demos: Sequence[Demonstration], transitions: Iterable[str]) -> s
     return "\n".join(lines) + "\n"
 
 
+def _walk(top: str) -> list[str]:
+    out = []
+    for root, dirs, files in os.walk(top):
+        dirs[:] = [d for d in dirs if not d.startswith(".")]
+        out.extend(os.path.join(root, f) for f in files if not f.startswith("."))
+    return out
+
+
 def _files(paths: Iterable[str | os.PathLike]) -> list[Path]:
     out: list[Path] = []
     for p in paths:
         p = Path(p)
         if p.is_dir():
-            found = sorted(f for f in p.rglob("*") if f.is_file() and not f.name.startswith("."))
+            found = [Path(f) for f in sorted(_walk(str(p)))]
             if not found:
                 raise InputError("folder holds no demonstration files", str(p))
             out.extend(found)
