@@ -94,6 +94,44 @@ def _cmd_demos(args) -> int:
     return 0
 
 
+def _cmd_experiments(args) -> int:
+    import time
+    from .experiments import Config, format_table, plot, run, terminal_progress, to_json
+    if args.plot:
+        try:
+            import matplotlib  # noqa: F401  (checked before the run, not after it)
+        except ImportError:
+            raise InputError("--plot needs matplotlib: pip install 'tcg-bt[plot]'", field="--plot")
+    config = Config.quick(args.seed) if args.quick else Config(seed=args.seed)
+    show = not args.no_progress and sys.stderr.isatty()
+    t0 = time.perf_counter()
+    rows = run(config, progress=terminal_progress() if show else None)
+    if args.plot:
+        plot(rows, args.plot)
+    if args.json:
+        print(json.dumps(to_json(rows), indent=2))
+    else:
+        print(format_table(rows))
+    print(f"experiments: {len(rows)} rows in {time.perf_counter() - t0:.1f} s"
+          + (f", plot -> {args.plot}" if args.plot else ""), file=sys.stderr)
+    return 0
+
+
+def _cmd_bench(args) -> int:
+    from . import bench
+    result = bench.run(quick=args.quick, as_json=args.json)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(bench.format_table(result))
+    return 0
+
+
+def _cmd_run(args) -> int:
+    from .bt.run import run_command
+    return run_command(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="tcg-bt", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -133,6 +171,33 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--format", choices=["text", "yaml"], default="text")
     s.add_argument("--split", type=int, help="write the first K to OUT/train, the rest to OUT/validation")
     s.set_defaults(func=_cmd_demos)
+
+    s = sub.add_parser("experiments", help="section VI on simulated data: TCG vs baselines, with noise")
+    s.add_argument("--json", action="store_true", help='print {"rows": [...]} instead of the table')
+    s.add_argument("--plot", metavar="FILE", help="draw success rate vs noise into a PNG (matplotlib)")
+    s.add_argument("--quick", action="store_true", help="fewer sessions (for CI)")
+    s.add_argument("--seed", type=int, default=1, help="seed of every demonstration set (default 1)")
+    s.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
+    s.set_defaults(func=_cmd_experiments)
+    s = sub.add_parser("bench", help="benchmarks: learning, decisions, ticks, sessions, ROS loop")
+    s.add_argument("--json", action="store_true", help="one flat JSON object on stdout")
+    s.add_argument("--quick", action="store_true", help="small sizes, for CI")
+    s.set_defaults(func=_cmd_bench)
+
+    s = sub.add_parser("run", help="tick a behaviour tree on the simulated clock, showing its status")
+    s.add_argument("tree", metavar="TREE",
+                   help="object_naming, packaging, or a tree file (.py with build(), .xml)")
+    s.add_argument("--model", help="model file (default for the shipped trees: the task's model)")
+    s.add_argument("--human", default="random",
+                   help='simulated human: random (default), none, or a script such as '
+                        '"incorrect, silent, correct@overlap" or inspections "5, 2.5, 0.4:12"')
+    s.add_argument("--seed", type=int, default=0, help="seed of the random human (default 0)")
+    s.add_argument("--hz", type=float, default=10.0, help="tick rate on the simulated clock (default 10)")
+    s.add_argument("--max-time", type=float, default=600.0, help="simulated seconds before a run is cut")
+    s.add_argument("--ascii", action="store_true", help="draw the trees in ASCII instead of unicode")
+    s.add_argument("--quiet", action="store_true", help="print only the robot actions at the end")
+    s.add_argument("--json", action="store_true", help="print the run as JSON (no trees)")
+    s.set_defaults(func=_cmd_run)
     return p
 
 

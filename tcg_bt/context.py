@@ -19,8 +19,7 @@ training decisions unambiguous; the chosen subset is the n-gram order.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 from .intervals import POINT, relation
 
@@ -32,8 +31,7 @@ END = "END"
 NONE = "none"
 
 
-@dataclass(frozen=True)
-class Span:
+class Span(NamedTuple):
     """A timed interval with a label; `end` is math.inf while it is still going on."""
 
     label: str

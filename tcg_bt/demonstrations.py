@@ -31,7 +31,7 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Iterable, NamedTuple, Sequence
 
 import yaml
 
@@ -40,9 +40,11 @@ from .errors import InputError
 DEMOS_FORMAT = "tcg-bt-demos/1"
 
 
-@dataclass(frozen=True)
-class Action:
-    """One atomic action {l, s_t, e_t, tau}; `index` is its occurrence k in the demonstration."""
+class Action(NamedTuple):
+    """One atomic action {l, s_t, e_t, tau}; `index` is its occurrence k in the demonstration.
+
+    A named tuple: immutable, and cheap to make by the hundred thousand.
+    """
 
     label: str
     start: float
@@ -305,19 +307,14 @@ def read_demonstrations(paths: Iterable[str | os.PathLike], transitions: Iterabl
     demos: list[Demonstration] = []
     text_files = []
     for f in _files(paths):
-        try:
-            text = f.read_text()
-        except (OSError, UnicodeDecodeError) as exc:
-            raise InputError(f"cannot read file: {exc}", str(f)) from None
         if f.suffix in (".yaml", ".yml"):
-            ds, t = parse_yaml(text, str(f), given)
+            ds, t = parse_yaml(_read(f), str(f), given)
             trans |= t
             demos.extend(ds)
         else:
-            text_files.append((f, text))
+            text_files.append(str(f))
     # Text files learn their transitions from the command line and YAML files.
-    for f, text in text_files:
-        demos.append(parse_text(text, str(f), trans))
+    demos.extend(_parse_many(text_files, trans))
     if not demos:
         raise InputError("no demonstrations given")
     demos = [_mark(d, trans) for d in demos]
@@ -335,6 +332,19 @@ def read_demonstrations(paths: Iterable[str | os.PathLike], transitions: Iterabl
             d.name = f"{d.name}@{d.source}"
         names[d.name] = d.source
     return demos, trans
+
+
+def _read(f: Path | str) -> str:
+    try:
+        with open(f, encoding="utf-8") as fh:
+            return fh.read()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read file: {exc}", str(f)) from None
+
+
+def _parse_many(paths: list[str], trans: set[str]) -> list[Demonstration]:
+    # Serial on purpose: measured, a process pool loses more to pickling than it gains.
+    return [parse_text(_read(p), p, trans) for p in paths]
 
 
 def _mark(demo: Demonstration, transitions: set[str]) -> Demonstration:

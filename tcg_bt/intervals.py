@@ -24,6 +24,34 @@ POINT = {"b": "before", "m": "before", "o": "before", "fi": "before", "di": "bef
          "bi": "after", "mi": "after", "oi": "after", "d": "after", "f": "after",
          "s": "equal", "si": "equal", "e": "equal"}
 
+# Conceptual neighbours (Freksa 1992): relations one end point's small move apart.
+NEIGHBOURS = {
+    "b": ("m",), "m": ("b", "o"), "o": ("m", "s", "fi"), "s": ("o", "e", "d"),
+    "fi": ("o", "e", "di"), "d": ("s", "f"), "e": ("s", "fi", "f", "si"), "di": ("fi", "si"),
+    "f": ("d", "e", "oi"), "si": ("e", "di", "oi"), "oi": ("f", "si", "mi"),
+    "mi": ("oi", "bi"), "bi": ("mi",),
+}
+
+
+def nearest(rel: str, known) -> list[str]:
+    """The relations of `known` closest to `rel` in the neighbourhood graph (all at one distance)."""
+    if rel not in NEIGHBOURS:
+        return []
+    frontier, seen = [rel], {rel}
+    while frontier:
+        hits = [r for r in frontier if r in known]
+        if hits:
+            return sorted(hits)
+        nxt = []
+        for r in frontier:
+            for n in NEIGHBOURS[r]:
+                if n not in seen:
+                    seen.add(n)
+                    nxt.append(n)
+        frontier = nxt
+    return []
+
+
 _INTERIOR = {(0, -1): "s", (0, 1): "si", (1, 0): "f", (-1, 0): "fi",
              (1, -1): "d", (-1, 1): "di", (-1, -1): "o", (1, 1): "oi"}
 

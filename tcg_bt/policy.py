@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .context import END, TIMEOUT, Span, context, step_token
+from .intervals import nearest
 from .model import TCGModel
 from .observation import Observation
 
@@ -61,6 +62,15 @@ def predict(model: TCGModel, ctx: dict[str, str]) -> Decision | None:
         return None
     group = model.groups[node.group]
     allowed = model.destinations.get(label, set())
+    note = ""
+    rmap = group.factors.get("R")
+    if rmap is not None and ctx["R"] not in rmap and model.relations == "allen":
+        # An unseen relation generalises to its nearest seen conceptual neighbours,
+        # when they all agree (share one factor); else back-off decides.
+        near = nearest(ctx["R"], rmap)
+        if near and len({rmap[r] for r in near}) == 1:
+            note = f"relation {ctx['R']} unseen, as its neighbour {near[0]}"
+            ctx = dict(ctx, R=near[0])
     for level, table in enumerate(group.tables):
         key = []
         for f in table.features:
@@ -81,7 +91,7 @@ def predict(model: TCGModel, ctx: dict[str, str]) -> Decision | None:
                             probability=counts[best] / total,
                             candidates={a: n / total for a, n in counts.items()},
                             context=dict(ctx), features=table.features,
-                            order=len(table.features) + 1, backoff=level)
+                            order=len(table.features) + 1, backoff=level, reason=note)
     return None
 
 
@@ -255,11 +265,13 @@ class PolicySelector:
         if node.waits:
             trig = self._trigger()
             if trig is not None and trig.start <= deadline:
-                if trig.end is None:   # wait for the response to end, but not for ever
-                    deadline = max(end, trig.start) + node.timeout + self.max_wait
+                # wait for the response to end, but not for ever
+                cap = max(end, trig.start) + node.timeout + self.max_wait
+                if trig.end is None:
+                    deadline = cap
                 else:
                     wait = self.model.trigger_wait.get((label, trig.label), node.timeout)
-                    deadline = max(end, trig.end + wait)
+                    deadline = min(cap, max(end, trig.end + wait))
         self._deadline_cache = deadline
         self._dirty = False
         return deadline

@@ -100,7 +100,7 @@ def decision_accuracy(model: TCGModel, demo: Demonstration) -> tuple[int, int]:
 
 
 def replay_one(model: TCGModel, demo: Demonstration, selector: PolicySelector | None = None,
-               perception=None) -> ReplayResult:
+               perception=None, horizon: float | None = None) -> ReplayResult:
     """Replay one demonstration closed-loop through a `PolicySelector`.
 
     `perception`, if given, maps the list of observations of each robot action
@@ -113,7 +113,7 @@ def replay_one(model: TCGModel, demo: Demonstration, selector: PolicySelector | 
     for k, label, s, e in anchored_responses(demo, model.tolerance):
         anchored.setdefault(k, []).append((label, s, e))
     t0 = robot[0].start
-    horizon = t0 + 2 * max(demo.end - demo.start, 1.0)
+    horizon = t0 + (horizon if horizon is not None else 2 * max(demo.end - demo.start, 1.0))
     events: list[tuple[float, int, str, object]] = []
     seq = 0
 

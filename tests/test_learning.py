@@ -135,9 +135,19 @@ def test_backoff_on_unseen_context_drops_the_index_first():
     # A never happened a 7th time: the occurrence index is dropped, the relation kept
     d = predict(m, _ctx("A", "x", "f", 7))
     assert d.backoff == 1 and "K" not in d.features and d.action == "B"
-    # an unseen relation: back off past it
+    # an unseen relation generalises to its nearest seen conceptual neighbour (s -> f)
     d = predict(m, _ctx("A", "x", "s", 2))
+    assert d.action == "B" and "as its neighbour f" in d.reason and d.backoff == 0
+    # a relation value with no neighbours at all: back off past it
+    d = predict(m, _ctx("A", "x", "none", 2))
     assert d is not None and "R" not in d.features and d.backoff >= 2
+
+
+def test_nearest_neighbours():
+    from tcg_bt.intervals import NEIGHBOURS, nearest
+    assert all(r in NEIGHBOURS[n] for r, ns in NEIGHBOURS.items() for n in ns)   # symmetric
+    assert nearest("s", {"o", "d", "bi"}) == ["d", "o"]
+    assert nearest("b", {"bi"}) == ["bi"] and nearest("x", {"b"}) == []
 
 
 def test_bad_tolerance_and_fallback():

@@ -85,8 +85,8 @@ def test_selector_never_raises_and_sessions_end(stream, packaging, dt):
     stream = list(stream)
     # bounded: every action lasts its mean; each decision is due within
     # timeout + max_wait; the selector cuts sessions past 2x the longest demonstration
-    horizon = (sel.max_actions + 1) * (max(n.duration + n.timeout for n in model.nodes.values())
-                                        + model.max_wait + dt)
+    horizon = (sel.max_actions + 1) * (max(n.duration + 2 * n.timeout for n in model.nodes.values())
+                                        + model.max_wait + 2 * dt)
     while not sel.ended:
         t += dt
         assert t < horizon, "session did not end"

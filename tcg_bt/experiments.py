@@ -1,0 +1,369 @@
+"""Section VI reproduced on simulated data: the TCG against two baselines, with perception noise.
+
+Every set comes from `sim_humans` with fixed seeds, so a run is deterministic:
+
+- object naming: 165 demonstrations, the first 123 train and the last 42 validate
+  (the paper's split); packaging: 30 train, 10 validate with 6 items (60 placements);
+- held-out sets (`generate_heldout`): sessions whose answer pattern or placement
+  sequence never occurs in training;
+- protocol variants learned with no code change: 3 prompts instead of 4, 4 items
+  instead of 6 (train + validate);
+- models on the same data: ``tcg`` (Allen relations), ``point`` (relations
+  collapsed to before/after/equal), ``fsm`` (context-free: node and trigger only);
+- perception noise on the validation sets: `sim_humans.NoisyPerception` between
+  the simulated human and the model at each noise level. A session succeeds when
+  the produced sequence is the recorded one (the protocol's answer to what the
+  human really did) and the session ended by itself; sessions that did not end
+  (cut at twice the recording's length, or stalled) are counted in ``not_ended``.
+
+Decisions are teacher-forced (each recorded decision taken with the recorded past,
+through the same perception as the closed-loop run); ``placements`` counts the
+decisions whose recorded answer is a placement (P_DQA, P_SQA, P_BOX).
+"""
+from __future__ import annotations
+
+import math
+import random
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Callable, Sequence
+
+from .context import END, Span, context
+from .demonstrations import Action, Demonstration
+from .learning import learn
+from .model import TCGModel
+from .policy import predict
+from .replay import anchored_responses, replay_one
+
+MODELS = ("tcg", "point", "fsm")
+MODEL_OPTIONS = {"tcg": {}, "point": {"relations": "point"}, "fsm": {"features": ("L", "T")}}
+NOISE_LEVELS = (0.0, 0.05, 0.10, 0.20)
+PLACEMENTS = ("P_DQA", "P_SQA", "P_BOX")
+COLUMNS = ("task", "set", "model", "noise", "sessions", "reproduced", "rate", "not_ended",
+           "decisions", "decisions_correct", "placements", "placements_correct")
+
+
+@dataclass(frozen=True)
+class Config:
+    """Sizes and seeds of one run; `quick()` is the small version for CI."""
+
+    seed: int = 1
+    naming_demos: int = 165
+    naming_train: int = 123
+    packaging_demos: int = 40
+    packaging_train: int = 30
+    heldout: int = 40
+    noise_levels: tuple[float, ...] = NOISE_LEVELS
+    noise_repeats: int = 5   # each noisy validation session is run this many times, new noise each
+    variants: bool = True
+
+    @classmethod
+    def quick(cls, seed: int = 1) -> "Config":
+        return cls(seed=seed, naming_demos=60, naming_train=45, packaging_demos=40,
+                   packaging_train=30, heldout=10, noise_repeats=1)
+
+
+@dataclass
+class TaskData:
+    """One task (or protocol variant): its protocol settings, training set and evaluation sets."""
+
+    name: str
+    task: str
+    max_prompts: int
+    items: int
+    train: list[Demonstration]
+    sets: dict[str, list[Demonstration]]
+    noisy: bool   # whether the noise levels run on its validation set
+
+    @property
+    def longest(self) -> float:
+        """Length of the longest session of this protocol, in training or evaluation."""
+        demos = self.train + [d for s in self.sets.values() for d in s]
+        return max(d.end - d.start for d in demos)
+
+
+@dataclass
+class Row:
+    task: str
+    set: str
+    model: str
+    noise: float
+    sessions: int
+    reproduced: int
+    not_ended: int
+    decisions: int
+    decisions_correct: int
+    placements: int
+    placements_correct: int
+    train: int
+    max_prompts: int
+    items: int
+    repeats: int
+    failures: list[dict] = field(default_factory=list)
+
+    @property
+    def rate(self) -> float:
+        return self.reproduced / self.sessions if self.sessions else 0.0
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["rate"] = self.rate
+        return d
+
+
+# --- data ---------------------------------------------------------------------------------
+
+def build_tasks(config: Config = Config()) -> list[TaskData]:
+    """The demonstration sets of every row, generated from `config.seed`."""
+    from sim_humans import generate, generate_heldout
+    specs = [("object_naming", "object_naming", 4, 6, config.naming_demos, config.naming_train, True),
+             ("packaging", "packaging", 4, 6, config.packaging_demos, config.packaging_train, True)]
+    if config.variants:
+        specs += [("object_naming/3_prompts", "object_naming", 3, 6, config.naming_demos,
+                   config.naming_train, False),
+                  ("packaging/4_items", "packaging", 4, 4, config.packaging_demos,
+                   config.packaging_train, False)]
+    out = []
+    for i, (name, task, prompts, items, n, n_train, noisy) in enumerate(specs):
+        seed = config.seed * 1000 + 10 * i
+        demos = generate(task, n, seed, max_prompts=prompts, items=items)
+        train, validation = demos[:n_train], demos[n_train:]
+        sets = {"validation": validation}
+        if config.heldout and noisy:
+            sets["heldout"] = generate_heldout(task, config.heldout, seed + 1, train,
+                                               max_prompts=prompts, items=items)
+        out.append(TaskData(name, task, prompts, items, train, sets, noisy))
+    return out
+
+
+def learn_model(data: TaskData, model: str) -> TCGModel:
+    from sim_humans import TRANSITIONS
+    return learn(data.train, TRANSITIONS[data.task], **MODEL_OPTIONS[model])
+
+
+# --- perception ---------------------------------------------------------------------------
+
+class SessionNoise:
+    """The noise of one session: robot action k gets its own `NoisyPerception` seeded by
+    (key, k), so every model sees the same corruption of the same responses."""
+
+    def __init__(self, rate: float, key: str, labels: Sequence[str]):
+        self.rate, self.key, self.labels = rate, key, tuple(labels)
+
+    def corrupt(self, k: int, responses: Sequence[tuple[str, float, float]],
+                robot: tuple[str, float, float]) -> list[tuple[str, float, float]]:
+        from sim_humans import NoisyPerception
+        if self.rate == 0:
+            return list(responses)
+        noisy = NoisyPerception(self.rate, random.Random(f"{self.key}:{k}"), labels=self.labels)
+        obs = [Action(lab, s, e, True) for lab, s, e in responses]
+        out = noisy.apply(obs, [Action(robot[0], robot[1], robot[2])])
+        return [(a.label, a.start, a.end) for a in out]
+
+    def closed_loop(self) -> Callable:
+        """A `replay_one` perception callback: the k-th call is the k-th robot action."""
+        calls = [0]
+
+        def perceive(responses, robot_action):
+            k = calls[0]
+            calls[0] += 1
+            return self.corrupt(k, responses, robot_action)
+        return perceive
+
+    def recorded(self, model: TCGModel, demo: Demonstration) -> list[Span]:
+        """The recording's observations as this noise would have them perceived."""
+        robot = demo.robot_actions
+        per: dict[int, list[tuple[str, float, float]]] = {}
+        for k, label, s, e in anchored_responses(demo, model.tolerance):
+            t = robot[k].start
+            per.setdefault(k, []).append((label, t + s, t + e))
+        out = []
+        for k, a in enumerate(robot):
+            out += [Span(*r) for r in self.corrupt(k, per.get(k, []), (a.label, a.start, a.end))]
+        return out
+
+
+def decision_log(model: TCGModel, demo: Demonstration, observations: Sequence[Span] | None = None
+                 ) -> list[tuple[str, str | None]]:
+    """Teacher forcing: (recorded next action, predicted one) at each recorded decision.
+
+    Same steps as `tcg_bt.replay.decision_accuracy`, but per decision and with the
+    observations replaceable (the noisy ones); None when nothing could be inferred.
+    """
+    tol = model.tolerance
+    robot = [Span(a.label, a.start, a.end) for a in demo.robot_actions]
+    obs = list(observations) if observations is not None else \
+        [Span(a.label, a.start, a.end) for a in demo.transitions]
+    occurrence: dict[int, int] = {}
+    previous = "START"
+    out: list[tuple[str, str | None]] = []
+    for i, a in enumerate(robot):
+        target = robot[i + 1].label if i + 1 < len(robot) else END
+        node = model.nodes.get(a.label)
+        if node is None:   # an action the model never saw: no decision from here on is right
+            out += [(b.label, None) for b in robot[i + 1:]] + [(END, None)]
+            break
+        occurrence[node.group] = occurrence.get(node.group, 0) + 1
+        before = robot[i + 1].start - tol if i + 1 < len(robot) else math.inf
+        triggers = model.triggers.get(a.label, set())
+        ctx = context(a, occurrence[node.group], previous, obs, before, tol, model.relations,
+                      valid=triggers.__contains__)
+        d = predict(model, ctx)
+        out.append((target, None if d is None else d.label))
+        previous = f"{a.label}/{ctx['T']}"
+    return out
+
+
+# --- running ------------------------------------------------------------------------------
+
+def evaluate(model: TCGModel, demos: Sequence[Demonstration], noise: float = 0.0,
+             repeats: int = 1, key: str = "", labels: Sequence[str] = (), span: float | None = None
+             ) -> tuple[dict, list]:
+    """Counts for one row and the per-session `ReplayResult`s (noise-free when noise is 0).
+
+    Every session may run for twice `span` (default: the longest recording in `demos`)
+    before it counts as not ended.
+    """
+    counts = dict(sessions=0, reproduced=0, not_ended=0, decisions=0, decisions_correct=0,
+                  placements=0, placements_correct=0)
+    results = []
+    span = max((d.end - d.start for d in demos), default=0.0) if span is None else span
+    for rep in range(repeats if noise > 0 else 1):
+        for i, demo in enumerate(demos):
+            noisy = SessionNoise(noise, f"{key}:{noise}:{rep}:{i}", labels) if noise > 0 else None
+            # under noise a model may rightly run longer than the recording (a missed
+            # CORRECT leads to prompts and an ABORT): the horizon is the longest recording's
+            r = replay_one(model, demo, perception=noisy.closed_loop() if noisy else None,
+                           horizon=2 * max(span, demo.end - demo.start, 1.0))
+            if rep:
+                r.name = f"{r.name}#{rep}"
+            results.append(r)
+            log = decision_log(model, demo, noisy.recorded(model, demo) if noisy else None)
+            counts["sessions"] += 1
+            counts["reproduced"] += r.match
+            counts["not_ended"] += r.outcome != "success"
+            counts["decisions"] += len(log)
+            counts["decisions_correct"] += sum(t == p for t, p in log)
+            counts["placements"] += sum(t in PLACEMENTS for t, _ in log)
+            counts["placements_correct"] += sum(t in PLACEMENTS and t == p for t, p in log)
+    return counts, results
+
+
+def plan(config: Config, tasks: Sequence[TaskData]) -> list[tuple[TaskData, str, str, float]]:
+    """(task, set, model, noise) of every row, in table order."""
+    out = []
+    for data in tasks:
+        for set_name in data.sets:
+            levels = config.noise_levels if data.noisy and set_name == "validation" else (0.0,)
+            for model in MODELS:
+                for noise in levels:
+                    out.append((data, set_name, model, noise))
+    return out
+
+
+def run(config: Config = Config(), progress: Callable[[int, int, str], None] | None = None
+        ) -> list[Row]:
+    """Every row of the experiments table."""
+    from sim_humans import TRANSITIONS
+    tasks = build_tasks(config)
+    jobs = plan(config, tasks)
+    models: dict[tuple[str, str], TCGModel] = {}
+    rows = []
+    for n, (data, set_name, model_name, noise) in enumerate(jobs):
+        if progress:
+            progress(n, len(jobs), f"{data.name} {set_name} {model_name} noise {noise:.2f}")
+        model = models.get((data.name, model_name))
+        if model is None:
+            model = models[(data.name, model_name)] = learn_model(data, model_name)
+        repeats = config.noise_repeats if noise > 0 else 1
+        counts, results = evaluate(model, data.sets[set_name], noise, repeats,
+                                   key=f"{config.seed}:{data.name}:{set_name}",
+                                   labels=TRANSITIONS[data.task], span=data.longest)
+        rows.append(Row(task=data.name, set=set_name, model=model_name, noise=noise,
+                        train=len(data.train), max_prompts=data.max_prompts, items=data.items,
+                        repeats=repeats,
+                        failures=[{"name": r.name, "reason": r.reason} for r in results if not r.match],
+                        **counts))
+    if progress:
+        progress(len(jobs), len(jobs), "done")
+    return rows
+
+
+# --- output -------------------------------------------------------------------------------
+
+def _cell(row: Row, col: str) -> str:
+    if col == "rate":
+        return f"{100 * row.rate:.1f}%"
+    if col == "noise":
+        return f"{row.noise:.2f}"
+    if col in ("placements", "placements_correct") and row.placements == 0:
+        return "-"
+    return str(getattr(row, col))
+
+
+def format_table(rows: Sequence[Row]) -> str:
+    cells = [list(COLUMNS)] + [[_cell(r, c) for c in COLUMNS] for r in rows]
+    widths = [max(len(line[i]) for line in cells) for i in range(len(COLUMNS))]
+    left = {"task", "set", "model"}
+
+    def fmt(line):
+        return "  ".join(v.ljust(w) if c in left else v.rjust(w)
+                         for v, w, c in zip(line, widths, COLUMNS)).rstrip()
+    out = [fmt(cells[0]), fmt(["-" * w for w in widths])]
+    out += [fmt(line) for line in cells[1:]]
+    return "\n".join(out)
+
+
+def to_json(rows: Sequence[Row]) -> dict:
+    return {"rows": [r.to_dict() for r in rows]}
+
+
+def plot(rows: Sequence[Row], path) -> None:
+    """Success rate against noise, one panel per task, one curve per model (PNG)."""
+    try:
+        import matplotlib
+    except ImportError as exc:
+        from .errors import InputError
+        raise InputError("--plot needs matplotlib: pip install 'tcg-bt[plot]'", field="--plot") from exc
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    curves: dict[str, dict[str, list[tuple[float, float]]]] = {}
+    for r in rows:
+        if r.set == "validation":
+            curves.setdefault(r.task, {}).setdefault(r.model, []).append((r.noise, r.rate))
+    tasks = [t for t, by_model in curves.items() if any(len(v) > 1 for v in by_model.values())]
+    tasks = tasks or list(curves)
+    fig, axes = plt.subplots(1, max(len(tasks), 1), figsize=(5 * max(len(tasks), 1), 3.8),
+                             squeeze=False)
+    style = {"tcg": dict(marker="o", linestyle="-", linewidth=3.0, markersize=8),
+             "point": dict(marker="s", linestyle="--", linewidth=1.5, markersize=5),
+             "fsm": dict(marker="^", linestyle=":", linewidth=1.5, markersize=5)}
+    for ax, task in zip(axes[0], tasks):
+        for model in MODELS:   # tcg drawn widest, so a baseline on top of it leaves it visible
+            pts = sorted(curves[task].get(model, []))
+            if pts:
+                ax.plot([100 * x for x, _ in pts], [100 * y for _, y in pts], label=model,
+                        **style[model])
+        ax.set_title(f"{task} (validation)")
+        ax.set_xlabel("perception noise (%)")
+        ax.set_ylabel("sessions reproduced (%)")
+        ax.set_ylim(-5, 105)
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, format="png", dpi=100)
+    plt.close(fig)
+
+
+def terminal_progress(stream=None) -> Callable[[int, int, str], None]:
+    """A one-line counter on `stream` (stderr) that rewrites itself."""
+    stream = stream or sys.stderr
+    t0 = time.perf_counter()
+
+    def show(done: int, total: int, what: str) -> None:
+        end = "\n" if done == total else ""
+        line = f"\rexperiments: {done}/{total} rows  {time.perf_counter() - t0:5.1f} s  {what}"
+        stream.write(line.ljust(78) + end)
+        stream.flush()
+    return show
