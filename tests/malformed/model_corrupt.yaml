@@ -1,0 +1,2 @@
+format: tcg-bt/1
+nodes: {A: [

@@ -1,0 +1,2 @@
+format: tcg-bt/99
+nodes: {}

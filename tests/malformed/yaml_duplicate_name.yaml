@@ -1,0 +1,7 @@
+demonstrations:
+  - name: a
+    actions:
+      - [COMMAND, 0.0, 2.0]
+  - name: a
+    actions:
+      - [COMMAND, 0.0, 2.0]

@@ -1,0 +1,4 @@
+demonstrations:
+  - name: a
+    actions:
+      - {label: COMMAND, start: 1.0}

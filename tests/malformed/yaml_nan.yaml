@@ -1,0 +1,4 @@
+demonstrations:
+  - name: a
+    actions:
+      - [COMMAND, .nan, 2.0]

@@ -1,0 +1,2 @@
+format: tcg-bt-demos/7
+demonstrations: []
