@@ -148,3 +148,26 @@ def test_transition_unseen_in_training_is_discarded():
     assert sel.observe(Observation("LAUGH", 0.5, 0.9)) is False
     sel.action_ended("COMMAND", 2.5)
     assert sel.step(100.0).action == "PROMPT"
+
+
+def test_confidence_below_threshold_is_ignored(naming):
+    sel = PolicySelector(naming, min_confidence=0.6)
+    sel.start(0.0)
+    assert sel.observe(Observation("CORRECT", 1.0, 1.5, confidence=0.3)) is False
+    assert sel.counts["low_confidence"] == 1
+    sel.action_ended("COMMAND", 2.5)
+    assert sel.step(100.0).action == "PROMPT"          # the weak CORRECT was not heard
+    sel.action_ended("PROMPT", 103.0)
+    assert sel.observe(Observation("CORRECT", 103.5, 104.0, confidence=0.9)) is True
+    d = sel.step(200.0)
+    assert d.action == "REWARD"
+
+
+def test_offset_completes_the_onset(naming):
+    sel = PolicySelector(naming)
+    sel.start(0.0)
+    sel.observe(Observation("CORRECT", 2.0))
+    sel.observe(Observation("CORRECT", 2.0, 2.8))
+    assert len(sel.observations) == 1 and sel.observations[0].end == 2.8
+    sel.observe(Observation("CORRECT", 2.0, 2.8))       # a repeated report is a duplicate
+    assert sel.counts["duplicates"] == 1
