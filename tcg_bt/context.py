@@ -59,25 +59,26 @@ def latest_of(observations: Sequence[Span], before: float) -> Span | None:
     return best
 
 
-def context(node: Span, occurrence: int, previous: str, observations: Sequence[Span],
-            before: float, tol: float, relations: str = "allen",
-            valid: Callable[[str], bool] | None = None) -> dict[str, str]:
-    """The feature values of the decision after `node` (see the module docstring)."""
-    trig = trigger_of(node, observations, before, tol, valid)
-    last = latest_of(observations, before)
+def trigger_and_relation(node: Span, trig: Span | None, last: Span | None, tol: float,
+                         relations: str = "allen") -> tuple[str, str]:
+    """The `T` and `R` features from the trigger and the latest observation."""
     if last is None:
         rel = NONE
     else:
         rel = relation((last.start, last.end), (node.start, node.end), tol)
         if relations == "point":
             rel = POINT[rel]
-    return {
-        "L": node.label,
-        "T": trig.label if trig is not None else TIMEOUT,
-        "R": rel,
-        "K": str(occurrence),
-        "H": previous,
-    }
+    return (trig.label if trig is not None else TIMEOUT), rel
+
+
+def context(node: Span, occurrence: int, previous: str, observations: Sequence[Span],
+            before: float, tol: float, relations: str = "allen",
+            valid: Callable[[str], bool] | None = None) -> dict[str, str]:
+    """The feature values of the decision after `node` (see the module docstring)."""
+    trig = trigger_of(node, observations, before, tol, valid)
+    last = latest_of(observations, before)
+    t, r = trigger_and_relation(node, trig, last, tol, relations)
+    return {"L": node.label, "T": t, "R": r, "K": str(occurrence), "H": previous}
 
 
 def step_token(label: str, trigger: str) -> str:

@@ -110,7 +110,10 @@ def _finish(name: str, actions: list[Action], transitions: set[str], path: str,
 def parse_text(text: str, path: str, transitions: Iterable[str] = (), name: str | None = None
                ) -> Demonstration:
     """Parse one demonstration in the authors' `LABEL_k_s TIME` format."""
-    transitions = set(transitions)
+    transitions = transitions if isinstance(transitions, (set, frozenset)) else set(transitions)
+    fast = _parse_text_fast(text, path, transitions, name)
+    if fast is not None:
+        return fast
     starts: dict[tuple[str, int], tuple[float, int]] = {}
     ends: dict[tuple[str, int], tuple[float, int]] = {}
     isfinite = math.isfinite
@@ -153,7 +156,54 @@ def parse_text(text: str, path: str, transitions: Iterable[str] = (), name: str 
     for ident, (_, eline) in ends.items():
         if ident not in starts:
             raise InputError(f"end of {ident[0]}_{ident[1]} has no start", path, eline, "label")
-    return _finish(name or Path(path).stem, actions, transitions, path)
+    return _finish(name or _stem(path), actions, transitions, path)
+
+
+def _stem(path: str) -> str:
+    return os.path.splitext(os.path.basename(path))[0]
+
+
+def _parse_text_fast(text: str, path: str, transitions: set[str], name: str | None
+                     ) -> Demonstration | None:
+    """The common case of a well-formed file, without line bookkeeping; None on anything
+    unusual, so that the careful parser finds and reports the exact line."""
+    if "#" in text:
+        return None
+    tokens = text.split()
+    if not tokens or len(tokens) % 2:
+        return None
+    open_: dict[tuple[str, int], float] = {}
+    actions = []
+    ends: dict[tuple[str, int], float] = {}
+    try:
+        for key, value in zip(tokens[0::2], tokens[1::2]):
+            label, k, which = key.rsplit("_", 2)
+            t = float(value)
+            if t - t != 0.0 or not label or not k.isdigit():   # NaN or inf
+                return None
+            ident = (label, int(k))
+            if which == "s":
+                if ident in open_:
+                    return None
+                open_[ident] = t
+            elif which == "e":
+                if ident in ends:
+                    return None
+                ends[ident] = t
+            else:
+                return None
+    except ValueError:
+        return None
+    if open_.keys() != ends.keys():
+        return None
+    for ident, start in open_.items():
+        end = ends[ident]
+        if end < start:
+            return None
+        actions.append(Action(ident[0], start, end, ident[0] in transitions, ident[1]))
+    if not any(not a.transition for a in actions):
+        return None
+    return Demonstration(name=name or _stem(path), actions=actions, source=path)
 
 
 def format_text(demo: Demonstration) -> str:
@@ -279,19 +329,19 @@ def _walk(top: str) -> list[str]:
     return out
 
 
-def _files(paths: Iterable[str | os.PathLike]) -> list[Path]:
-    out: list[Path] = []
+def _files(paths: Iterable[str | os.PathLike]) -> list[str]:
+    out: list[str] = []
     for p in paths:
-        p = Path(p)
-        if p.is_dir():
-            found = [Path(f) for f in sorted(_walk(str(p)))]
+        p = os.fspath(p)
+        if os.path.isdir(p):
+            found = sorted(_walk(p))
             if not found:
                 raise InputError("folder holds no demonstration files", str(p))
             out.extend(found)
-        elif p.is_file():
+        elif os.path.isfile(p):
             out.append(p)
         else:
-            raise InputError("no such file or folder", str(p))
+            raise InputError("no such file or folder", p)
     return out
 
 
@@ -307,12 +357,12 @@ def read_demonstrations(paths: Iterable[str | os.PathLike], transitions: Iterabl
     demos: list[Demonstration] = []
     text_files = []
     for f in _files(paths):
-        if f.suffix in (".yaml", ".yml"):
-            ds, t = parse_yaml(_read(f), str(f), given)
+        if f.endswith((".yaml", ".yml")):
+            ds, t = parse_yaml(_read(f), f, given)
             trans |= t
             demos.extend(ds)
         else:
-            text_files.append(str(f))
+            text_files.append(f)
     # Text files learn their transitions from the command line and YAML files.
     demos.extend(_parse_many(text_files, trans))
     if not demos:

@@ -17,7 +17,8 @@ import math
 from collections import Counter, defaultdict
 from typing import Iterable, Sequence
 
-from .context import BACKOFF_ORDER, END, FEATURES, NONE, TIMEOUT, Span, context, step_token, trigger_of
+from .context import (BACKOFF_ORDER, END, FEATURES, TIMEOUT, latest_of, step_token,
+                      trigger_and_relation, trigger_of)
 from .demonstrations import Demonstration
 from .errors import InputError
 from .model import Edge, Group, Node, Table, TCGModel
@@ -46,12 +47,6 @@ class _UnionFind:
             self.parent[max(ra, rb)] = min(ra, rb)
 
 
-def _spans(demo: Demonstration) -> tuple[list[Span], list[Span]]:
-    robot = [Span(a.label, a.start, a.end) for a in demo.actions if not a.transition]
-    obs = [Span(a.label, a.start, a.end) for a in demo.actions if a.transition]
-    return robot, obs
-
-
 def learn(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance: float = 0.05,
           relations: str = "allen", features: Sequence[str] = FEATURES,
           fallback: str | None = "auto", sources: Sequence[str] = ()) -> TCGModel:
@@ -78,21 +73,28 @@ def learn(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance:
     triggered: Counter = Counter()
     longest_obs = 0.0
     uf = _UnionFind()
-    parsed = []
+    steps = []   # per demonstration: (label, T, R, H, next) of each decision, K comes later
     for d in demos:
-        robot, obs = _spans(d)
-        parsed.append((robot, obs))
+        robot = [a for a in d.actions if not a.transition]
+        obs = [a for a in d.actions if a.transition]
         starts[robot[0].label] += 1
         terminals[robot[-1].label] += 1
         for o in obs:
             longest_obs = max(longest_obs, o.end - o.start)
+        previous = "START"
+        demo_steps = []
+        last_i = len(robot) - 1
         for i, a in enumerate(robot):
             durations[a.label].append(a.end - a.start)
             uf.find(a.label)
-            if i + 1 == len(robot):
+            nxt = robot[i + 1] if i < last_i else None
+            before = nxt.start - tol if nxt is not None else math.inf
+            trig = trigger_of(a, obs, before, tol)
+            t, r = trigger_and_relation(a, trig, latest_of(obs, before), tol, relations)
+            demo_steps.append((a.label, t, r, previous, nxt.label if nxt is not None else END))
+            previous = step_token(a.label, t)
+            if nxt is None:
                 continue
-            nxt = robot[i + 1]
-            trig = trigger_of(a, obs, nxt.start - tol, tol)
             gaps[a.label].append(nxt.start - a.end)
             if trig is None:
                 edge_waits[(a.label, nxt.label, TIMEOUT)].append(nxt.start - a.end)
@@ -102,6 +104,7 @@ def learn(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance:
                 triggered[a.label] += 1
                 if nxt.start < trig.end - tol:
                     overlapped[a.label] += 1
+        steps.append(demo_steps)
     # Role groups: the destinations of one origin are alternatives at one decision.
     dests: dict[str, set[str]] = defaultdict(set)
     for (o, dst, _), _w in edge_waits.items():
@@ -128,17 +131,13 @@ def learn(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance:
 
     # --- 2. decision contexts -----------------------------------------------------------
     examples: list[Counter] = [Counter() for _ in roots]  # per group: (feature tuple, target) -> n
-    for robot, obs in parsed:
-        occurrence: Counter = Counter()
-        previous = "START"
-        for i, a in enumerate(robot):
-            g = group_index[a.label]
+    for demo_steps in steps:
+        occurrence = [0] * len(roots)
+        for label, t, r, h, target in demo_steps:
+            g = group_index[label]
             occurrence[g] += 1
-            before = robot[i + 1].start - tol if i + 1 < len(robot) else math.inf
-            ctx = context(a, occurrence[g], previous, obs, before, tol, relations)
-            target = robot[i + 1].label if i + 1 < len(robot) else END
-            examples[g][(tuple(ctx[f] for f in FEATURES), target)] += 1
-            previous = step_token(a.label, ctx["T"])
+            # in the order of FEATURES: L, T, R, K, H
+            examples[g][((label, t, r, str(occurrence[g]), h), target)] += 1
 
     # --- 3. context selection, ITR factoring, n-gram tables -------------------------------
     allowed = [f for f in FEATURES if f in features]
@@ -149,7 +148,7 @@ def learn(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance:
     elif fallback is not None and fallback not in nodes:
         raise InputError(f"fallback {fallback!r} is not an action of the demonstrations", field="fallback")
     summary = {"demonstrations": len(demos),
-               "longest": max(len(r) for r, _ in parsed),
+               "longest": max(len(st) for st in steps),
                "sources": sorted(set(sources) or {d.source for d in demos if d.source})[:20]}
     return TCGModel(nodes=nodes, edges=edges, groups=groups, transitions=transitions,
                     tolerance=tolerance, relations=relations, fallback=fallback,
