@@ -188,9 +188,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("tree", metavar="TREE",
                    help="object_naming, packaging, or a tree file (.py with build(), .xml)")
     s.add_argument("--model", help="model file (default for the shipped trees: the task's model)")
-    s.add_argument("--human", default="random",
-                   help='simulated human: random (default), none, or a script such as '
-                        '"incorrect, silent, correct@overlap" or inspections "5, 2.5, 0.4:12"')
+    s.add_argument("--human", default=None,
+                   help='simulated human: random (default; an XML tree keeps its own script=), none, '
+                        'or a script such as "incorrect, silent, correct@overlap" or inspections '
+                        '"5, 2.5, 0.4:12" (durations or delay:duration)')
     s.add_argument("--seed", type=int, default=0, help="seed of the random human (default 0)")
     s.add_argument("--hz", type=float, default=10.0, help="tick rate on the simulated clock (default 10)")
     s.add_argument("--max-time", type=float, default=600.0, help="simulated seconds before a run is cut")

@@ -205,13 +205,13 @@ class PolicySelector:
             if not isinstance(label, str) or not math.isfinite(start) \
                     or (end is not None and (math.isnan(end) or end < start - self.tol)):
                 raise ValueError
-        except (AttributeError, TypeError, ValueError):
+        except (AttributeError, TypeError, ValueError, OverflowError):
             return self._discard("malformed")
         if conf is not None:
             try:
                 if not float(conf) >= self.min_confidence:
                     return self._discard("low_confidence")
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 return self._discard("malformed")
         if label not in self.model.transitions:
             return self._discard("unknown")

@@ -1,0 +1,22 @@
+"""The object-naming intervention (NAO): the TCG chooses COMMAND, PROMPT, REWARD or ABORT."""
+from ..actions import NaoAction
+from ..humans import SimParticipant
+from ..selector import TCGSelector
+from ._common import session
+
+TASK = "object_naming"
+ACTIONS = ("COMMAND", "PROMPT", "REWARD", "ABORT")
+
+
+def robot(model, clock, executor=None, name="tcg", **options):
+    """The robot's tree: one NAO leaf per action under the TCG."""
+    actions = {a: NaoAction(a, clock=clock, executor=executor, model=model) for a in ACTIONS}
+    return TCGSelector(name, model, actions, clock, **options)
+
+
+def build(model, clock, human=None, seed=0, executor=None, **options):
+    tcg = robot(model, clock, executor, **options)
+    if human is None:
+        return tcg
+    return session("object_naming", SimParticipant("participant", human=human, clock=clock,
+                                                   seed=seed), tcg)
