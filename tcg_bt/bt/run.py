@@ -34,7 +34,6 @@ from .selector import ActionRecord, TCGSelector, status_line
 from .trees import NAMES
 from .xml_trees import load_xml
 
-TRAINING = {"object_naming": 123, "packaging": 30}   # demonstrations learned from when no model file
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -165,9 +164,12 @@ def default_model(task: str) -> TCGModel:
         path = folder / f"{task}.yaml"
         if path.exists():
             return load(path)
-    from sim_humans.operator import TRANSITIONS, generate
+    # an installed package without models/: learn them from the shipped training set
+    from sim_humans.operator import TRANSITIONS
+    from ..demonstrations import read_demonstrations
     from ..learning import learn
-    return learn(generate(task, TRAINING[task], seed=1), TRANSITIONS[task])
+    train = Path(__file__).resolve().parents[1] / "data" / task / "train"
+    return learn(*read_demonstrations([train], TRANSITIONS[task]))
 
 
 def human_for(task: str | None, spec: str | None) -> Any:
