@@ -97,14 +97,90 @@ def bench_decisions(log=print) -> dict[str, Any]:
     return {"decision_p50_us": round(p50, 2), "decision_p99_us": round(p99, 2), "decisions_timed": len(s)}
 
 
+def _shipped_model(task: str):
+    from .bt.run import default_model
+    return default_model(task)
+
+
 def bench_ticks(log=print, quick=False) -> dict[str, Any]:
-    from .bt.bench import tick_ratio
-    return tick_ratio(log=log, quick=quick)
+    """Per-tick cost of a TCGSelector with no decision due, against a plain py_trees
+    Selector over the same kind of leaves, measured alternately in the same run."""
+    import py_trees
+    from .bt import NaoAction, SimExecutor, TCGSelector
+    from .clock import SimClock
+    model = _shipped_model("object_naming")
+    ticks = 2_000 if quick else 20_000
+
+    def leaves(clock):
+        # the first action lasts for ever: its subtree is RUNNING, no decision comes due
+        ex = SimExecutor(1e9)
+        return {a: NaoAction(a, clock=clock, executor=ex, model=model) for a in model.actions}
+
+    def make_tcg():
+        clock = SimClock()
+        tcg = TCGSelector("tcg", model, leaves(clock), clock)
+        tcg.setup_with_descendants()
+        return tcg, clock
+
+    def make_plain():
+        clock = SimClock()
+        acts = leaves(clock)
+        start = model.start_node
+        order = [acts[start]] + [b for a, b in acts.items() if a != start]
+        sel = py_trees.composites.Selector("plain", memory=False, children=order)
+        sel.setup_with_descendants()
+        return sel, clock
+
+    def per_tick(tree, clock) -> float:
+        tree.tick_once()
+        t0 = time.perf_counter()
+        for _ in range(ticks):
+            clock.advance(0.01)
+            tree.tick_once()
+        return (time.perf_counter() - t0) / ticks
+
+    tcg_times, plain_times = [], []
+    for _ in range(5):
+        plain_times.append(per_tick(*make_plain()))
+        tcg_times.append(per_tick(*make_tcg()))
+    tcg_us, plain_us = statistics.median(tcg_times) * 1e6, statistics.median(plain_times) * 1e6
+    ratio = tcg_us / plain_us
+    log(f"  tick with no decision due: TCGSelector {tcg_us:.1f} us, plain Selector {plain_us:.1f} us"
+        f" -> {ratio:.2f}x")
+    return {"tick_ratio": round(ratio, 3), "tick_tcg_us": round(tcg_us, 2),
+            "tick_plain_us": round(plain_us, 2)}
 
 
 def bench_sessions(log=print, quick=False) -> dict[str, Any]:
-    from .bt.bench import sessions_per_second
-    return sessions_per_second(log=log, quick=quick)
+    """Whole tree plus simulated human on the simulated clock at 10 Hz, and the 42-session
+    evaluation through the tree and through the event-driven replay."""
+    from .bt.run import human_for, load_tree, replay_tree, run
+    from .clock import SimClock
+    from .replay import replay
+    model = _shipped_model("object_naming")
+    n = 20 if quick else 200
+
+    def sessions():
+        ended = 0
+        for seed in range(n):
+            clock = SimClock()
+            result = run(load_tree("object_naming", model, clock, human=human_for("object_naming", "random"),
+                                   seed=seed), clock,
+                         hz=10.0)
+            ended += result.status != "cut"
+        return ended
+    secs, ended = _median_time(sessions, 1 if quick else 3)
+    assert ended == n, f"{n - ended} simulated sessions did not end"
+    data = Path(__file__).parent / "data" / "object_naming" / "validation"
+    demos, _ = read_demonstrations([data], model.transitions)
+    tree_s, tree_ok = _median_time(lambda: sum(replay_tree(model, d, hz=10.0).match for d in demos), 3)
+    replay_s, rep = _median_time(lambda: replay(model, demos), 3)
+    assert rep.reproduced == len(demos)
+    log(f"  {n} random object-naming sessions through the tree at 10 Hz: {n / secs:.0f} sessions/s")
+    log(f"  evaluation of {len(demos)} validation sessions: through the tree {tree_s:.3f} s "
+        f"({tree_ok} reproduced), event-driven replay {replay_s:.3f} s")
+    return {"sessions_per_s": round(n / secs, 1), "eval42_tree_s": round(tree_s, 3),
+            "eval42_replay_s": round(replay_s, 4)}
 
 
 def bench_ros(log=print, quick=False) -> dict[str, Any]:
@@ -146,6 +222,8 @@ def format_table(r: dict[str, Any]) -> str:
                                             f"{fmt(r.get('decision_p99_us'), ' us')}", "target: p99 < 50 us"),
              ("TCGSelector tick / plain Selector", fmt(r.get("tick_ratio"), "x"), "target: <= 1.2x"),
              ("simulated sessions per second", fmt(r.get("sessions_per_s")), "target: >= 50"),
+             ("evaluation of 42 sessions (tree / replay)", f"{fmt(r.get('eval42_tree_s'))} / "
+                                                          f"{fmt(r.get('eval42_replay_s'), ' s')}", "target: < 1 s"),
              ("ROS deadline -> action message", fmt(r.get("ros_latency_ms"), " ms"), "target: < 5 ms median")]
     w = max(len(a) for a, _, _ in rows)
     v = max(len(str(b)) for _, b, _ in rows)

@@ -117,6 +117,8 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
         self.observations_key, self.action_key = observations_key, action_key
         self.bb = self.attach_blackboard_client(name=f"{name}/tcg")
         self.bb.register_key(observations_key, access=Access.WRITE)
+        self._observations_abs = py_trees.blackboard.Blackboard.absolute_name(
+            self.bb.namespace, observations_key)
         self.bb.register_key(action_key, access=Access.WRITE)
         self.guards: dict[str, Any] = {}
         self.session = 0
@@ -165,10 +167,10 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
             if not self.begun:
                 self.begin_action(self.selected)
             yield from child.tick()
-            if child.status in (Status.SUCCESS, Status.FAILURE):
-                self.end_action(self.selected, child.status)
-                self._decide(t)
-        self.feedback_message = self._feedback(t)
+            if child.status not in (Status.SUCCESS, Status.FAILURE):
+                break      # still running: ticked once this tick
+            self.end_action(self.selected, child.status)
+            self._decide(t)
         if self.result is not None:
             self.stop(self.result)
         else:
@@ -241,15 +243,30 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
                 self.current_child.stop(Status.INVALID)
             self.current_child = child
 
+    @property
+    def feedback_message(self) -> str:
+        """Computed when displayed, not on every tick: ticks stay as cheap as a plain Selector's."""
+        if getattr(self, "policy_selector", None) is None or self.selected is None \
+                and self.result is None:
+            return ""
+        return self._feedback(self.clock.now())
+
+    @feedback_message.setter
+    def feedback_message(self, _value: str) -> None:
+        pass   # py_trees resets it; the property above is the source of truth
+
     def _take_observations(self) -> None:
+        # The hot path reads the blackboard's storage directly (a dict look-up); the client
+        # registered the key, and writes still go through it.
+        items = py_trees.blackboard.Blackboard.storage.get(self._observations_abs, None)
+        if not self._queue and type(items) is list and not items:
+            return
         batch, self._queue = self._queue, []
-        try:
-            items = self.bb.get(self.observations_key) if self.bb.exists(self.observations_key) else []
-        except Exception:          # a broken value must not stop the tree
-            items = None
         if isinstance(items, list):
             batch += items
             items.clear()
+        elif items is None and not py_trees.blackboard.Blackboard.exists(self._observations_abs):
+            self.bb.set(self.observations_key, [])
         else:
             self.extra_counts["garbage"] += 1
             self.bb.set(self.observations_key, [])
