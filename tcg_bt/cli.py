@@ -103,6 +103,9 @@ def _cmd_experiments(args) -> int:
         except ImportError:
             raise InputError("--plot needs matplotlib: pip install 'tcg-bt[plot]'", field="--plot")
     config = Config.quick(args.seed) if args.quick else Config(seed=args.seed)
+    if args.tree:
+        import dataclasses
+        config = dataclasses.replace(config, tree=True)
     show = not args.no_progress and sys.stderr.isatty()
     t0 = time.perf_counter()
     rows = run(config, progress=terminal_progress() if show else None)
@@ -178,6 +181,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quick", action="store_true", help="fewer sessions (for CI)")
     s.add_argument("--seed", type=int, default=1, help="seed of every demonstration set (default 1)")
     s.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
+    s.add_argument("--tree", action="store_true",
+                   help="run the noise-free sessions closed-loop through the behaviour tree (100 Hz)")
     s.set_defaults(func=_cmd_experiments)
     s = sub.add_parser("bench", help="benchmarks: learning, decisions, ticks, sessions, ROS loop")
     s.add_argument("--json", action="store_true", help="one flat JSON object on stdout")

@@ -57,6 +57,8 @@ class Config:
     noise_levels: tuple[float, ...] = NOISE_LEVELS
     noise_repeats: int = 5   # each noisy validation session is run this many times, new noise each
     variants: bool = True
+    tree: bool = False       # noise-free sessions closed-loop through the behaviour tree
+    tree_hz: float = 100.0   # its tick rate on the simulated clock
 
     @classmethod
     def quick(cls, seed: int = 1) -> "Config":
@@ -218,8 +220,8 @@ def decision_log(model: TCGModel, demo: Demonstration, observations: Sequence[Sp
 # --- running ------------------------------------------------------------------------------
 
 def evaluate(model: TCGModel, demos: Sequence[Demonstration], noise: float = 0.0,
-             repeats: int = 1, key: str = "", labels: Sequence[str] = (), span: float | None = None
-             ) -> tuple[dict, list]:
+             repeats: int = 1, key: str = "", labels: Sequence[str] = (), span: float | None = None,
+             tree_hz: float | None = None) -> tuple[dict, list]:
     """Counts for one row and the per-session `ReplayResult`s (noise-free when noise is 0).
 
     Every session may run for twice `span` (default: the longest recording in `demos`)
@@ -234,8 +236,12 @@ def evaluate(model: TCGModel, demos: Sequence[Demonstration], noise: float = 0.0
             noisy = SessionNoise(noise, f"{key}:{noise}:{rep}:{i}", labels) if noise > 0 else None
             # under noise a model may rightly run longer than the recording (a missed
             # CORRECT leads to prompts and an ABORT): the horizon is the longest recording's
-            r = replay_one(model, demo, perception=noisy.closed_loop() if noisy else None,
-                           horizon=2 * max(span, demo.end - demo.start, 1.0))
+            if tree_hz and noisy is None:      # through a TCGSelector tree ticked at tree_hz
+                from .bt.run import replay_tree
+                r = replay_tree(model, demo, hz=tree_hz)
+            else:
+                r = replay_one(model, demo, perception=noisy.closed_loop() if noisy else None,
+                               horizon=2 * max(span, demo.end - demo.start, 1.0))
             if rep:
                 r.name = f"{r.name}#{rep}"
             results.append(r)
@@ -279,7 +285,8 @@ def run(config: Config = Config(), progress: Callable[[int, int, str], None] | N
         repeats = config.noise_repeats if noise > 0 else 1
         counts, results = evaluate(model, data.sets[set_name], noise, repeats,
                                    key=f"{config.seed}:{data.name}:{set_name}",
-                                   labels=TRANSITIONS[data.task], span=data.longest)
+                                   labels=TRANSITIONS[data.task], span=data.longest,
+                                   tree_hz=config.tree_hz if config.tree else None)
         rows.append(Row(task=data.name, set=set_name, model=model_name, noise=noise,
                         train=len(data.train), max_prompts=data.max_prompts, items=data.items,
                         repeats=repeats,

@@ -260,6 +260,7 @@ def test_interrupting_the_selector_stops_the_running_action(naming_model):
     executor.cancel = lambda now: cancelled.append(now)
     tcg = object_naming.robot(naming_model, clock, executor=executor)
     tcg.tick_once()
+    first = tcg.session
     clock.set(1.0)
     tcg.tick_once()
     tcg.stop(Status.INVALID)
@@ -268,7 +269,7 @@ def test_interrupting_the_selector_stops_the_running_action(naming_model):
     assert py_trees.blackboard.Blackboard.get(ACTION) is None
     clock.set(1.1)
     tcg.tick_once()            # ticking again starts a new session
-    assert tcg.session == 2 and tcg.selected == "COMMAND" and tcg.status == Status.RUNNING
+    assert tcg.session > first and tcg.selected == "COMMAND" and tcg.status == Status.RUNNING
 
 
 def test_feedback_and_status_line(naming_model):

@@ -211,3 +211,15 @@ def test_quick_is_smaller():
     full = {(r.task, r.set, r.model, r.noise): r.sessions for r in run(Config())}
     assert quick.keys() == full.keys()
     assert sum(quick.values()) < sum(full.values())
+
+
+def test_through_the_tree_gives_the_same_results_as_the_selector_alone():
+    import dataclasses
+    from tcg_bt.experiments import Config, run
+    quick = Config.quick()
+    alone = {(r.task, r.set, r.model): r for r in run(dataclasses.replace(quick, noise_levels=(0.0,)))}
+    tree = {(r.task, r.set, r.model): r for r in run(dataclasses.replace(quick, noise_levels=(0.0,),
+                                                                         tree=True))}
+    assert alone.keys() == tree.keys()
+    for key, row in alone.items():
+        assert (tree[key].reproduced, tree[key].sessions) == (row.reproduced, row.sessions), key

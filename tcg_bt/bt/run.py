@@ -93,11 +93,14 @@ def run(root: py_trees.behaviour.Behaviour, clock: SimClock, hz: float = 10.0,
             if snapshot != previous:
                 on_change(root)
             previous = snapshot
-        if root.status != Status.RUNNING or clock.now() - t0 >= max_time:
+        if root.status != Status.RUNNING:
+            break
+        if clock.now() - t0 >= max_time:
+            root.stop(Status.INVALID)    # cut: stop the tree cleanly, nothing left running
             break
         clock.set(t0 + ticks / hz)
     responses = [r for n in root.iterate() if isinstance(n, SimHuman) for r in n.responses]
-    return RunResult(root.status.value if root.status != Status.RUNNING else "cut",
+    return RunResult(root.status.value if root.status not in (Status.RUNNING, Status.INVALID) else "cut",
                      selector.outcome, list(selector.history),
                      list(selector.policy_selector.decisions),
                      sorted(responses, key=lambda r: (r.start, r.end)), selector.counts, ticks,

@@ -26,6 +26,7 @@ No annotations import from ``__future__`` here: py_trees' XML parser converts
 attribute strings using the constructors' runtime type hints.
 """
 import dataclasses
+import itertools
 from dataclasses import dataclass
 from typing import Any
 
@@ -37,6 +38,7 @@ from ..model import TCGModel
 from ..observation import Observation
 from ..policy import Decision, PolicySelector
 
+_SESSIONS = itertools.count(1)
 OBSERVATIONS = "/tcg/observations"
 ACTION = "/tcg/action"
 ON_FAILURE = ("fail", "continue")
@@ -145,7 +147,8 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
         if self.external and not self.guards:
             self._bind_guards()
         self._reset()
-        self.session += 1
+        self.session = next(_SESSIONS)     # unique across selectors: watchers never mix sessions up
+        self.bb.set(self.action_key, None)
         if not self.bb.exists(self.observations_key):
             self.bb.set(self.observations_key, [])
         d = self.policy_selector.start(self.clock.now())
