@@ -135,6 +135,29 @@ def _cmd_run(args) -> int:
     return run_command(args)
 
 
+def _cmd_ros(args) -> int:
+    from .ros.node import overrides_of, run
+    return run(overrides_of(args), ["--ros-args", *args.ros_args] if args.ros_args else [])
+
+
+def _cmd_soak(args) -> int:
+    from .soak import run_soak
+    if args.n < 1:
+        raise InputError(f"--n must be at least 1, got {args.n}", field="--n")
+    r = run_soak(args.n, seed=args.seed, trace=args.trace,
+                 log=lambda line: print(line, file=sys.stderr))
+    if args.json:
+        print(json.dumps(r.to_dict()))
+    else:
+        print(f"{r.sessions} sessions in {r.seconds:.1f} s ({r.sessions / r.seconds:.0f}/s): "
+              f"{r.exceptions} exceptions, {r.not_ended} not ended, outcomes {r.outcomes}, "
+              f"memory {r.memory_kib[0]:.0f} -> {r.memory_kib[-1]:.0f} KiB "
+              f"({r.memory_growth_kib:+.0f} KiB after warm-up)")
+        if r.first_error:
+            print(f"first error: {r.first_error}")
+    return 1 if r.exceptions or r.not_ended else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="tcg-bt", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -184,6 +207,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--tree", action="store_true",
                    help="run the noise-free sessions closed-loop through the behaviour tree (100 Hz)")
     s.set_defaults(func=_cmd_experiments)
+    s = sub.add_parser("soak", help="many random simulated sessions: exceptions, hangs, memory")
+    s.add_argument("--n", type=int, default=10_000)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--trace", action="store_true", help="measure the Python heap with tracemalloc")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=_cmd_soak)
+
     s = sub.add_parser("bench", help="benchmarks: learning, decisions, ticks, sessions, ROS loop")
     s.add_argument("--json", action="store_true", help="one flat JSON object on stdout")
     s.add_argument("--quick", action="store_true", help="small sizes, for CI")
@@ -204,6 +234,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", action="store_true", help="print only the robot actions at the end")
     s.add_argument("--json", action="store_true", help="print the run as JSON (no trees)")
     s.set_defaults(func=_cmd_run)
+
+    from .ros.node import PARAMETERS, add_arguments
+    s = sub.add_parser("ros", help="run a learned TCG tree as a ROS 2 node (rclpy)",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog="parameters (--ros-args -p NAME:=VALUE):\n" + "\n".join(
+                           f"  {k:<16} {v[1]} (default {v[0]!r})" for k, v in PARAMETERS.items()))
+    add_arguments(s)
+    s.add_argument("--ros-args", dest="ros_args", nargs=argparse.REMAINDER, default=None,
+                   help="ROS arguments: -p NAME:=VALUE, -r __ns:=/robot, --params-file F ...")
+    s.set_defaults(func=_cmd_ros)
     return p
 
 

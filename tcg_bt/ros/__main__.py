@@ -1,0 +1,7 @@
+"""`python -m tcg_bt.ros --model MODEL [--tree TREE] [--ros-args ...]`: see `tcg_bt.ros.node`."""
+import sys
+
+from .node import main
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,150 @@
+"""Robot actions over two topics, and the ROS clock: what a NAO or Sawyer driver bridges.
+
+`TopicExecutor` is the `tcg_bt.bt.Executor` of the robot-action leaves for a robot
+behind ROS topics:
+
+- to start an action it publishes the label on the command topic (`std_msgs/String`);
+- the driver publishes the same label on the done topic when the action has
+  finished (``!LABEL`` when it failed);
+- when the driver says nothing for `timeout_for(label)` seconds the action counts
+  as finished (a warning is logged), so a driver that only listens still works;
+- when the tree stops an action early (a preempted subtree, shutdown) it publishes
+  an empty string on the command topic: "stop what you are doing".
+
+With ``command_format="json"`` the command is the whole `tcg_bt.bt.Command`
+(action, robot, phrase, gesture, motion, duration, index) as JSON instead of the
+bare label, for a driver that wants the phrase or the motion name.
+
+A done report for an action that is not running (late, or for a stopped action)
+is logged and ignored.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+from typing import Any, Callable
+
+from py_trees.common import Status
+
+
+class RosClock:
+    """`now()` in seconds of the node's ROS clock (simulated time with `use_sim_time`)."""
+
+    def __init__(self, node) -> None:
+        self._clock = node.get_clock()
+
+    def now(self) -> float:
+        return self._clock.now().nanoseconds / 1e9
+
+
+class TopicExecutor:
+    """A `tcg_bt.bt.Executor` for a driver behind a command and a done topic (see the module doc).
+
+    `timeout_for(command)` gives the seconds after which an action with no done
+    report counts as finished. `command_format` "label" sends the label,
+    "json" the whole `tcg_bt.bt.Command` (phrase, gesture, motion, duration...)
+    as a JSON object. `on_done` (if given) is called after each accepted done
+    report, so the node can tick at once and the action's end is stamped when
+    it happened. `ended_at` is when the last action finished.
+    """
+
+    def __init__(self, node, command_topic: str, done_topic: str,
+                 timeout_for: Callable[[Any], float], clock=None,
+                 on_done: Callable[[], None] | None = None, command_format: str = "label",
+                 qos_depth: int = 10) -> None:
+        from std_msgs.msg import String
+        if command_format not in ("label", "json"):
+            raise ValueError(f"command_format must be label or json, got {command_format!r}")
+        self._String = String
+        self.node = node
+        self.clock = clock or RosClock(node)
+        self.timeout_for = timeout_for
+        self.on_done = on_done
+        self.command_format = command_format
+        self.publisher = node.create_publisher(String, command_topic, qos_depth)
+        self.subscription = node.create_subscription(String, done_topic, self._on_done, qos_depth)
+        self.label: str | None = None
+        self.deadline: float | None = None
+        self.started_at: float | None = None
+        self.ended_at: float | None = None
+        self.result: Status | None = None
+        self.counts = {"started": 0, "done": 0, "failed": 0, "timeouts": 0, "cancelled": 0,
+                       "ignored": 0}
+
+    @property
+    def driver_connected(self) -> bool:
+        """Whether anything subscribes to the command topic."""
+        return self.publisher.get_subscription_count() > 0
+
+    @property
+    def pending(self) -> float | None:
+        """When the running action times out, if no done report comes first."""
+        return self.deadline if self.label is not None and self.result is None else None
+
+    # --- the executor protocol ---------------------------------------------------------------
+    def start(self, command, now: float) -> None:
+        self.label, self.started_at, self.ended_at, self.result = command.action, now, None, None
+        self.deadline = now + self.timeout_for(command)
+        self.counts["started"] += 1
+        data = command.action if self.command_format == "label" else \
+            json.dumps(dataclasses.asdict(command), sort_keys=True)
+        self.publisher.publish(self._String(data=data))
+
+    def poll(self, now: float) -> Status:
+        if self.label is None:
+            return Status.FAILURE
+        if self.result is None and now >= self.deadline:
+            self.counts["timeouts"] += 1
+            self.node.get_logger().warning(
+                f"no done report for {self.label} on {self.subscription.topic_name} within "
+                f"{self.deadline - self.started_at:.2f} s: taking it as finished")
+            self.result, self.ended_at = Status.SUCCESS, now
+        return self.result or Status.RUNNING
+
+    def cancel(self, now: float) -> None:
+        """Stop the running action early: publishes "" on the command topic."""
+        if self.label is not None and self.result is None:
+            self.counts["cancelled"] += 1
+            self.publisher.publish(self._String(data=""))
+        self.label = self.deadline = None
+
+    # --- the driver's reports ----------------------------------------------------------------
+    def _on_done(self, msg) -> None:
+        data = msg.data.strip()
+        failed = data.startswith("!")
+        label = data[1:].strip() if failed else data
+        if self.label is None or label != self.label or self.result is not None:
+            self.counts["ignored"] += 1
+            running = self.label if self.label is not None and self.result is None else None
+            self.node.get_logger().warning(
+                f"ignored done report {data[:60]!r}: "
+                + (f"{running} is running" if running else "no action is running"))
+            return
+        self.ended_at = max(self.clock.now(), self.started_at)
+        self.result = Status.FAILURE if failed else Status.SUCCESS
+        self.counts["failed" if failed else "done"] += 1
+        if self.on_done is not None:
+            self.on_done()
+
+
+class SimExecutor:
+    """A simulated robot (`tcg_bt.bt.Executor`): an action takes the command's duration
+    (the model's mean) times `time_scale` on the clock; `pending` says when it ends."""
+
+    def __init__(self, time_scale: float = 1.0) -> None:
+        self.time_scale = time_scale
+        self.pending: float | None = None
+
+    def start(self, command, now: float) -> None:
+        self.pending = now + max(0.0, command.duration) * self.time_scale
+
+    def poll(self, now: float) -> Status:
+        if self.pending is None:
+            return Status.FAILURE
+        if now + 1e-9 >= self.pending:
+            self.pending = None
+            return Status.SUCCESS
+        return Status.RUNNING
+
+    def cancel(self, now: float) -> None:
+        self.pending = None

@@ -1,0 +1,55 @@
+"""The tree the node ticks, built in one place from `tcg_bt.bt`.
+
+`tree` is ``tcg`` (any model: a `TCGSelector` over one `RobotAction` leaf per
+model action), a shipped task tree (``object_naming``: NAO leaves,
+``packaging``: Sawyer leaves; the robot's tree, without a simulated human), or
+a ``.py`` / ``.xml`` tree file as `tcg-bt run` takes them. Every robot-action
+leaf gets the node's executor.
+"""
+from __future__ import annotations
+
+from ..errors import InputError
+from ..policy import PolicySelector
+
+GENERIC = "tcg"
+
+
+def tree_names() -> list[str]:
+    from ..bt.trees import NAMES
+    return [GENERIC, *NAMES]
+
+
+def build_tree(tree: str, model, clock, executor, fallback: str | None = "auto",
+               tolerance: float | None = None):
+    """(root, selector): the root to tick and the tree's TCGSelector."""
+    from ..bt.run import find_selector, generic_tree, load_tree
+    try:
+        if tree == GENERIC:
+            root = generic_tree(model, clock, executor=executor)
+        else:
+            root = load_tree(tree, model, clock, executor=executor)
+    except InputError as exc:
+        raise InputError(f"{exc.reason} (trees: {', '.join(tree_names())} or a .py/.xml file)",
+                         exc.path, exc.line, "tree") from None
+    except (ValueError, KeyError, TypeError) as exc:   # the parser's and the selector's checks
+        raise InputError(str(exc), field="tree") from None
+    selector = find_selector(root)
+    # TCGSelector takes no tolerance and load_tree no selector options: the policy is
+    # rebuilt with them before the first tick (it only holds per-session state).
+    old = policy_of(selector)
+    if fallback != "auto" or tolerance is not None:
+        try:
+            new = PolicySelector(model, fallback=fallback, max_wait=old.max_wait,
+                                 min_confidence=old.min_confidence, tolerance=tolerance)
+        except ValueError as exc:
+            raise InputError(str(exc), field="fallback") from None
+        setattr(selector, _POLICY, new)
+    return root, selector
+
+
+_POLICY = "policy_selector"
+
+
+def policy_of(selector) -> PolicySelector:
+    """The selector's `PolicySelector` (decisions, deadline)."""
+    return getattr(selector, _POLICY)
