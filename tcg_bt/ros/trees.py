@@ -34,16 +34,14 @@ def build_tree(tree: str, model, clock, executor, fallback: str | None = "auto",
     except (ValueError, KeyError, TypeError) as exc:   # the parser's and the selector's checks
         raise InputError(str(exc), field="tree") from None
     selector = find_selector(root)
-    # TCGSelector takes no tolerance and load_tree no selector options: the policy is
-    # rebuilt with them before the first tick (it only holds per-session state).
-    old = policy_of(selector)
-    if fallback != "auto" or tolerance is not None:
+    options = {} if fallback == "auto" else {"fallback": fallback}
+    if tolerance is not None:
+        options["tolerance"] = tolerance
+    if options:
         try:
-            new = PolicySelector(model, fallback=fallback, max_wait=old.max_wait,
-                                 min_confidence=old.min_confidence, tolerance=tolerance)
+            selector.configure(**options)
         except ValueError as exc:
             raise InputError(str(exc), field="fallback") from None
-        setattr(selector, _POLICY, new)
     return root, selector
 
 
