@@ -6,7 +6,7 @@ learned, decisions taken, sessions ending), never how fast it was.
 from __future__ import annotations
 
 import gc
-import json
+
 import os
 import platform
 import statistics
@@ -69,7 +69,7 @@ def bench_learning(sizes=SIZES, log=print) -> dict[str, Any]:
 
 def bench_decisions(log=print) -> dict[str, Any]:
     """Latency of `PolicySelector.step` when it decides, over a replay of the validation set."""
-    from .model import load
+
     from .policy import PolicySelector
     from .replay import replay_one
     from .demonstrations import read_demonstrations as read

@@ -22,19 +22,18 @@ decisions whose recorded answer is a placement (P_DQA, P_SQA, P_BOX).
 """
 from __future__ import annotations
 
-import math
 import random
 import sys
 import time
 from dataclasses import asdict, dataclass, field
 from typing import Callable, Sequence
 
-from .context import END, Span, context
+from .context import Span
 from .demonstrations import Action, Demonstration
 from .learning import learn
 from .model import TCGModel
-from .policy import predict
-from .replay import anchored_responses, replay_one
+
+from .replay import anchored_responses, decision_log, replay_one
 
 MODELS = ("tcg", "point", "fsm")
 MODEL_OPTIONS = {"tcg": {}, "point": {"relations": "point"}, "fsm": {"features": ("L", "T")}}
@@ -184,37 +183,6 @@ class SessionNoise:
         for k, a in enumerate(robot):
             out += [Span(*r) for r in self.corrupt(k, per.get(k, []), (a.label, a.start, a.end))]
         return out
-
-
-def decision_log(model: TCGModel, demo: Demonstration, observations: Sequence[Span] | None = None
-                 ) -> list[tuple[str, str | None]]:
-    """Teacher forcing: (recorded next action, predicted one) at each recorded decision.
-
-    Same steps as `tcg_bt.replay.decision_accuracy`, but per decision and with the
-    observations replaceable (the noisy ones); None when nothing could be inferred.
-    """
-    tol = model.tolerance
-    robot = [Span(a.label, a.start, a.end) for a in demo.robot_actions]
-    obs = list(observations) if observations is not None else \
-        [Span(a.label, a.start, a.end) for a in demo.transitions]
-    occurrence: dict[int, int] = {}
-    previous = "START"
-    out: list[tuple[str, str | None]] = []
-    for i, a in enumerate(robot):
-        target = robot[i + 1].label if i + 1 < len(robot) else END
-        node = model.nodes.get(a.label)
-        if node is None:   # an action the model never saw: no decision from here on is right
-            out += [(b.label, None) for b in robot[i + 1:]] + [(END, None)]
-            break
-        occurrence[node.group] = occurrence.get(node.group, 0) + 1
-        before = robot[i + 1].start - tol if i + 1 < len(robot) else math.inf
-        triggers = model.triggers.get(a.label, set())
-        ctx = context(a, occurrence[node.group], previous, obs, before, tol, model.relations,
-                      valid=triggers.__contains__)
-        d = predict(model, ctx)
-        out.append((target, None if d is None else d.label))
-        previous = f"{a.label}/{ctx['T']}"
-    return out
 
 
 # --- running ------------------------------------------------------------------------------

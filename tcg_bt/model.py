@@ -212,7 +212,7 @@ def dumps(model: TCGModel) -> str:
 
 def _need(d: dict, key: str, kind, where: str):
     if key not in d:
-        raise ModelError(f"missing field", field=f"{where}{key}")
+        raise ModelError("missing field", field=f"{where}{key}")
     v = d[key]
     if kind is float and isinstance(v, int) and not isinstance(v, bool):
         v = float(v)

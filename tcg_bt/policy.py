@@ -12,10 +12,9 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from .context import END, TIMEOUT, Span, context, step_token
+from .context import END, Span, context, step_token
 from .intervals import nearest
 from .model import TCGModel
-from .observation import Observation
 
 HISTORY = 64   # observations kept: contexts only need the latest few
 

@@ -75,28 +75,51 @@ def anchored_responses(demo: Demonstration, tol: float) -> list[tuple[int, str, 
     return out
 
 
-def decision_accuracy(model: TCGModel, demo: Demonstration) -> tuple[int, int]:
-    """Teacher forcing: at each recorded decision, does the model pick the recorded next action?"""
+def decision_log(model: TCGModel, demo: Demonstration, observations: Sequence[Span] | None = None
+                 ) -> list[tuple[str, str | None]]:
+    """Teacher forcing: (recorded next action, predicted one) at each recorded decision.
+
+    The observations can be replaced (the noisy ones of the experiments); the
+    prediction is None when nothing could be inferred.
+    """
     tol = model.tolerance
     robot = [Span(a.label, a.start, a.end) for a in demo.robot_actions]
-    obs = [Span(a.label, a.start, a.end) for a in demo.transitions]
+    obs = list(observations) if observations is not None else \
+        [Span(a.label, a.start, a.end) for a in demo.transitions]
     occurrence: dict[int, int] = {}
     previous = "START"
-    correct = 0
+    out: list[tuple[str, str | None]] = []
     for i, a in enumerate(robot):
+        target = robot[i + 1].label if i + 1 < len(robot) else END
         node = model.nodes.get(a.label)
-        if node is None:
-            return len(robot), correct
+        if node is None:   # an action the model never saw: no decision from here on is right
+            out += [(b.label, None) for b in robot[i + 1:]] + [(END, None)]
+            break
         occurrence[node.group] = occurrence.get(node.group, 0) + 1
         before = robot[i + 1].start - tol if i + 1 < len(robot) else math.inf
         triggers = model.triggers.get(a.label, set())
         ctx = context(a, occurrence[node.group], previous, obs, before, tol, model.relations,
                       valid=triggers.__contains__)
         d = predict(model, ctx)
-        target = robot[i + 1].label if i + 1 < len(robot) else END
-        correct += d is not None and d.label == target
+        out.append((target, None if d is None else d.label))
         previous = f"{a.label}/{ctx['T']}"
-    return len(robot), correct
+    return out
+
+
+def decision_accuracy(model: TCGModel, demo: Demonstration) -> tuple[int, int]:
+    """(decisions, correct ones) of `decision_log`."""
+    log = decision_log(model, demo)
+    return len(log), sum(target == predicted for target, predicted in log)
+
+
+def mismatch_reason(recorded: Sequence[str], produced: Sequence[str], outcome: str) -> str:
+    """Why a replayed session does not count: where the sequences part, or how it ended."""
+    if list(produced) != list(recorded):
+        k = next((i for i, (a, b) in enumerate(zip(produced, recorded)) if a != b),
+                 min(len(produced), len(recorded)))
+        return (f"differs at action {k}: recorded {recorded[k] if k < len(recorded) else 'END'}, "
+                f"produced {produced[k] if k < len(produced) else 'END'}")
+    return f"session ended by {outcome}" if outcome != "success" else ""
 
 
 def replay_one(model: TCGModel, demo: Demonstration, selector: PolicySelector | None = None,
@@ -174,14 +197,7 @@ def replay_one(model: TCGModel, demo: Demonstration, selector: PolicySelector | 
     outcome = sel.outcome or "cut"
     match = produced == recorded and outcome == "success"
     if not reason:
-        if produced != recorded:
-            k = next((i for i, (a, b) in enumerate(zip(produced, recorded)) if a != b),
-                     min(len(produced), len(recorded)))
-            reason = (f"differs at action {k}: recorded "
-                      f"{recorded[k] if k < len(recorded) else 'END'}, produced "
-                      f"{produced[k] if k < len(produced) else 'END'}")
-        elif outcome != "success":
-            reason = f"session ended by {outcome}"
+        reason = mismatch_reason(recorded, produced, outcome)
     n, correct = decision_accuracy(model, demo)
     orders = [d.order for d in sel.decisions[1:]]
     return ReplayResult(demo.name, recorded, produced, match, outcome, "" if match else reason,

@@ -5,7 +5,7 @@ import pytest
 from tcg_bt import InputError, ModelError, learn, load, save
 from tcg_bt.demonstrations import Action as A
 from tcg_bt.demonstrations import Demonstration as D
-from tcg_bt.model import dumps, loads
+from tcg_bt.model import dumps
 from tcg_bt.policy import PolicySelector, predict
 from tests.toy import fig2_demos
 

@@ -105,18 +105,20 @@ def test_observation_that_never_ends_does_not_hang(naming):
     assert d is not None and d.action == "PROMPT"
 
 
-def test_fallback_fires_once(naming):
-    sel = PolicySelector(naming, fallback="ABORT")
-    sel.start(0.0)
-    # sabotage: make the COMMAND decision unanswerable
-    sel.model = naming
-    sel.actions[-1][0] = "COMMAND"
+def unanswerable(model):
+    """The same model with every n-gram table emptied: no decision can be inferred."""
     import copy
-    broken = copy.deepcopy(naming)
+    broken = copy.deepcopy(model)
     for g in broken.groups:
         for t in g.tables:
             t.counts = {}
-    sel.model = broken
+    return broken
+
+
+def test_fallback_fires_once(naming):
+    sel = PolicySelector(naming, fallback="ABORT")
+    sel.start(0.0)
+    sel.model = unanswerable(naming)
     sel.action_ended("COMMAND", 2.0)
     d = sel.step(50.0)
     assert d.fallback and d.action == "ABORT" and "fallback ABORT" in d.reason
@@ -129,12 +131,7 @@ def test_fallback_fires_once(naming):
 def test_no_fallback_ends_session_failed(naming):
     sel = PolicySelector(naming, fallback=None)
     sel.start(0.0)
-    import copy
-    broken = copy.deepcopy(naming)
-    for g in broken.groups:
-        for t in g.tables:
-            t.counts = {}
-    sel.model = broken
+    sel.model = unanswerable(naming)
     sel.action_ended("COMMAND", 2.0)
     d = sel.step(50.0)
     assert d.action is None and sel.outcome == "failed"

@@ -27,7 +27,7 @@ from py_trees.common import Status
 from ..clock import SimClock
 from ..errors import InputError
 from ..model import TCGModel, load
-from ..replay import ReplayResult, decision_accuracy
+from ..replay import ReplayResult, decision_accuracy, mismatch_reason
 from .actions import RobotAction, SimExecutor
 from .humans import ReplayHuman, SimHuman, Silent, inspector, participant, recorded_durations
 from .selector import ActionRecord, TCGSelector, status_line
@@ -214,16 +214,7 @@ def replay_tree(model: TCGModel, demo, hz: float = 100.0, build: Callable | None
     recorded, produced = [a.label for a in robot], result.sequence
     outcome = result.outcome or "cut"
     match = produced == recorded and outcome == "success"
-    reason = ""
-    if not match:
-        if produced != recorded:
-            k = next((i for i, (a, b) in enumerate(zip(produced, recorded)) if a != b),
-                     min(len(produced), len(recorded)))
-            reason = (f"differs at action {k}: recorded "
-                      f"{recorded[k] if k < len(recorded) else 'END'}, produced "
-                      f"{produced[k] if k < len(produced) else 'END'}")
-        else:
-            reason = f"session ended by {outcome}"
+    reason = "" if match else mismatch_reason(recorded, produced, outcome)
     n, correct = decision_accuracy(model, demo)
     return ReplayResult(demo.name, recorded, produced, match, outcome, reason, n, correct,
                         [d.order for d in result.decisions[1:]])
