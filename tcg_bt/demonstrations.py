@@ -27,6 +27,7 @@ YAML format (several demonstrations per file)::
 """
 from __future__ import annotations
 
+import gc
 import math
 import os
 from dataclasses import dataclass
@@ -394,7 +395,15 @@ def _read(f: Path | str) -> str:
 
 def _parse_many(paths: list[str], trans: set[str]) -> list[Demonstration]:
     # Serial on purpose: measured, a process pool loses more to pickling than it gains.
-    return [parse_text(_read(p), p, trans) for p in paths]
+    # The cyclic garbage collector is paused meanwhile: these objects hold no cycles, and
+    # its full passes over millions of young actions made reading grow faster than linearly.
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return [parse_text(_read(p), p, trans) for p in paths]
+    finally:
+        if enabled:
+            gc.enable()
 
 
 def _mark(demo: Demonstration, transitions: set[str]) -> Demonstration:

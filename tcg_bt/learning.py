@@ -12,6 +12,7 @@
 """
 from __future__ import annotations
 
+import gc
 import itertools
 import math
 from collections import Counter, defaultdict
@@ -54,6 +55,16 @@ def learn(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance:
 
     `relations="point"` and `features=("L", "T")` give the baselines of the experiments.
     """
+    enabled = gc.isenabled()
+    gc.disable()      # no cycles are made here; full collections only cost time on big sets
+    try:
+        return _learn(demos, transitions, tolerance, relations, features, fallback, sources)
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def _learn(demos, transitions, tolerance, relations, features, fallback, sources) -> TCGModel:
     if tolerance < 0 or not math.isfinite(tolerance):
         raise InputError(f"tolerance must be a finite number >= 0, got {tolerance}", field="tolerance")
     demos = sorted(demos, key=lambda d: (d.source, d.name))
