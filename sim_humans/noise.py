@@ -10,7 +10,7 @@ from __future__ import annotations
 import random
 from typing import Sequence
 
-from tcg_bt.demonstrations import Action, sort_actions
+from tcg_bt.demonstrations import Action, reindex
 
 
 class NoisyPerception:
@@ -54,10 +54,4 @@ class NoisyPerception:
                 s = rng.uniform(r.start, r.end + self.spurious_spread)
                 e = s + rng.uniform(*self.spurious_duration)
                 out.append(Action(rng.choice(self.labels), round(s, 3), round(e, 3), True))
-        counts: dict[str, int] = {}
-        result = []
-        for a in sort_actions(out):
-            k = counts.get(a.label, 0)
-            counts[a.label] = k + 1
-            result.append(Action(a.label, a.start, a.end, a.transition, k))
-        return result
+        return reindex(out)

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Iterable, Sequence
 
-from tcg_bt.demonstrations import Action, Demonstration, format_text, format_yaml, sort_actions
+from tcg_bt.demonstrations import Action, Demonstration, format_text, format_yaml, reindex
 
 from .inspector import Inspector, InspectorConfig
 from .participant import ANSWER_LABELS, Participant, ParticipantConfig
@@ -78,13 +78,7 @@ def _task(task: str) -> str:
 
 def _demo(name: str, actions: Iterable[Action]) -> Demonstration:
     """Sorted demonstration with `index` renumbered per label in time order."""
-    counts: dict[str, int] = {}
-    out = []
-    for a in sort_actions(actions):
-        k = counts.get(a.label, 0)
-        counts[a.label] = k + 1
-        out.append(Action(a.label, a.start, a.end, a.transition, k))
-    return Demonstration(name, out)
+    return Demonstration(name, reindex(actions))
 
 
 def _object_naming(rng, human, max_prompts: int, config: OperatorConfig) -> list[Action]:

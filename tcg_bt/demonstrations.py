@@ -92,6 +92,17 @@ def sort_actions(actions: Iterable[Action]) -> list[Action]:
     return sorted(actions, key=lambda a: (a.start, a.transition, a.end, a.label, a.index))
 
 
+def reindex(actions: Iterable[Action]) -> list[Action]:
+    """Sorted, with each action's `index` renumbered per label in time order (the k of LABEL_k)."""
+    counts: dict[str, int] = {}
+    out = []
+    for a in sort_actions(actions):
+        k = counts.get(a.label, 0)
+        counts[a.label] = k + 1
+        out.append(a._replace(index=k))
+    return out
+
+
 def _check_time(value: float, path: str, line: int | None, fld: str) -> float:
     if not math.isfinite(value):
         raise InputError(f"time is {value}, must be a finite number", path, line, fld)
