@@ -338,3 +338,15 @@ def test_sim_human_posts_onset_then_offset():
         client.get(OBSERVATIONS).clear()
     (r,) = human.responses
     assert posted == [Observation("CORRECT", r.start), Observation("CORRECT", r.start, r.end)]
+
+
+def test_the_robot_reported_end_is_used_not_the_tick(naming_model):
+    """Ticks quantise time; an executor that knows when the action really ended wins."""
+    clock = SimClock()
+    tcg = object_naming.robot(naming_model, clock, executor=SimExecutor({"COMMAND": 1.23}))
+    tcg.tick_once()
+    for k in range(1, 20):
+        clock.set(k * 0.1)
+        tcg.tick_once()
+    assert tcg.history[0].label == "COMMAND" and tcg.history[0].end == pytest.approx(1.23)
+    assert tcg.policy_selector.actions[0][2] == pytest.approx(1.23)

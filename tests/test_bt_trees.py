@@ -29,12 +29,12 @@ GOLDEN = """--- t=0.0s ---
 --- t=2.6s ---
 /_/ object_naming [*]
     --> participant [*] -- watching
-    [o] tcg [*] -- COMMAND done, deadline in 3.2s | last COMMAND p=1.00
+    [o] tcg [*] -- COMMAND done, deadline in 3.1s | last COMMAND p=1.00
         --> COMMAND [o] -- say "Can you show me the ball?" + point_open_hand done
         --> PROMPT [-]
         --> REWARD [-]
         --> ABORT [-]
-[TCG t=2.6s] COMMAND done, deadline in 3.2s | last COMMAND p=1.00 | context: COMMAND
+[TCG t=2.6s] COMMAND done, deadline in 3.1s | last COMMAND p=1.00 | context: COMMAND
 
 --- t=5.6s ---
 /_/ object_naming [*]
@@ -57,8 +57,8 @@ GOLDEN = """--- t=0.0s ---
 [TCG t=7.1s] session success after 2 actions | context: COMMAND -CORRECT(bi)- REWARD -TIMEOUT(b)- END
 
 robot actions:
-     0.00    2.60  COMMAND  p=1.00
-     5.60    7.10  REWARD   p=1.00
+     0.00    2.55  COMMAND  p=1.00
+     5.60    7.09  REWARD   p=1.00
 human responses:
      3.76    4.85  CORRECT
 outcome: success (SUCCESS) after 2 actions, 7.1 s simulated in 72 ticks; observations 2, discarded 0
@@ -212,7 +212,7 @@ def test_the_selector_draws_as_a_selector(models):
 
 # --- closed loop through the tree == the selector alone -----------------------------------------
 @pytest.mark.parametrize("task, hz", [("object_naming", 10.0), ("object_naming", 100.0),
-                                      ("packaging", 100.0)])
+                                      ("packaging", 10.0), ("packaging", 100.0)])
 def test_tree_replay_equals_selector_replay(models, task, hz):
     model = models[task]
     held_out = generate(task, 25, seed=7)
@@ -223,10 +223,11 @@ def test_tree_replay_equals_selector_replay(models, task, hz):
             assert (tree.match, tree.outcome) == (alone.match, alone.outcome)
 
 
-def test_guarded_tree_replay_equals_selector_replay(models):
+@pytest.mark.parametrize("hz", [10.0, 100.0])
+def test_guarded_tree_replay_equals_selector_replay(models, hz):
     model = models["object_naming"]
     for demo in generate("object_naming", 15, seed=8):
-        assert replay_tree(model, demo, hz=100.0, build=object_naming_guarded.build).produced == \
+        assert replay_tree(model, demo, hz=hz, build=object_naming_guarded.build).produced == \
             replay_one(model, demo).produced
 
 

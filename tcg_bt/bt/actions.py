@@ -59,6 +59,8 @@ class Executor(Protocol):
     def start(self, command: Command, now: float) -> None: ...
     def poll(self, now: float) -> Status: ...
     def cancel(self, now: float) -> None: ...
+    # Optional: `ended_at`, when the last command really finished (a driver's time stamp),
+    # if the executor knows it better than the tick that saw it; the TCG then uses it.
 
 
 class SimExecutor:
@@ -73,6 +75,7 @@ class SimExecutor:
         self.duration = duration
         self.log: list[list[Any]] = []
         self._end: float | None = None
+        self.ended_at: float | None = None
 
     def _seconds(self, command: Command) -> float:
         d = self.duration
@@ -90,7 +93,7 @@ class SimExecutor:
         if self._end is None:
             return Status.FAILURE
         if now + 1e-9 >= self._end:
-            self._end = None
+            self.ended_at, self._end = self._end, None
             self.log[-1][2] = now
             return Status.SUCCESS
         return Status.RUNNING
@@ -145,6 +148,7 @@ class RobotAction(PortsMixin, py_trees.behaviour.Behaviour):
         self.bb = self.attach_blackboard_client(name=f"{self.name}/action")
         self.bb.register_key(action_key, access=Access.WRITE)
         self.command: Command | None = None
+        self.ended_at: float | None = None    # the executor's own end time, when it has one
 
     def details(self) -> dict[str, Any]:
         """The command's robot-specific fields (phrase, gesture, motion)."""
@@ -175,6 +179,8 @@ class RobotAction(PortsMixin, py_trees.behaviour.Behaviour):
 
     def update(self) -> Status:
         status = self.executor.poll(self.clock.now())
+        if status != Status.RUNNING:
+            self.ended_at = getattr(self.executor, "ended_at", None)
         self.feedback_message = self.describe() + ("" if status == Status.RUNNING else " done")
         return status
 

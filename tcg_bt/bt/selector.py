@@ -181,7 +181,7 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
             yield from child.tick()
             if child.status not in (Status.SUCCESS, Status.FAILURE):
                 break      # still running: ticked once this tick
-            self.end_action(self.selected, child.status)
+            self.end_action(self.selected, child.status, getattr(child, "ended_at", None))
             self._decide(t)
         if self.result is not None:
             self.stop(self.result)
@@ -210,11 +210,14 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
         self.bb.set(self.action_key, ActionInfo(label, t, t + self.model.nodes[label].duration,
                                                 None, self.index, self.session))
 
-    def end_action(self, label: str, status: Status) -> None:
-        """The selected action's subtree finished (SUCCESS or FAILURE) now."""
+    def end_action(self, label: str, status: Status, ended_at: float | None = None) -> None:
+        """The selected action's subtree finished (SUCCESS or FAILURE): now, or at `ended_at`
+        when the robot reported it more precisely than the tick (between its start and now)."""
         if label != self.selected or not self.begun or self.done:
             return
         t = self.clock.now()
+        if isinstance(ended_at, (int, float)) and self.history[-1].start <= ended_at <= t:
+            t = float(ended_at)
         failed = status == Status.FAILURE
         self.history[-1].end = t
         self.history[-1].status = "failure" if failed else "success"
@@ -376,7 +379,7 @@ class TCGGuard(PortsMixin, py_trees.decorators.Decorator):
             yield from self.decorated.tick()
             new = self.decorated.status
             if new in (Status.SUCCESS, Status.FAILURE):
-                sel.end_action(self.action, new)
+                sel.end_action(self.action, new, getattr(self.decorated, "ended_at", None))
         else:
             if self.decorated.status == Status.RUNNING:
                 self.decorated.stop(Status.INVALID)
