@@ -47,6 +47,26 @@ MODEL_CASES = [
 ]
 
 
+TREE_CASES = [
+    ("tree_not_xml.xml", ["not well-formed XML: mismatched tag: line 5"]),
+    ("tree_unknown_node.xml", ["field 'TREE'", "Unsupported tag 'DanceMove'"]),
+    ("tree_missing_action.xml", ["the model has action(s) ABORT with no subtree"]),
+    ("tree_extra_action.xml", ["subtree(s) for SING which the model lacks"]),
+    ("tree_bad_attribute.xml", ["on_failure must be one of ('fail', 'continue'), got 'shrug'"]),
+    ("tree_no_build.py", ["a tree module must define build(model, clock"]),
+]
+
+
+@pytest.mark.parametrize("name,says", TREE_CASES, ids=[c[0] for c in TREE_CASES])
+def test_malformed_trees(capsys, name, says):
+    model = HERE.parent.parent / "models" / "object_naming.yaml"
+    assert main(["run", str(HERE / name), "--model", str(model), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert name in err
+    for s in says:
+        assert s in err, err
+
+
 @pytest.mark.parametrize("name,says", DEMO_CASES, ids=[c[0] for c in DEMO_CASES])
 def test_malformed_demonstrations(tmp_path, capsys, name, says):
     out = tmp_path / "model.yaml"
@@ -90,5 +110,5 @@ def test_bad_arguments(tmp_path, capsys, argv, says):
 
 def test_corpus_is_complete():
     files = {p.name for p in HERE.iterdir()}
-    assert files == {c[0] for c in DEMO_CASES + MODEL_CASES}
+    assert files == {c[0] for c in DEMO_CASES + MODEL_CASES + TREE_CASES}
     assert len(files) + len(ARG_CASES) >= 25

@@ -28,9 +28,10 @@ from pathlib import Path
 from typing import Any
 
 import py_trees
-from py_trees.parsers.behaviour_tree_xml import parse_behaviour_tree_xml
+from py_trees.parsers.behaviour_tree_xml import XMLParserError, parse_behaviour_tree_xml
 from py_trees.ports import get_ports_registry
 
+from ..errors import InputError
 from .actions import NaoAction, RobotAction, SawyerAction
 from .humans import SimHuman, SimInspector, SimParticipant
 from .selector import TCGGuard, TCGSelector
@@ -61,7 +62,15 @@ def registry(model, clock, human: Any = None, seed: int = 0, executor: Any = Non
 def load_xml(path: str | Path, model, clock, human: Any = None, seed: int = 0,
              executor: Any = None, main_tree_id: str | None = None,
              **selector_options: Any) -> py_trees.behaviour.Behaviour:
-    """Parse an XML tree file into a py_trees tree bound to `model` and `clock`."""
-    return parse_behaviour_tree_xml(str(path), main_tree_id=main_tree_id,
-                                    node_registry=registry(model, clock, human, seed, executor,
-                                                           **selector_options))
+    """Parse an XML tree file into a py_trees tree bound to `model` and `clock`.
+
+    A tree that cannot be built (bad XML, an unknown tag, a TCGSelector whose
+    subtrees do not match the model, a bad attribute) is an `InputError` naming the file.
+    """
+    try:
+        return parse_behaviour_tree_xml(str(path), main_tree_id=main_tree_id,
+                                        node_registry=registry(model, clock, human, seed, executor,
+                                                               **selector_options))
+    except (XMLParserError, ValueError, TypeError, KeyError) as exc:
+        cause = exc.__cause__ if exc.__cause__ is not None else exc
+        raise InputError(f"cannot build the tree: {cause}", str(path), field="TREE") from None

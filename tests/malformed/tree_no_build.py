@@ -1,0 +1,2 @@
+"""A tree module that forgot its build() function."""
+TASK = "object_naming"
