@@ -175,13 +175,11 @@ class SessionNoise:
     def recorded(self, model: TCGModel, demo: Demonstration) -> list[Span]:
         """The recording's observations as this noise would have them perceived."""
         robot = demo.robot_actions
-        per: dict[int, list[tuple[str, float, float]]] = {}
-        for k, label, s, e in anchored_responses(demo, model.tolerance):
-            t = robot[k].start
-            per.setdefault(k, []).append((label, t + s, t + e))
+        anchored = anchored_responses(demo, model.tolerance)
         out = []
         for k, a in enumerate(robot):
-            out += [Span(*r) for r in self.corrupt(k, per.get(k, []), (a.label, a.start, a.end))]
+            per = [(label, a.start + s, a.start + e) for label, s, e in anchored.get(k, ())]
+            out += [Span(*r) for r in self.corrupt(k, per, (a.label, a.start, a.end))]
         return out
 
 

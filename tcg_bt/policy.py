@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from .context import END, Span, context, step_token
+from .context import END, Span, context, step_token, trigger_of
 from .intervals import nearest
 from .model import TCGModel
 
@@ -242,14 +242,11 @@ class PolicySelector:
 
     # --- deciding --------------------------------------------------------------------------
     def _trigger(self) -> _Obs | None:
+        """The latest valid response since the current action began (`context.trigger_of`)."""
         label, start, _ = self.actions[-1]
         triggers = self.model.triggers.get(label, ())
-        best = None
-        for o in self.observations:
-            if o.start >= start - self.tol and o.label in triggers:
-                if best is None or o.start >= best.start:
-                    best = o
-        return best
+        return trigger_of(Span(label, start), self.observations, math.inf, self.tol,
+                          triggers.__contains__)
 
     @property
     def deadline(self) -> float | None:

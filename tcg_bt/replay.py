@@ -15,7 +15,7 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Iterable, Sequence
 
-from .context import END, Span, context
+from .context import END, Span, context, step_token
 from .demonstrations import Demonstration
 from .model import TCGModel
 from .observation import Observation
@@ -62,17 +62,27 @@ class ReplayReport:
                 "results": [r.to_dict() for r in self.results]}
 
 
-def anchored_responses(demo: Demonstration, tol: float) -> list[tuple[int, str, float, float]]:
-    """(k, label, start offset, end offset) of each response from the k-th robot action."""
+def anchored_responses(demo: Demonstration, tol: float) -> dict[int, list[tuple[str, float, float]]]:
+    """k -> (label, start offset, end offset) of the responses to the k-th robot action
+    (the latest one started before the response began)."""
     robot = demo.robot_actions
-    out = []
+    out: dict[int, list[tuple[str, float, float]]] = {}
     for o in demo.transitions:
         k = 0
         for i, a in enumerate(robot):
             if a.start <= o.start + tol:
                 k = i
-        out.append((k, o.label, o.start - robot[k].start, o.end - robot[k].start))
+        out.setdefault(k, []).append((o.label, o.start - robot[k].start, o.end - robot[k].start))
     return out
+
+
+def replay_duration(model: TCGModel, demo: Demonstration, k: int, label: str) -> float:
+    """How long the k-th replayed action lasts: as recorded when the labels agree, else the
+    model's mean duration."""
+    robot = demo.robot_actions
+    if 0 <= k < len(robot) and robot[k].label == label:
+        return robot[k].duration
+    return model.nodes[label].duration
 
 
 def decision_log(model: TCGModel, demo: Demonstration, observations: Sequence[Span] | None = None
@@ -102,7 +112,7 @@ def decision_log(model: TCGModel, demo: Demonstration, observations: Sequence[Sp
                       valid=triggers.__contains__)
         d = predict(model, ctx)
         out.append((target, None if d is None else d.label))
-        previous = f"{a.label}/{ctx['T']}"
+        previous = step_token(a.label, ctx["T"])
     return out
 
 
@@ -132,9 +142,7 @@ def replay_one(model: TCGModel, demo: Demonstration, selector: PolicySelector | 
     sel = selector or PolicySelector(model)
     robot = demo.robot_actions
     recorded = [a.label for a in robot]
-    anchored: dict[int, list[tuple[str, float, float]]] = {}
-    for k, label, s, e in anchored_responses(demo, model.tolerance):
-        anchored.setdefault(k, []).append((label, s, e))
+    anchored = anchored_responses(demo, model.tolerance)
     t0 = robot[0].start
     horizon = t0 + (horizon if horizon is not None else 2 * max(demo.end - demo.start, 1.0))
     events: list[tuple[float, int, str, object]] = []
@@ -151,10 +159,7 @@ def replay_one(model: TCGModel, demo: Demonstration, selector: PolicySelector | 
         k = len(produced)
         produced.append(label)
         sel.action_started(label, t)
-        if k < len(robot) and robot[k].label == label:
-            duration = robot[k].duration
-        else:
-            duration = model.nodes[label].duration
+        duration = replay_duration(model, demo, k, label)
         push(t + duration, "end", label)
         responses = [(lab, t + s, t + e) for lab, s, e in anchored.get(k, ())]
         if perception is not None:

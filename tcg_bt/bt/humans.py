@@ -12,7 +12,7 @@ selector sees what the human did in the same tick.
 """
 import heapq
 import random
-from typing import Any, Sequence
+from typing import Any
 
 import py_trees
 from py_trees.common import Access, Status
@@ -20,7 +20,7 @@ from py_trees.ports import PortsMixin
 
 from ..demonstrations import Action, Demonstration
 from ..observation import Observation
-from ..replay import anchored_responses
+from ..replay import anchored_responses, replay_duration
 from .selector import ACTION, OBSERVATIONS, ActionInfo
 
 
@@ -167,9 +167,7 @@ class ReplayHuman:
     """
 
     def __init__(self, demo: Demonstration, tolerance: float = 0.05):
-        self.anchored: dict[int, list[tuple[str, float, float]]] = {}
-        for k, label, s, e in anchored_responses(demo, tolerance):
-            self.anchored.setdefault(k, []).append((label, s, e))
+        self.anchored = anchored_responses(demo, tolerance)
         self.k = 0
 
     def new_session(self, rng: random.Random) -> None:
@@ -186,11 +184,7 @@ class ReplayHuman:
 
 def recorded_durations(demo: Demonstration, model: Any) -> Any:
     """Durations as the validation replay takes them: the recorded one when the label agrees."""
-    robot: Sequence[Action] = demo.robot_actions
-
     def duration(command: Any) -> float:
-        k = command.index
-        if k is not None and k < len(robot) and robot[k].label == command.action:
-            return robot[k].duration
-        return model.nodes[command.action].duration
+        k = -1 if command.index is None else command.index
+        return replay_duration(model, demo, k, command.action)
     return duration
