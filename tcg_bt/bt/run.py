@@ -141,7 +141,17 @@ def load_tree(tree: str, model: TCGModel, clock, human: Any = None, seed: int = 
 
     A .py tree without a human is the robot's tree alone; an XML tree keeps its
     human leaves, which get `human` when one is given (else their script= attribute).
+    A tree that cannot be built (the selector's and the leaves' checks) is an `InputError`.
     """
+    try:
+        return _build_tree(tree, model, clock, human, seed, executor)
+    except InputError:
+        raise
+    except (ValueError, KeyError, TypeError) as exc:
+        raise InputError(str(exc), None if tree in NAMES else tree, field="TREE") from None
+
+
+def _build_tree(tree: str, model: TCGModel, clock, human: Any, seed: int, executor: Any):
     if tree in NAMES:
         module = importlib.import_module(f"{__package__}.trees.{tree}")
         return module.build(model, clock, human=human, seed=seed, executor=executor)
@@ -265,12 +275,7 @@ def run_command(args) -> int:
     except ValueError as exc:
         raise InputError(str(exc), field="--human") from None
     clock = SimClock(0.0)
-    try:
-        tree = load_tree(args.tree, model, clock, human=human, seed=args.seed)
-    except InputError:
-        raise
-    except (ValueError, KeyError, TypeError) as exc:   # the parser's and the selector's checks
-        raise InputError(str(exc), field="TREE") from None
+    tree = load_tree(args.tree, model, clock, human=human, seed=args.seed)
     show = None
     if not args.json and not args.quiet:
         draw = py_trees.display.ascii_tree if args.ascii else py_trees.display.unicode_tree

@@ -28,11 +28,9 @@ def build_tree(tree: str, model, clock, executor, fallback: str | None = "auto",
             root = generic_tree(model, clock, executor=executor)
         else:
             root = load_tree(tree, model, clock, executor=executor)
-    except InputError as exc:
+    except InputError as exc:   # also every check of the selector and the leaves
         raise InputError(f"{exc.reason} (trees: {', '.join(tree_names())} or a .py/.xml file)",
                          exc.path, exc.line, "tree") from None
-    except (ValueError, KeyError, TypeError) as exc:   # the parser's and the selector's checks
-        raise InputError(str(exc), field="tree") from None
     selector = find_selector(root)
     options = {} if fallback == "auto" else {"fallback": fallback}
     if tolerance is not None:
