@@ -25,36 +25,42 @@ groups:
 - members: [ABORT, PROMPT, REWARD]
   features: [L, T, K]
   ambiguous: 0
+  selection: {criterion: leave-one-out, score: 1.0, runner_up: L+T+R+K, runner_up_score: 1.0, candidates: 3}
   factors:
-    L: {ABORT: '0', PROMPT: '0', REWARD: '1'}
+    L: {ABORT: '0', PROMPT: '1', REWARD: '0'}
     T: {CORRECT: '0', INCORRECT: '1', TIMEOUT: '1'}
-    K: {'1': '0', '2': '0', '3': '0', '4': '1', '5': '2'}
+    K: {'1': '0', '2': '0', '3': '0', '4': '1', '5': '1'}
   tables:
   - features: [L, T, K]
     counts:
-      0|0|0: {REWARD: 51}
-      0|0|1: {REWARD: 18}
-      0|1|0: {PROMPT: 193}
-      0|1|1: {ABORT: 33}
-      0|1|2: {END: 33}
-      1|1|0: {END: 60}
-      1|1|1: {END: 12}
-      1|1|2: {END: 18}
+      0|1|0: {END: 60}
+      0|1|1: {END: 63}
+      1|0|0: {REWARD: 51}
+      1|0|1: {REWARD: 18}
+      1|1|0: {PROMPT: 193}
+      1|1|1: {ABORT: 33}
   - features: [L, T]
+    factors:
+      L: {ABORT: '0', PROMPT: '1', REWARD: '0'}
+      T: {CORRECT: '0', INCORRECT: '1', TIMEOUT: '1'}
     counts:
-      0|0: {REWARD: 69}
-      0|1: {ABORT: 33, END: 33, PROMPT: 193}
-      1|1: {END: 90}
+      0|1: {END: 123}
+      1|0: {REWARD: 69}
+      1|1: {ABORT: 33, PROMPT: 193}
   - features: [L]
+    factors:
+      L: {ABORT: '0', PROMPT: '1', REWARD: '0'}
     counts:
-      '0': {ABORT: 33, END: 33, PROMPT: 193, REWARD: 69}
-      '1': {END: 90}
+      '0': {END: 123}
+      '1': {ABORT: 33, PROMPT: 193, REWARD: 69}
   - features: []
+    factors: {}
     counts:
       (): {ABORT: 33, END: 123, PROMPT: 193, REWARD: 69}
 - members: [COMMAND]
   features: [T]
   ambiguous: 0
+  selection: {criterion: leave-one-out, score: 1.0, runner_up: L+T, runner_up_score: 1.0, candidates: 5}
   factors:
     T: {CORRECT: '0', INCORRECT: '1', TIMEOUT: '1'}
   tables:
@@ -63,6 +69,7 @@ groups:
       '0': {REWARD: 21}
       '1': {PROMPT: 102}
   - features: []
+    factors: {}
     counts:
       (): {PROMPT: 102, REWARD: 21}
 summary:

@@ -28,6 +28,8 @@ groups:
 - members: [PICK]
   features: [R]
   ambiguous: 0
+  comparisons: [es, ee]
+  selection: {criterion: leave-one-out, score: 1.0, runner_up: L+R, runner_up_score: 1.0, candidates: 5}
   factors:
     R: {b: '0', d: '1', di: '2', none: '0', o: '1', oi: '2', s: '1', si: '2'}
   tables:
@@ -37,11 +39,13 @@ groups:
       '1': {P_SQA: 36}
       '2': {P_BOX: 79}
   - features: []
+    factors: {}
     counts:
       (): {P_BOX: 79, P_DQA: 65, P_SQA: 36}
 - members: [P_BOX, P_DQA, P_SQA]
   features: [K]
   ambiguous: 0
+  selection: {criterion: leave-one-out, score: 1.0, runner_up: L+K, runner_up_score: 1.0, candidates: 5}
   factors:
     K: {'1': '0', '2': '0', '3': '0', '4': '0', '5': '0', '6': '1'}
   tables:
@@ -50,6 +54,7 @@ groups:
       '0': {PICK: 150}
       '1': {END: 30}
   - features: []
+    factors: {}
     counts:
       (): {END: 30, PICK: 150}
 summary:

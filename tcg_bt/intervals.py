@@ -24,6 +24,31 @@ POINT = {"b": "before", "m": "before", "o": "before", "fi": "before", "di": "bef
          "bi": "after", "mi": "after", "oi": "after", "d": "after", "f": "after",
          "s": "equal", "si": "equal", "e": "equal"}
 
+# The four end-point comparisons of x to y (-1 before, 0 equal, +1 after), as in the
+# paper's equation (3): start/start, start/end, end/start, end/end. Each relation is
+# one sign pattern (its typical one: zero-length intervals aside). Learning picks the
+# few comparisons that decide a group, so an unseen relation that agrees with a seen
+# one on those generalises ("the response began before the robot's action ended").
+COMPARISONS = ("se", "ss", "es", "ee")      # preference order: what is known earliest first
+COMPARISON_NAMES = {"ss": "response start vs action start", "se": "response start vs action end",
+                    "es": "response end vs action start", "ee": "response end vs action end"}
+SIGNS = {  # relation: (ss, se, es, ee)
+    "b": (-1, -1, -1, -1), "m": (-1, -1, 0, -1), "o": (-1, -1, 1, -1), "s": (0, -1, 1, -1),
+    "d": (1, -1, 1, -1), "f": (1, -1, 1, 0), "e": (0, -1, 1, 0), "fi": (-1, -1, 1, 0),
+    "di": (-1, -1, 1, 1), "si": (0, -1, 1, 1), "oi": (1, -1, 1, 1), "mi": (1, 0, 1, 1),
+    "bi": (1, 1, 1, 1),
+}
+_SIGN_INDEX = {"ss": 0, "se": 1, "es": 2, "ee": 3}
+
+
+def signs(rel: str, comparisons) -> tuple[int, ...] | None:
+    """The relation's signs on the given comparisons; None for a value that is no relation."""
+    pattern = SIGNS.get(rel)
+    if pattern is None:
+        return None
+    return tuple(pattern[_SIGN_INDEX[c]] for c in comparisons)
+
+
 # Conceptual neighbours (Freksa 1992): relations one end point's small move apart.
 NEIGHBOURS = {
     "b": ("m",), "m": ("b", "o"), "o": ("m", "s", "fi"), "s": ("o", "e", "d"),

@@ -14,15 +14,17 @@ from __future__ import annotations
 
 import gc
 import itertools
+from bisect import bisect_left
 import math
 from collections import Counter, defaultdict
 from typing import Iterable, Sequence
 
-from .context import (BACKOFF_ORDER, END, FEATURES, TIMEOUT, latest_of, step_token,
-                      trigger_and_relation, trigger_of)
+from .context import (BACKOFF_ORDER, END, FEATURES, TIMEOUT, Span, step_token,
+                      trigger_and_relation)
 from .demonstrations import Demonstration
 from .errors import InputError
-from .model import Edge, Group, Node, Table, TCGModel
+from .intervals import COMPARISONS, signs
+from .model import Edge, Group, Node, Table, TCGModel, allowed_destinations
 
 MAX_CONTEXT = 4
 
@@ -85,9 +87,11 @@ def _learn(demos, transitions, tolerance, relations, features, fallback, sources
     longest_obs = 0.0
     uf = _UnionFind()
     steps = []   # per demonstration: (label, T, R, H, next) of each decision, K comes later
+    endings = []  # the last decision of each demonstration, completed once omega_n is known
     for d in demos:
         robot = [a for a in d.actions if not a.transition]
         obs = [a for a in d.actions if a.transition]
+        obs_starts = [o.start for o in obs]   # sorted: the actions are sorted by start
         starts[robot[0].label] += 1
         terminals[robot[-1].label] += 1
         for o in obs:
@@ -98,14 +102,23 @@ def _learn(demos, transitions, tolerance, relations, features, fallback, sources
         for i, a in enumerate(robot):
             durations[a.label].append(a.end - a.start)
             uf.find(a.label)
-            nxt = robot[i + 1] if i < last_i else None
-            before = nxt.start - tol if nxt is not None else math.inf
-            trig = trigger_of(a, obs, before, tol)
-            t, r = trigger_and_relation(a, trig, latest_of(obs, before), tol, relations)
-            demo_steps.append((a.label, t, r, previous, nxt.label if nxt is not None else END))
-            previous = step_token(a.label, t)
-            if nxt is None:
+            if i == last_i:
+                # The ending: the recording does not say when it was decided, so its context
+                # is completed below, at the moment the model would decide (end + omega_n).
+                lo = bisect_left(obs_starts, a.start - tol)
+                endings.append((len(steps), a, obs[lo - 1] if lo > 0 else None, obs[lo:], previous))
+                demo_steps.append(None)
                 continue
+            nxt = robot[i + 1]
+            before = nxt.start - tol
+            # the latest response begun before the decision (a bisection: linear in the
+            # length of a demonstration); it triggers when it began during or after `a`
+            j = bisect_left(obs_starts, before) - 1
+            last = obs[j] if j >= 0 else None
+            trig = last if last is not None and last.start >= a.start - tol else None
+            t, r = trigger_and_relation(a, trig, last, tol, relations)
+            demo_steps.append((a.label, t, r, previous, nxt.label))
+            previous = step_token(a.label, t)
             gaps[a.label].append(nxt.start - a.end)
             if trig is None:
                 edge_waits[(a.label, nxt.label, TIMEOUT)].append(nxt.start - a.end)
@@ -116,6 +129,13 @@ def _learn(demos, transitions, tolerance, relations, features, fallback, sources
                 if nxt.start < trig.end - tol:
                     overlapped[a.label] += 1
         steps.append(demo_steps)
+    for di, a, earlier, tail, previous in endings:
+        wait = _mean(timeouts[a.label] or gaps[a.label])
+        seen = [o for o in tail if o.start < a.end + wait]
+        last = seen[-1] if seen else earlier
+        trig = seen[-1] if seen else None
+        t, r = trigger_and_relation(a, trig, last, tol, relations)
+        steps[di][-1] = (a.label, t, r, previous, END)
     # Role groups: the destinations of one origin are alternatives at one decision.
     dests: dict[str, set[str]] = defaultdict(set)
     for (o, dst, _), _w in edge_waits.items():
@@ -133,12 +153,21 @@ def _learn(demos, transitions, tolerance, relations, features, fallback, sources
         tos = timeouts[label] or gaps[label]
         nodes[label] = Node(label=label, duration=_mean(durations[label]), timeout=_mean(tos),
                             count=len(durations[label]), terminal=terminals[label],
-                            start=starts[label], waits=overlapped[label] == 0,
+                            start=starts[label],
+                            # the demonstrator waited for responses to end, most of the time
+                            waits=2 * overlapped[label] <= triggered[label],
                             group=group_index[label])
     edges = [Edge(o, dst, t, _mean(w), len(w)) for (o, dst, t), w in sorted(edge_waits.items())]
-    trig_sets: dict[str, set[str]] = defaultdict(set)
-    for (o, _dst, t) in edge_waits:
-        trig_sets[o].add(t)
+    edge_counts: dict[tuple[str, str], dict[str, int]] = defaultdict(dict)
+    for e in edges:
+        edge_counts[(e.origin, e.trigger)][e.destination] = e.count
+    triggers: dict[str, set[str]] = defaultdict(set)
+    for (o, t) in edge_counts:
+        triggers[o].add(t)
+
+    def allowed(label: str, trigger: str, group: Group) -> dict[str, int]:
+        return allowed_destinations(label, trigger, group.members, group.shares, edge_counts,
+                                    triggers, {n: x.terminal for n, x in nodes.items()})
 
     # --- 2. decision contexts -----------------------------------------------------------
     examples: list[Counter] = [Counter() for _ in roots]  # per group: (feature tuple, target) -> n
@@ -151,8 +180,13 @@ def _learn(demos, transitions, tolerance, relations, features, fallback, sources
             examples[g][((label, t, r, str(occurrence[g]), h), target)] += 1
 
     # --- 3. context selection, ITR factoring, n-gram tables -------------------------------
-    allowed = [f for f in FEATURES if f in features]
-    groups = [_learn_group(members[r], examples[gi], allowed) for gi, r in enumerate(roots)]
+    usable = [f for f in FEATURES if f in features]
+    continuations = {o: set(ds) | ({END} if terminals[o] else set()) for o, ds in dests.items()}
+    for label in nodes:
+        if terminals[label]:
+            continuations.setdefault(label, {END})
+    groups = [_learn_group(members[r], examples[gi], usable, relations, allowed, continuations)
+              for gi, r in enumerate(roots)]
 
     if fallback == "auto":
         fallback = next((n for n in nodes if n.upper() == "ABORT"), None)
@@ -182,51 +216,107 @@ def _conflicts(table: dict) -> int:
     return sum(sum(c.values()) - max(c.values()) for c in table.values())
 
 
-def _choose(examples: Counter, allowed: Sequence[str]) -> tuple[tuple[str, ...], int]:
-    best = None
+def _candidates(examples: Counter, allowed: Sequence[str], interchangeable: bool = True
+                ) -> list[tuple[tuple[str, ...], int]]:
+    """The contexts worth comparing: every unambiguous one of the smallest size and of one
+    more feature (a spurious small context is often as unambiguous as the right one on a
+    handful of demonstrations); when none is unambiguous, the least ambiguous ones.
+
+    A context without `L` treats the group's members as one (they share continuations and
+    endings); that is offered only when the graph shows them `interchangeable`.
+    """
+    scored = []
     for size in range(0, min(MAX_CONTEXT, len(allowed)) + 1):
         for subset in itertools.combinations(allowed, size):
+            if not interchangeable and "L" in allowed and "L" not in subset:
+                continue
             idx = [FEATURES.index(f) for f in subset]
-            c = _conflicts(_project(examples, idx))
-            if c == 0:
-                return subset, 0
-            if best is None or c < best[1]:
-                best = (subset, c)
-    return best
+            scored.append((subset, _conflicts(_project(examples, idx))))
+    clean = [s for s in scored if s[1] == 0]
+    if clean:
+        smallest = len(clean[0][0])
+        return [s for s in clean if len(s[0]) <= smallest + 1]
+    least = min(c for _, c in scored)
+    return [s for s in scored if s[1] == least]
 
 
-def _factor(examples: Counter, subset: tuple[str, ...]) -> dict[str, dict[str, str]]:
+def _comparisons(examples: Counter, subset: tuple[str, ...], conflicts: int) -> tuple[str, ...]:
+    """The fewest end-point comparisons of R that decide as well as the whole relation."""
+    if "R" not in subset:
+        return ()
+    idx = [FEATURES.index(f) for f in subset]
+    j = subset.index("R")
+    for size in range(0, len(COMPARISONS) + 1):
+        for comps in itertools.combinations(COMPARISONS, size):
+            table: dict[tuple, Counter] = defaultdict(Counter)
+            for (values, target), n in examples.items():
+                key = [values[i] for i in idx]
+                sg = signs(key[j], comps)
+                key[j] = key[j] if sg is None else sg
+                table[tuple(key)][target] += n
+            if _conflicts(table) <= conflicts:
+                return comps
+    return COMPARISONS
+
+
+def _factor(examples: Counter, subset: tuple[str, ...], continuations: dict[str, set[str]] | None = None
+            ) -> dict[str, dict[str, str]]:
     """ITR factoring: per feature, merge values that never lead to different actions
-    in a context they share (features are factored one after the other)."""
+    in a context they share (features are factored one after the other).
+
+    Values are visited by evidence (most frequent first), never by spelling; occurrence
+    indices are ordinal, so K merges only neighbouring values (ranges such as 1, 2-5, 6).
+    """
     idx = [FEATURES.index(f) for f in subset]
     maps: list[dict | None] = [None] * len(subset)
-    for j, _f in enumerate(subset):
+    for j, f in enumerate(subset):
         # majority action per (rest of the context, value of this feature)
         by_rest: dict[tuple, dict[str, str]] = defaultdict(dict)
         for key, counts in _project(examples, idx, maps).items():
             rest = key[:j] + key[j + 1:]
             by_rest[rest][key[j]] = max(sorted(counts), key=lambda a: counts[a])
-        values = sorted({v[idx[j]] for v, _ in examples})
-        behaviour = {v: {r: m[v] for r, m in by_rest.items() if v in m} for v in values}
+        freq: Counter = Counter()
+        for v, n in examples.items():
+            freq[v[0][idx[j]]] += n
+        behaviour = {v: {r: m[v] for r, m in by_rest.items() if v in m} for v in freq}
         factors: list[list[str]] = []
-        for v in values:
-            for fac in factors:
-                if all(_compatible(behaviour[v], behaviour[w]) for w in fac):
-                    fac.append(v)
-                    break
-            else:
-                factors.append([v])
+        if f == "K":
+            for v in sorted(freq, key=_ordinal):
+                if factors and all(_compatible(behaviour[v], behaviour[w]) for w in factors[-1]):
+                    factors[-1].append(v)
+                else:
+                    factors.append([v])
+        else:
+            # robot actions merge only when the graph shows them interchangeable
+            graph = (lambda v, w: bool(continuations.get(v, set()) & continuations.get(w, set()))) \
+                if f == "L" and continuations is not None else (lambda v, w: True)
+            for v in sorted(freq, key=lambda v: (-freq[v], v)):
+                for fac in factors:
+                    if all(_compatible(behaviour[v], behaviour[w]) and graph(v, w) for w in fac):
+                        fac.append(v)
+                        break
+                else:
+                    factors.append([v])
+            factors.sort(key=min)   # ids numbered by spelling only for a stable file; they mean nothing
         maps[j] = {v: str(fi) for fi, fac in enumerate(factors) for v in fac}
     return {f: maps[j] for j, f in enumerate(subset)}
+
+
+def _ordinal(v: str) -> tuple[int, str]:
+    try:
+        return (int(v), "")
+    except ValueError:
+        return (0, v)
 
 
 def _compatible(a: dict, b: dict) -> bool:
     return all(b[r] == t for r, t in a.items() if r in b)
 
 
-def _learn_group(members: tuple[str, ...], examples: Counter, allowed: Sequence[str]) -> Group:
-    subset, ambiguous = _choose(examples, allowed)
-    factors = _factor(examples, subset)
+def _fit(members: tuple[str, ...], examples: Counter, subset: tuple[str, ...], conflicts: int,
+         relations: str, continuations: dict[str, set[str]] | None = None) -> Group:
+    """The group's n-gram for one context: factoring and a back-off chain, each table
+    factored for its own features."""
     chain = [subset]
     for f in BACKOFF_ORDER:
         if f in chain[-1]:
@@ -234,7 +324,52 @@ def _learn_group(members: tuple[str, ...], examples: Counter, allowed: Sequence[
     tables = []
     for feats in chain:
         idx = [FEATURES.index(f) for f in feats]
+        factors = _factor(examples, feats, continuations)
         table = _project(examples, idx, [factors[f] for f in feats])
-        tables.append(Table(tuple(feats), {k: dict(sorted(c.items())) for k, c in table.items()}))
-    return Group(members=members, features=subset, factors=factors, tables=tables,
-                 ambiguous=ambiguous)
+        tables.append(Table(tuple(feats), {k: dict(sorted(c.items())) for k, c in table.items()},
+                            factors if tables else None))
+    main = _factor(examples, subset, continuations)
+    comps = _comparisons(examples, subset, conflicts) if relations == "allen" else ()
+    return Group(members=members, features=subset, factors=main, tables=tables,
+                 ambiguous=conflicts, comparisons=comps)
+
+
+def _loo(group: Group, examples: Counter, allowed) -> float:
+    """Leave-one-out over counts: each training decision predicted from the counts without
+    it (a subtraction), backing off as at run time; the share predicted right."""
+    right = total = 0
+    for (values, target), n in examples.items():
+        total += n
+        ctx = dict(zip(FEATURES, values))
+        graph = allowed(ctx["L"], ctx["T"], group)
+        for table in group.tables:
+            key = tuple(table.factor_map(group, f)[ctx[f]] for f in table.features)
+            counts = dict(table.counts.get(key, {}))
+            counts[target] = counts.get(target, 0) - 1
+            counts = {a: c for a, c in counts.items() if c > 0 and a in graph}
+            if counts:
+                best = max(counts, key=lambda a: (counts[a], graph[a]))
+                right += n * (best == target)
+                break
+    return right / total if total else 1.0
+
+
+def _learn_group(members: tuple[str, ...], examples: Counter, allowed_features: Sequence[str],
+                 relations: str, allowed, continuations: dict[str, set[str]]) -> Group:
+    # Members are interchangeable when every two of them have a continuation in common
+    # (the placements all go on to PICK); REWARD (only END) and PROMPT are not.
+    interchangeable = all(continuations.get(a, set()) & continuations.get(b, set())
+                          for a, b in itertools.combinations(members, 2))
+    candidates = _candidates(examples, allowed_features, interchangeable)
+    fits = [_fit(members, examples, subset, c, relations, continuations) for subset, c in candidates]
+    if len(fits) == 1:
+        group = fits[0]
+        group.selection = {"criterion": "only candidate"}
+        return group
+    scored = sorted(((-_loo(g, examples, allowed), len(g.features), i) for i, g in enumerate(fits)))
+    (score, _, best), (runner_score, _, runner) = scored[0], scored[1]
+    group = fits[best]
+    group.selection = {"criterion": "leave-one-out", "score": round(-score, 4),
+                       "runner_up": "+".join(fits[runner].features) or "()",
+                       "runner_up_score": round(-runner_score, 4), "candidates": len(fits)}
+    return group

@@ -14,6 +14,7 @@ from typing import Any
 import yaml
 
 from .context import END, FEATURES
+from .intervals import COMPARISONS
 from .errors import ModelError
 
 FORMAT = "tcg-bt/1"
@@ -58,6 +59,10 @@ class Table:
 
     features: tuple[str, ...]
     counts: dict[tuple[str, ...], dict[str, int]]
+    factors: dict[str, dict[str, str]] | None = None   # its own ITR factoring; None: the group's
+
+    def factor_map(self, group: "Group", feature: str) -> dict[str, str]:
+        return (self.factors if self.factors is not None else group.factors).get(feature, {})
 
 
 @dataclass
@@ -69,6 +74,13 @@ class Group:
     factors: dict[str, dict[str, str]]        # feature -> raw value -> factor id (ITR factoring)
     tables: list[Table]                       # tables[0] uses `features`; the rest are back-offs
     ambiguous: int = 0                        # training decisions the chosen context could not separate
+    comparisons: tuple[str, ...] = ()         # the end-point comparisons that decide R (see intervals)
+    selection: dict[str, Any] = field(default_factory=dict)  # how the context was chosen, and the runner-up
+
+    @property
+    def shares(self) -> bool:
+        """Members share continuations and endings when the context does not name the node."""
+        return "L" not in self.features and len(self.members) > 1
 
 
 @dataclass
@@ -90,15 +102,40 @@ class TCGModel:
     def _index(self) -> None:
         self.triggers: dict[str, set[str]] = {}
         self.destinations: dict[str, set[str]] = {}
+        self.edge_counts: dict[tuple[str, str], dict[str, int]] = {}   # (origin, trigger) -> dest -> n
         waits: dict[tuple[str, str], list[float]] = {}
         for e in self.edges:
             self.triggers.setdefault(e.origin, set()).add(e.trigger)
             self.destinations.setdefault(e.origin, set()).add(e.destination)
+            by = self.edge_counts.setdefault((e.origin, e.trigger), {})
+            by[e.destination] = by.get(e.destination, 0) + e.count
             waits.setdefault((e.origin, e.trigger), []).extend([e.wait * e.count, e.count])
         self.trigger_wait = {k: (sum(v[0::2]) / max(1, sum(v[1::2]))) for k, v in waits.items()}
         for label, node in self.nodes.items():
             if node.is_terminal:
                 self.destinations.setdefault(label, set()).add(END)
+        self._allowed: dict[tuple[str, str], dict[str, int]] = {}
+
+    def allowed(self, label: str, trigger: str) -> dict[str, int]:
+        """What the graph lets follow `label` after `trigger`, with the evidence (edge counts).
+
+        The node's own edges for that trigger; where it has none, its role group's; where
+        the group has none either, any of the node's (then the group's) destinations. A
+        group whose context does not name the node shares all of its members' edges.
+        END follows wherever a demonstration ended after the node (or, sharing, a member).
+        """
+        key = (label, trigger)
+        hit = self._allowed.get(key)
+        if hit is not None:
+            return hit
+        node = self.nodes[label]
+        group = self.groups[node.group] if 0 <= node.group < len(self.groups) else None
+        members = group.members if group is not None else (label,)
+        out = allowed_destinations(label, trigger, members, group is not None and group.shares,
+                                   self.edge_counts, self.triggers,
+                                   {n: x.terminal for n, x in self.nodes.items()})
+        self._allowed[key] = out
+        return out
 
     @property
     def actions(self) -> list[str]:
@@ -161,6 +198,29 @@ class TCGModel:
         return {k for k, v in dests.items() if len(v) > 1}
 
 
+def allowed_destinations(label: str, trigger: str, members: tuple[str, ...], shared: bool,
+                         edge_counts: dict, triggers: dict, terminal: dict[str, int]) -> dict[str, int]:
+    """See `TCGModel.allowed`: one rule for learning (model selection) and acting."""
+    def union(labels, every: bool) -> dict[str, int]:
+        out: dict[str, int] = {}
+        for m in labels:
+            for t in (triggers.get(m, ()) if every else (trigger,)):
+                for dst, n in edge_counts.get((m, t), {}).items():
+                    out[dst] = out.get(dst, 0) + n
+        return out
+
+    own = members if shared else (label,)
+    out = union(own, False)
+    ends = sum(terminal.get(m, 0) for m in own)
+    if ends:
+        out[END] = ends     # an ending is an own continuation: a terminal node's are known
+    for labels, every in ((members, False), ((label,), True), (members, True)):
+        if out:
+            break
+        out = union(labels, every)
+    return out
+
+
 def _key(k: tuple[str, ...]) -> str:
     return SEP.join(k) if k else "()"
 
@@ -187,8 +247,12 @@ def to_dict(model: TCGModel) -> dict[str, Any]:
             "members": list(g.members),
             "features": list(g.features),
             "ambiguous": g.ambiguous,
+            **({"comparisons": list(g.comparisons)} if g.comparisons else {}),
+            **({"selection": g.selection} if g.selection else {}),
             "factors": {f: dict(sorted(m.items())) for f, m in g.factors.items()},
             "tables": [{"features": list(t.features),
+                        **({"factors": {f: dict(sorted(m.items())) for f, m in t.factors.items()}}
+                           if t.factors is not None else {}),
                         "counts": {_key(k): dict(sorted(c.items())) for k, c in sorted(t.counts.items())}}
                        for t in g.tables],
         } for g in model.groups],
@@ -283,11 +347,22 @@ def _from_dict(d: Any) -> TCGModel:
                     if a != END and a not in nodes:
                         raise ModelError(f"unknown action {a!r}", field=f"{tw}counts.{k}")
                 counts[_unkey(str(k), len(tf), f"{tw}counts")] = {str(a): n for a, n in c.items()}
-            tables.append(Table(tf, counts))
+            tfactors = None
+            if "factors" in td:
+                tfactors = {str(f): {str(k): str(v) for k, v in m.items()}
+                            for f, m in _need(td, "factors", dict, tw).items()}
+            tables.append(Table(tf, counts, tfactors))
         if not tables:
             raise ModelError("group has no tables", field=f"{w}tables")
+        comparisons = tuple(gd.get("comparisons") or ())
+        for c in comparisons:
+            if c not in COMPARISONS:
+                raise ModelError(f"unknown end-point comparison {c!r}", field=f"{w}comparisons")
+        selection = gd.get("selection") or {}
+        if not isinstance(selection, dict):
+            raise ModelError("expected a mapping", field=f"{w}selection")
         groups.append(Group(tuple(_need(gd, "members", list, w)), feats, factors, tables,
-                            int(gd.get("ambiguous", 0))))
+                            int(gd.get("ambiguous", 0)), comparisons, dict(selection)))
     for n in nodes.values():
         if not 0 <= n.group < len(groups):
             raise ModelError(f"group {n.group} does not exist", field=f"nodes.{n.label}.group")

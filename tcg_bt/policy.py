@@ -12,8 +12,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from .context import END, Span, context, step_token, trigger_of
-from .intervals import nearest
+from .context import END, TIMEOUT, Span, context, step_token, trigger_of
+from .intervals import nearest, signs
 from .model import TCGModel
 
 HISTORY = 64   # observations kept: contexts only need the latest few
@@ -54,26 +54,48 @@ class Decision:
 
 
 def predict(model: TCGModel, ctx: dict[str, str]) -> Decision | None:
-    """The n-gram inference with back-off; None when no action can be inferred."""
+    """The n-gram inference with back-off; None when no action can be inferred.
+
+    At every level the candidates are what the graph allows after the observed trigger
+    (`TCGModel.allowed`); ties go to the evidence (the longer contexts' counts, then the
+    edges'), never to a label's spelling.
+    """
     label = ctx["L"]
     node = model.nodes.get(label)
     if node is None:
         return None
     group = model.groups[node.group]
-    allowed = model.destinations.get(label, set())
-    note = ""
+    allowed = model.allowed(label, ctx.get("T", TIMEOUT))
+    notes = []
+    ctx = dict(ctx)
+    kmap = group.factors.get("K")
+    if kmap is not None and ctx.get("K") not in kmap:
+        seen = _ordinals(kmap)
+        if seen:
+            try:
+                k = int(ctx["K"])
+            except (TypeError, ValueError):
+                k = None
+            if k is not None:
+                below = [v for v in seen if v <= k]
+                as_k = below[-1] if below else seen[0]
+                notes.append(f"K={k} unseen, read as {as_k}")
+                ctx["K"] = str(as_k)
     rmap = group.factors.get("R")
-    if rmap is not None and ctx["R"] not in rmap and model.relations == "allen":
-        # An unseen relation generalises to its nearest seen conceptual neighbours,
-        # when they all agree (share one factor); else back-off decides.
-        near = nearest(ctx["R"], rmap)
-        if near and len({rmap[r] for r in near}) == 1:
-            note = f"relation {ctx['R']} unseen, as its neighbour {near[0]}"
-            ctx = dict(ctx, R=near[0])
+    between: set[str] = set()    # an unseen relation between seen ones: what those lead to
+    if rmap is not None and ctx.get("R") not in rmap and model.relations == "allen":
+        rel, why, near = _generalise(ctx["R"], rmap, group.comparisons)
+        if rel is not None:
+            notes.append(why)
+            ctx["R"] = rel
+        elif near:
+            between = _leads_to(group, rmap, near)
+            if between:
+                notes.append(f"relation {ctx['R']} unseen, between {', '.join(near)}")
     for level, table in enumerate(group.tables):
         key = []
         for f in table.features:
-            v = group.factors[f].get(ctx[f])
+            v = table.factor_map(group, f).get(ctx[f])
             if v is None:
                 break
             key.append(v)
@@ -82,16 +104,82 @@ def predict(model: TCGModel, ctx: dict[str, str]) -> Decision | None:
             if not counts:
                 continue
             counts = {a: n for a, n in counts.items() if a in allowed}
+            if between and "R" not in table.features:
+                counts = {a: n for a, n in counts.items() if a in between} or counts
             if not counts:
                 continue
             total = sum(counts.values())
-            best = max(sorted(counts), key=lambda a: counts[a])
+            top = max(counts.values())
+            tied = [a for a, n in counts.items() if n == top]
+            best = tied[0] if len(tied) == 1 else \
+                max(tied, key=lambda a: _evidence(model, group, level, ctx, allowed, a))
+            if group.comparisons and "R" in table.features:
+                notes.append("R decided by " + ", ".join(group.comparisons))
             return Decision(time=math.nan, origin=label, action=None if best == END else best,
                             probability=counts[best] / total,
                             candidates={a: n / total for a, n in counts.items()},
-                            context=dict(ctx), features=table.features,
-                            order=len(table.features) + 1, backoff=level, reason=note)
+                            context=ctx, features=table.features,
+                            order=len(table.features) + 1, backoff=level, reason="; ".join(notes))
     return None
+
+
+def _ordinals(kmap: dict[str, str]) -> list[int]:
+    out = []
+    for v in kmap:
+        try:
+            out.append(int(v))
+        except ValueError:
+            pass
+    return sorted(out)
+
+
+def _generalise(rel: str, rmap: dict[str, str], comparisons: tuple[str, ...]
+                ) -> tuple[str | None, str, list[str]]:
+    """An unseen relation read as the seen ones it agrees with on the deciding end points
+    (when they share one factor), else as its nearest conceptual neighbours (when they agree);
+    else (None, "", the disagreeing neighbours)."""
+    if comparisons:
+        want = signs(rel, comparisons)
+        same = sorted(r for r in rmap if want is not None and signs(r, comparisons) == want)
+        if same and len({rmap[r] for r in same}) == 1:
+            return same[0], (f"relation {rel} unseen, as {same[0]} by its end points "
+                             f"({', '.join(comparisons)})"), same
+    near = nearest(rel, rmap)
+    if near and len({rmap[r] for r in near}) == 1:
+        return near[0], f"relation {rel} unseen, as its neighbour {near[0]}", near
+    return None, "", near
+
+
+def _leads_to(group, rmap: dict[str, str], near: list[str]) -> set[str]:
+    """The actions that the seen relations `near` lead to in the group's first table with R."""
+    for table in group.tables:
+        if "R" in table.features:
+            j = table.features.index("R")
+            fmap = table.factor_map(group, "R")
+            ids = {fmap.get(r) for r in near}
+            return {a for key, counts in table.counts.items() if key[j] in ids for a in counts}
+    return set()
+
+
+def _evidence(model: TCGModel, group, level: int, ctx: dict[str, str], allowed: dict[str, int],
+              action: str) -> tuple:
+    """How to break a tie between candidates: the longer contexts' counts over the keys that
+    agree with what is known, then the edge counts, then the group's overall counts; the
+    action's own frequency and duration last (label names never decide)."""
+    longer = 0
+    for table in group.tables[:level]:
+        known = []
+        for j, f in enumerate(table.features):
+            v = table.factor_map(group, f).get(ctx[f])
+            if v is not None:
+                known.append((j, v))
+        for key, counts in table.counts.items():
+            if all(key[j] == v for j, v in known):
+                longer += counts.get(action, 0)
+    overall = sum(c.get(action, 0) for c in group.tables[-1].counts.values())
+    dest = model.nodes.get(action)
+    return (longer, allowed.get(action, 0), overall, dest.count if dest else 0,
+            -(dest.duration if dest else 0.0))
 
 
 @dataclass
