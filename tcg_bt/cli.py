@@ -31,9 +31,21 @@ def _cmd_learn(args) -> int:
             raise InputError("give demonstration files or folders, or --bag", field="DEMOS")
         demos, trans = read_demonstrations(args.demos, _transitions(args.transitions))
         demos_from = [str(p) for p in args.demos]
-    model = learn(demos, trans, tolerance=args.tolerance,
-                  fallback=None if args.fallback == "end" else args.fallback,
-                  sources=demos_from)
+    import warnings
+    from .checks import LearningWarning
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", LearningWarning)
+        model = learn(demos, trans, tolerance=args.tolerance,
+                      fallback=None if args.fallback == "end" else args.fallback,
+                      sources=demos_from)
+    found = [str(w.message) for w in caught if issubclass(w.category, LearningWarning)]
+    for w in caught:
+        if not issubclass(w.category, LearningWarning):
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    for msg in found:
+        print(f"warning: {msg}", file=sys.stderr)
+    if found and args.strict:
+        raise InputError(f"{len(found)} warning(s) with --strict: nothing written", field="--strict")
     if args.output:
         save(model, args.output)
         print(f"learned {len(model.nodes)} nodes, {len(model.edges)} edges from "
@@ -170,6 +182,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="end points closer than this (s) count as equal (default 0.05)")
     s.add_argument("--fallback", default="auto",
                    help="action when nothing can be inferred: auto (ABORT if present), a label, or end")
+    s.add_argument("--strict", action="store_true",
+                   help="treat learning-time warnings (see tcg_bt.checks) as errors: exit 2")
     s.add_argument("--bag", nargs="+", help="rosbag2 recordings to learn from instead of files")
     s.add_argument("--robot-topic", default="/robot/action")
     s.add_argument("--human-topic", default="/human/action")

@@ -362,7 +362,7 @@ def read_demonstrations(paths: Iterable[str | os.PathLike], transitions: Iterabl
     """Read files and folders of demonstrations (text or YAML by extension).
 
     Returns the demonstrations and the set of transition labels (given plus
-    declared in YAML files). Every transition label must occur somewhere.
+    declared in YAML files).
     """
     given = set(transitions)
     trans = set(given)
@@ -380,10 +380,8 @@ def read_demonstrations(paths: Iterable[str | os.PathLike], transitions: Iterabl
     if not demos:
         raise InputError("no demonstrations given")
     demos = [_mark(d, trans) for d in demos]
-    seen = {a.label for d in demos for a in d.actions}
-    for label in sorted(trans - seen):
-        raise InputError(f"transition label {label!r} never occurs in the demonstrations",
-                         field="transitions")
+    # A declared transition that does not occur is allowed (a handful of demonstrations in
+    # which nobody answered incorrectly; a single held-out file): `checks` warns at learning.
     for d in demos:
         if not d.robot_actions:
             raise InputError("demonstration has no non-transition (robot) action; "

@@ -21,6 +21,8 @@ from typing import Iterable, Sequence
 
 from .context import (BACKOFF_ORDER, END, FEATURES, TIMEOUT, Span, step_token,
                       trigger_and_relation)
+from .checks import check as findings
+from .checks import warn
 from .demonstrations import Demonstration
 from .errors import InputError
 from .intervals import COMPARISONS, signs
@@ -52,14 +54,19 @@ class _UnionFind:
 
 def learn(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance: float = 0.05,
           relations: str = "allen", features: Sequence[str] = FEATURES,
-          fallback: str | None = "auto", sources: Sequence[str] = ()) -> TCGModel:
+          fallback: str | None = "auto", sources: Sequence[str] = (), check: bool = True) -> TCGModel:
     """Learn a TCG. The result does not depend on the order of `demos`.
 
     `relations="point"` and `features=("L", "T")` give the baselines of the experiments.
+    With `check`, a suspicious training set (see `tcg_bt.checks`) emits `LearningWarning`s.
     """
     enabled = gc.isenabled()
     gc.disable()      # no cycles are made here; full collections only cost time on big sets
     try:
+        demos = list(demos)
+        transitions = list(transitions)
+        if check:
+            warn(findings(demos, transitions, tolerance if math.isfinite(tolerance) else 0.0))
         return _learn(demos, transitions, tolerance, relations, features, fallback, sources)
     finally:
         if enabled:

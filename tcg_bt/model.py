@@ -14,7 +14,7 @@ from typing import Any
 import yaml
 
 from .context import END, FEATURES
-from .intervals import COMPARISONS
+from .intervals import COMPARISON_NAMES, COMPARISONS
 from .errors import ModelError
 
 FORMAT = "tcg-bt/1"
@@ -171,6 +171,16 @@ class TCGModel:
             lines.append(f"  after {', '.join(g.members)}: context {'+'.join(g.features) or '(none)'}"
                          f" (order {len(g.features) + 1}), {len(g.tables[0].counts)} contexts"
                          f"{f', {g.ambiguous} ambiguous' if g.ambiguous else ''}")
+            if g.comparisons:
+                lines.append("    R decided by " + "; ".join(f"{c} ({COMPARISON_NAMES[c]})"
+                                                         for c in g.comparisons))
+            if g.shares:
+                lines.append("    members share continuations and endings (context without L)")
+            sel = g.selection
+            if sel.get("criterion") == "leave-one-out":
+                lines.append(f"    chosen by leave-one-out: {sel.get('score')} "
+                             f"(runner-up {sel.get('runner_up')}: {sel.get('runner_up_score')}, "
+                             f"{sel.get('candidates')} candidates)")
         return "\n".join(lines)
 
     def to_dot(self) -> str:

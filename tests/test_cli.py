@@ -59,11 +59,17 @@ def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, text, where, mes
 
 
 def test_unknown_transition_on_command_line(tmp_path, capsys):
+    """A declared transition that never occurs is a warning (a handful of demonstrations may
+    not have it yet); with --strict it is exit 2 and nothing is written."""
     model = tmp_path / "m.yaml"
     assert main(["learn", str(DATA / "packaging" / "train"), "--transitions", "INS,INSPECT",
-                 "-o", str(model)]) == 2
-    assert "'INSPECT' never occurs" in capsys.readouterr().err
+                 "--strict", "-o", str(model)]) == 2
+    assert "'INSPECT' is declared but never occurs" in capsys.readouterr().err
     assert not model.exists()
+    assert main(["learn", str(DATA / "packaging" / "train"), "--transitions", "INS,INSPECT",
+                 "-o", str(model)]) == 0
+    assert "warning: transition 'INSPECT' is declared but never occurs" in capsys.readouterr().err
+    assert model.exists()
 
 
 def test_bad_arguments_exit_2(capsys):

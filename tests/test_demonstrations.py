@@ -116,9 +116,14 @@ def test_bad_yaml(text, line, field, message):
 
 
 def test_transition_label_that_never_occurs(tmp_path):
+    """Reading accepts it (a single held-out file need not have every answer); learning warns."""
     (tmp_path / "s.txt").write_text(GOOD)
-    with pytest.raises(InputError, match="'CORECT' never occurs"):
-        read_demonstrations([tmp_path], ["CORECT", "INCORRECT"])
+    demos, trans = read_demonstrations([tmp_path], ["CORECT", "INCORRECT"])
+    assert trans == {"CORECT", "INCORRECT"} and len(demos) == 1
+    from tcg_bt import learn
+    from tcg_bt.checks import LearningWarning
+    with pytest.warns(LearningWarning, match="'CORECT' is declared but never occurs"):
+        learn(demos, trans)
 
 
 def test_folder_and_missing_path(tmp_path):
