@@ -9,7 +9,7 @@ nodes:
     waits: false, group: 0}
   P_BOX: {duration: 1.9884683544303798, timeout: 0.2981969696969697, count: 79, terminal: 13, start: 0,
     waits: true, group: 1}
-  P_DQA: {duration: 2.999553846153846, timeout: 0.301177777777778, count: 65, terminal: 11, start: 0,
+  P_DQA: {duration: 2.999553846153846, timeout: 0.3129999999999999, count: 65, terminal: 11, start: 0,
     waits: false, group: 1}
   P_SQA: {duration: 2.5045, timeout: 0.29508333333333286, count: 36, terminal: 6, start: 0, waits: false,
     group: 1}

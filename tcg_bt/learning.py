@@ -91,6 +91,7 @@ def _learn(demos, transitions, tolerance, relations, features, fallback, sources
     terminals: Counter = Counter()
     overlapped: Counter = Counter()   # a destination began while its trigger was still going on
     triggered: Counter = Counter()
+    onset: dict[str, float] = {}      # the latest a response began after the action ended
     longest_obs = 0.0
     uf = _UnionFind()
     steps = []   # per demonstration: (label, T, R, H, next) of each decision, K comes later
@@ -133,16 +134,10 @@ def _learn(demos, transitions, tolerance, relations, features, fallback, sources
             else:
                 edge_waits[(a.label, nxt.label, trig.label)].append(nxt.start - trig.end)
                 triggered[a.label] += 1
+                onset[a.label] = max(onset.get(a.label, -math.inf), trig.start - a.end)
                 if nxt.start < trig.end - tol:
                     overlapped[a.label] += 1
         steps.append(demo_steps)
-    for di, a, earlier, tail, previous in endings:
-        wait = _mean(timeouts[a.label] or gaps[a.label])
-        seen = [o for o in tail if o.start < a.end + wait]
-        last = seen[-1] if seen else earlier
-        trig = seen[-1] if seen else None
-        t, r = trigger_and_relation(a, trig, last, tol, relations)
-        steps[di][-1] = (a.label, t, r, previous, END)
     # Role groups: the destinations of one origin are alternatives at one decision.
     dests: dict[str, set[str]] = defaultdict(set)
     for (o, dst, _), _w in edge_waits.items():
@@ -155,10 +150,26 @@ def _learn(demos, transitions, tolerance, relations, features, fallback, sources
     members = {r: tuple(sorted(label for label in durations if uf.find(label) == r)) for r in roots}
     group_index = {label: gi for gi, r in enumerate(roots) for label in members[r]}
 
+    awaited: dict[str, set[str]] = defaultdict(set)   # node -> the responses that triggered it
+    for (o, _dst, t) in edge_waits:
+        if t != TIMEOUT:
+            awaited[o].add(t)
+
+    def listens(label: str) -> float:
+        """omega_n. The robot listens at least as long as the demonstrator was seen waiting
+        for an answer to begin; a node never seen timing out (every answer came quickly in a
+        handful of demonstrations) listens as long as the nodes awaiting the same responses."""
+        wait = max(_mean(timeouts[label] or gaps[label]), onset.get(label, -math.inf) + tol)
+        if not timeouts[label] and awaited[label]:
+            alike = [_mean(timeouts[m]) for m in durations
+                     if m != label and timeouts[m] and awaited[m] & awaited[label]]
+            wait = max([wait] + alike)
+        return wait
+
     nodes = {}
     for label in sorted(durations):
-        tos = timeouts[label] or gaps[label]
-        nodes[label] = Node(label=label, duration=_mean(durations[label]), timeout=_mean(tos),
+        timeout = listens(label)
+        nodes[label] = Node(label=label, duration=_mean(durations[label]), timeout=timeout,
                             count=len(durations[label]), terminal=terminals[label],
                             start=starts[label],
                             # the demonstrator waited for responses to end, most of the time
@@ -175,6 +186,14 @@ def _learn(demos, transitions, tolerance, relations, features, fallback, sources
     def allowed(label: str, trigger: str, group: Group) -> dict[str, int]:
         return allowed_destinations(label, trigger, group.members, group.shares, edge_counts,
                                     triggers, {n: x.terminal for n, x in nodes.items()})
+
+    for di, a, earlier, tail, previous in endings:
+        wait = nodes[a.label].timeout
+        seen = [o for o in tail if o.start < a.end + wait]
+        last = seen[-1] if seen else earlier
+        trig = seen[-1] if seen else None
+        t, r = trigger_and_relation(a, trig, last, tol, relations)
+        steps[di][-1] = (a.label, t, r, previous, END)
 
     # --- 2. decision contexts -----------------------------------------------------------
     examples: list[Counter] = [Counter() for _ in roots]  # per group: (feature tuple, target) -> n
