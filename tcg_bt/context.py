@@ -19,7 +19,8 @@ training decisions unambiguous; the chosen subset is the n-gram order.
 from __future__ import annotations
 
 import math
-from typing import Callable, NamedTuple, Sequence
+from bisect import bisect_left
+from typing import Callable, Iterator, NamedTuple, Sequence
 
 from .intervals import POINT, relation
 
@@ -84,3 +85,35 @@ def context(node: Span, occurrence: int, previous: str, observations: Sequence[S
 def step_token(label: str, trigger: str) -> str:
     """How a step appears as history (`H`) for the next decision."""
     return f"{label}/{trigger}"
+
+
+class Step(NamedTuple):
+    """One recorded decision: after `action`, `next` (None: the session ended), with the
+    trigger (`T`: a response label or TIMEOUT) and relation (`R`) learning sees."""
+
+    action: Span
+    next: Span | None
+    trigger: Span | None
+    latest: Span | None
+    T: str
+    R: str
+
+
+def recorded_steps(robot: Sequence[Span], observations: Sequence[Span], tol: float,
+                   relations: str = "allen") -> Iterator[Step]:
+    """The decisions of a demonstration, as learning reads them (linear in its length).
+
+    Both lists are sorted by start. The decision after robot action `a` sees the responses
+    begun before the next action (for the ending: before `a` ended, as the recording does not
+    say when it was decided); the latest of them triggers when it began during or after `a`.
+    """
+    starts = [o.start for o in observations]
+    last_i = len(robot) - 1
+    for i, a in enumerate(robot):
+        nxt = robot[i + 1] if i < last_i else None
+        before = nxt.start - tol if nxt is not None else a.end + tol
+        j = bisect_left(starts, before) - 1
+        last = observations[j] if j >= 0 else None
+        trig = last if last is not None and last.start >= a.start - tol else None
+        t, r = trigger_and_relation(a, trig, last, tol, relations)
+        yield Step(a, nxt, trig, last, t, r)

@@ -14,13 +14,11 @@ from __future__ import annotations
 
 import gc
 import itertools
-from bisect import bisect_left
 import math
 from collections import Counter, defaultdict
 from typing import Iterable, Sequence
 
-from .context import (BACKOFF_ORDER, END, FEATURES, TIMEOUT, Span, step_token,
-                      trigger_and_relation)
+from .context import BACKOFF_ORDER, END, FEATURES, TIMEOUT, recorded_steps, step_token
 from .checks import check as findings
 from .checks import warn
 from .demonstrations import Demonstration
@@ -95,38 +93,22 @@ def _learn(demos, transitions, tolerance, relations, features, fallback, sources
     longest_obs = 0.0
     uf = _UnionFind()
     steps = []   # per demonstration: (label, T, R, H, next) of each decision, K comes later
-    endings = []  # the last decision of each demonstration, completed once omega_n is known
     for d in demos:
         robot = [a for a in d.actions if not a.transition]
         obs = [a for a in d.actions if a.transition]
-        obs_starts = [o.start for o in obs]   # sorted: the actions are sorted by start
         starts[robot[0].label] += 1
         terminals[robot[-1].label] += 1
         for o in obs:
             longest_obs = max(longest_obs, o.end - o.start)
         previous = "START"
         demo_steps = []
-        last_i = len(robot) - 1
-        for i, a in enumerate(robot):
+        for a, nxt, trig, _last, t, r in recorded_steps(robot, obs, tol, relations):
             durations[a.label].append(a.end - a.start)
             uf.find(a.label)
-            if i == last_i:
-                # The ending: the recording does not say when it was decided, so its context
-                # is completed below, at the moment the model would decide (end + omega_n).
-                lo = bisect_left(obs_starts, a.start - tol)
-                endings.append((len(steps), a, obs[lo - 1] if lo > 0 else None, obs[lo:], previous))
-                demo_steps.append(None)
-                continue
-            nxt = robot[i + 1]
-            before = nxt.start - tol
-            # the latest response begun before the decision (a bisection: linear in the
-            # length of a demonstration); it triggers when it began during or after `a`
-            j = bisect_left(obs_starts, before) - 1
-            last = obs[j] if j >= 0 else None
-            trig = last if last is not None and last.start >= a.start - tol else None
-            t, r = trigger_and_relation(a, trig, last, tol, relations)
-            demo_steps.append((a.label, t, r, previous, nxt.label))
+            demo_steps.append((a.label, t, r, previous, nxt.label if nxt is not None else END))
             previous = step_token(a.label, t)
+            if nxt is None:
+                continue
             gaps[a.label].append(nxt.start - a.end)
             if trig is None:
                 edge_waits[(a.label, nxt.label, TIMEOUT)].append(nxt.start - a.end)
@@ -186,14 +168,6 @@ def _learn(demos, transitions, tolerance, relations, features, fallback, sources
     def allowed(label: str, trigger: str, group: Group) -> dict[str, int]:
         return allowed_destinations(label, trigger, group.members, group.shares, edge_counts,
                                     triggers, {n: x.terminal for n, x in nodes.items()})
-
-    for di, a, earlier, tail, previous in endings:
-        wait = nodes[a.label].timeout
-        seen = [o for o in tail if o.start < a.end + wait]
-        last = seen[-1] if seen else earlier
-        trig = seen[-1] if seen else None
-        t, r = trigger_and_relation(a, trig, last, tol, relations)
-        steps[di][-1] = (a.label, t, r, previous, END)
 
     # --- 2. decision contexts -----------------------------------------------------------
     examples: list[Counter] = [Counter() for _ in roots]  # per group: (feature tuple, target) -> n
