@@ -197,6 +197,10 @@ class TCGModel:
             label = "T/O" if e.trigger == "TIMEOUT" else e.trigger
             color = ', color=red, fontcolor=red' if (e.origin, e.trigger) in aliased else ""
             out.append(f'  "{e.origin}" -> "{e.destination}" [label="{label}"{color}];')
+        notes = [f"after {', '.join(g.members)}: R decided by {', '.join(g.comparisons)}"
+                 for g in self.groups if g.comparisons and "R" in g.features]
+        if notes:
+            out.append('  labelloc=b; label="' + "\\n".join(notes).replace('"', "'") + '";')
         out.append("}")
         return "\n".join(out)
 
