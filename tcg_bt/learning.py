@@ -90,6 +90,7 @@ def _learn(demos, transitions, tolerance, relations, features, fallback, sources
     overlapped: Counter = Counter()   # a destination began while its trigger was still going on
     triggered: Counter = Counter()
     onset: dict[str, float] = {}      # the latest a response began after the action ended
+    late: Counter = Counter()         # responses that began after the action ended
     longest_obs = 0.0
     uf = _UnionFind()
     steps = []   # per demonstration: (label, T, R, H, next) of each decision, K comes later
@@ -117,6 +118,8 @@ def _learn(demos, transitions, tolerance, relations, features, fallback, sources
                 edge_waits[(a.label, nxt.label, trig.label)].append(nxt.start - trig.end)
                 triggered[a.label] += 1
                 onset[a.label] = max(onset.get(a.label, -math.inf), trig.start - a.end)
+                if trig.start > a.end:
+                    late[a.label] += 1
                 if nxt.start < trig.end - tol:
                     overlapped[a.label] += 1
         steps.append(demo_steps)
@@ -142,6 +145,10 @@ def _learn(demos, transitions, tolerance, relations, features, fallback, sources
         for an answer to begin; a node never seen timing out (every answer came quickly in a
         handful of demonstrations) listens as long as the nodes awaiting the same responses."""
         wait = max(_mean(timeouts[label] or gaps[label]), onset.get(label, -math.inf) + tol)
+        if not timeouts[label] and late[label]:
+            # never seen timing out: the window is at least the latest onset M of n late
+            # answers, estimated as M (n + 1) / n (the unbiased estimate of a uniform bound)
+            wait = max(wait, onset[label] * (late[label] + 1) / late[label] + tol)
         if not timeouts[label] and awaited[label]:
             alike = [_mean(timeouts[m]) for m in durations
                      if m != label and timeouts[m] and awaited[m] & awaited[label]]
@@ -259,8 +266,8 @@ def _comparisons(examples: Counter, subset: tuple[str, ...], conflicts: int) -> 
     return COMPARISONS
 
 
-def _factor(examples: Counter, subset: tuple[str, ...], continuations: dict[str, set[str]] | None = None
-            ) -> dict[str, dict[str, str]]:
+def _factor(examples: Counter, subset: tuple[str, ...], continuations: dict[str, set[str]] | None = None,
+            comparisons: tuple[str, ...] = ()) -> dict[str, dict[str, str]]:
     """ITR factoring: per feature, merge values that never lead to different actions
     in a context they share (features are factored one after the other).
 
@@ -288,8 +295,14 @@ def _factor(examples: Counter, subset: tuple[str, ...], continuations: dict[str,
                     factors.append([v])
         else:
             # robot actions merge only when the graph shows them interchangeable
-            graph = (lambda v, w: bool(continuations.get(v, set()) & continuations.get(w, set()))) \
-                if f == "L" and continuations is not None else (lambda v, w: True)
+            if f == "L" and continuations is not None:
+                graph = lambda v, w: bool(continuations.get(v, set()) & continuations.get(w, set()))
+            elif f == "R" and comparisons:
+                # relations merge only when they agree on the end points that decide
+                graph = lambda v, w: (signs(v, comparisons) is None or signs(w, comparisons) is None
+                                      or signs(v, comparisons) == signs(w, comparisons))
+            else:
+                graph = lambda v, w: True
             for v in sorted(freq, key=lambda v: (-freq[v], v)):
                 for fac in factors:
                     if all(_compatible(behaviour[v], behaviour[w]) and graph(v, w) for w in fac):
@@ -321,15 +334,16 @@ def _fit(members: tuple[str, ...], examples: Counter, subset: tuple[str, ...], c
     for f in BACKOFF_ORDER:
         if f in chain[-1]:
             chain.append(tuple(x for x in chain[-1] if x != f))
+    comps = _comparisons(examples, subset, conflicts) if relations == "allen" else ()
     tables = []
     for feats in chain:
         idx = [FEATURES.index(f) for f in feats]
-        factors = _factor(examples, feats, continuations)
+        factors = _factor(examples, feats, continuations, comps)
         table = _project(examples, idx, [factors[f] for f in feats])
         tables.append(Table(tuple(feats), {k: dict(sorted(c.items())) for k, c in table.items()},
                             factors if tables else None))
-    main = _factor(examples, subset, continuations)
-    comps = _comparisons(examples, subset, conflicts) if relations == "allen" else ()
+        if len(tables) == 1:
+            main = factors
     return Group(members=members, features=subset, factors=main, tables=tables,
                  ambiguous=conflicts, comparisons=comps)
 
