@@ -142,8 +142,9 @@ def _generalise(rel: str, rmap: dict[str, str], comparisons: tuple[str, ...]
         want = signs(rel, comparisons)
         same = sorted(r for r in rmap if want is not None and signs(r, comparisons) == want)
         if same and len({rmap[r] for r in same}) == 1:
-            return same[0], (f"relation {rel} unseen, as {same[0]} by its end points "
-                             f"({', '.join(comparisons)})"), same
+            rep = (nearest(rel, same) or same)[0]
+            return rep, (f"relation {rel} unseen, as {rep} by its end points "
+                         f"({', '.join(comparisons)})"), same
     near = nearest(rel, rmap)
     if near and len({rmap[r] for r in near}) == 1:
         return near[0], f"relation {rel} unseen, as its neighbour {near[0]}", near

@@ -33,10 +33,11 @@ def test_fig2_selection_finishes_vs_before():
     assert predict(m, _ctx("A", "x", "b", 1)).action == "A"
     g = m.group_of("A")
     assert g.factors["R"]["oi"] == g.factors["R"]["b"]
-    # after the second A: finishes -> B, before -> C: distinct factors
+    # after the second A: finishes -> B, after -> C: distinct factors (the paper's Fig. 2(c)
+    # names them from A's side, fi and b; seen from the response, as here, they are f and bi)
     assert predict(m, _ctx("A", "x", "f", 2)).action == "B"
-    assert predict(m, _ctx("A", "x", "b", 2)).action == "C"
-    assert g.factors["R"]["f"] != g.factors["R"]["b"]
+    assert predict(m, _ctx("A", "x", "bi", 2)).action == "C"
+    assert g.factors["R"]["f"] != g.factors["R"]["bi"]
 
 
 def run_session(model, responses, durations, until=100.0, dt=0.01, **kw):
@@ -135,9 +136,10 @@ def test_backoff_on_unseen_context_drops_the_index_first():
     # A never happened a 7th time: the occurrence index is dropped, the relation kept
     d = predict(m, _ctx("A", "x", "f", 7))
     assert d.backoff == 1 and "K" not in d.features and d.action == "B"
-    # an unseen relation generalises to its nearest seen conceptual neighbour (s -> f)
+    # an unseen relation generalises to the seen ones that agree on the deciding end point
+    # (se: it began before A ended), read as the nearest of them (s -> f)
     d = predict(m, _ctx("A", "x", "s", 2))
-    assert d.action == "B" and "as its neighbour f" in d.reason and d.backoff == 0
+    assert d.action == "B" and "as f by its end points (se)" in d.reason and d.backoff == 0
     # a relation value with no neighbours at all: back off past it
     d = predict(m, _ctx("A", "x", "none", 2))
     assert d is not None and "R" not in d.features and d.backoff >= 2
