@@ -19,7 +19,8 @@ def _transitions(value: str | None) -> list[str]:
 def _cmd_learn(args) -> int:
     from .demonstrations import read_demonstrations
     from .learning import learn
-    from .model import save
+    from .model import load, save
+    base = load(args.update) if args.update else None
     if args.bag:
         from .ros.bags import read_bags
         demos, trans = read_bags(args.bag, robot_topic=args.robot_topic, human_topic=args.human_topic,
@@ -29,15 +30,22 @@ def _cmd_learn(args) -> int:
     else:
         if not args.demos:
             raise InputError("give demonstration files or folders, or --bag", field="DEMOS")
-        demos, trans = read_demonstrations(args.demos, _transitions(args.transitions))
+        given = _transitions(args.transitions)
+        if base is not None:
+            given = sorted(set(given) | set(base.transitions))
+        demos, trans = read_demonstrations(args.demos, given)
         demos_from = [str(p) for p in args.demos]
     import warnings
     from .checks import LearningWarning
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", LearningWarning)
-        model = learn(demos, trans, tolerance=args.tolerance,
-                      fallback=None if args.fallback == "end" else args.fallback,
-                      sources=demos_from)
+        if base is not None:
+            from .learning import update
+            model = update(base, demos, trans)
+        else:
+            model = learn(demos, trans, tolerance=args.tolerance,
+                          fallback=None if args.fallback == "end" else args.fallback,
+                          sources=demos_from, keep_statistics=args.keep_statistics)
     found = [str(w.message) for w in caught if issubclass(w.category, LearningWarning)]
     for w in caught:
         if not issubclass(w.category, LearningWarning):
@@ -182,6 +190,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="end points closer than this (s) count as equal (default 0.05)")
     s.add_argument("--fallback", default="auto",
                    help="action when nothing can be inferred: auto (ABORT if present), a label, or end")
+    s.add_argument("--keep-statistics", action="store_true",
+                   help="store what the model was counted from, so that --update can add to it")
+    s.add_argument("--update", metavar="MODEL",
+                   help="add DEMOS to a model learned with --keep-statistics (no old files needed)")
     s.add_argument("--strict", action="store_true",
                    help="treat learning-time warnings (see tcg_bt.checks) as errors: exit 2")
     s.add_argument("--bag", nargs="+", help="rosbag2 recordings to learn from instead of files")

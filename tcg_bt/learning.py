@@ -18,19 +18,16 @@ import math
 from collections import Counter, defaultdict
 from typing import Iterable, Sequence
 
-from .context import BACKOFF_ORDER, END, FEATURES, TIMEOUT, recorded_steps, step_token
+from .context import BACKOFF_ORDER, END, FEATURES, TIMEOUT, step_token
 from .checks import check as findings
 from .checks import warn
 from .demonstrations import Demonstration
 from .errors import InputError
 from .intervals import COMPARISONS, signs
 from .model import Edge, Group, Node, Table, TCGModel, allowed_destinations
+from .statistics import Statistics, count
 
 MAX_CONTEXT = 4
-
-
-def _mean(xs: Sequence[float], default: float = 0.0) -> float:
-    return math.fsum(xs) / len(xs) if xs else default
 
 
 class _UnionFind:
@@ -52,119 +49,105 @@ class _UnionFind:
 
 def learn(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance: float = 0.05,
           relations: str = "allen", features: Sequence[str] = FEATURES,
-          fallback: str | None = "auto", sources: Sequence[str] = (), check: bool = True) -> TCGModel:
+          fallback: str | None = "auto", sources: Sequence[str] = (), check: bool = True,
+          keep_statistics: bool = False) -> TCGModel:
     """Learn a TCG. The result does not depend on the order of `demos`.
 
     `relations="point"` and `features=("L", "T")` give the baselines of the experiments.
     With `check`, a suspicious training set (see `tcg_bt.checks`) emits `LearningWarning`s.
+    With `keep_statistics`, the model carries what it was counted from, so that
+    `update` can add demonstrations later without the old files.
     """
+    if tolerance < 0 or not math.isfinite(tolerance):
+        raise InputError(f"tolerance must be a finite number >= 0, got {tolerance}", field="tolerance")
     enabled = gc.isenabled()
     gc.disable()      # no cycles are made here; full collections only cost time on big sets
     try:
         demos = list(demos)
+        if not demos:
+            raise InputError("no demonstrations to learn from")
         transitions = list(transitions)
         if check:
-            warn(findings(demos, transitions, tolerance if math.isfinite(tolerance) else 0.0))
-        return _learn(demos, transitions, tolerance, relations, features, fallback, sources)
+            warn(findings(demos, transitions, tolerance))
+        stats = count(demos, transitions, tolerance, relations, sources)
+        return fit(stats, features, fallback, keep_statistics)
     finally:
         if enabled:
             gc.enable()
 
 
-def _learn(demos, transitions, tolerance, relations, features, fallback, sources) -> TCGModel:
-    if tolerance < 0 or not math.isfinite(tolerance):
-        raise InputError(f"tolerance must be a finite number >= 0, got {tolerance}", field="tolerance")
-    demos = sorted(demos, key=lambda d: (d.source, d.name))
-    if not demos:
-        raise InputError("no demonstrations to learn from")
-    transitions = tuple(sorted(set(transitions)))
-    tol = tolerance
+def update(model: TCGModel, demos: Iterable[Demonstration], transitions: Iterable[str] = (),
+           check: bool = True) -> TCGModel:
+    """The model of the old demonstrations and these, from the statistics the model kept:
+    equal to learning from all of them at once."""
+    if model.statistics is None:
+        raise InputError("the model keeps no statistics to update (learn it with --keep-statistics)",
+                         field="statistics")
+    old = Statistics.from_dict(model.statistics)
+    demos = list(demos)
+    trans = set(transitions) | old.transitions
+    if check:
+        warn(findings(demos, trans, old.tolerance))
+    new = count(demos, trans, old.tolerance, old.relations)
+    options = model.statistics.get("options", {})
+    return fit(old.merged(new), tuple(options.get("features", FEATURES)),
+               options.get("fallback", "auto"), True)
+
+
+def fit(stats: Statistics, features: Sequence[str] = FEATURES, fallback: str | None = "auto",
+        keep_statistics: bool = False) -> TCGModel:
+    """Algorithm 1 from counted statistics (see `tcg_bt.statistics`)."""
+    tol = stats.tolerance
+    relations = stats.relations
+    transitions = tuple(sorted(stats.transitions))
+    nstats = stats.nodes
+    labels = sorted(nstats)
+    terminals = {label: nstats[label].terminal for label in labels}
 
     # --- 1. structure -------------------------------------------------------------------
-    durations: dict[str, list[float]] = defaultdict(list)
-    timeouts: dict[str, list[float]] = defaultdict(list)
-    gaps: dict[str, list[float]] = defaultdict(list)
-    edge_waits: dict[tuple[str, str, str], list[float]] = defaultdict(list)
-    starts: Counter = Counter()
-    terminals: Counter = Counter()
-    overlapped: Counter = Counter()   # a destination began while its trigger was still going on
-    triggered: Counter = Counter()
-    onset: dict[str, float] = {}      # the latest a response began after the action ended
-    late: Counter = Counter()         # responses that began after the action ended
-    longest_obs = 0.0
-    uf = _UnionFind()
-    steps = []   # per demonstration: (label, T, R, H, next) of each decision, K comes later
-    for d in demos:
-        robot = [a for a in d.actions if not a.transition]
-        obs = [a for a in d.actions if a.transition]
-        starts[robot[0].label] += 1
-        terminals[robot[-1].label] += 1
-        for o in obs:
-            longest_obs = max(longest_obs, o.end - o.start)
-        previous = "START"
-        demo_steps = []
-        for a, nxt, trig, _last, t, r in recorded_steps(robot, obs, tol, relations):
-            durations[a.label].append(a.end - a.start)
-            uf.find(a.label)
-            demo_steps.append((a.label, t, r, previous, nxt.label if nxt is not None else END))
-            previous = step_token(a.label, t)
-            if nxt is None:
-                continue
-            gaps[a.label].append(nxt.start - a.end)
-            if trig is None:
-                edge_waits[(a.label, nxt.label, TIMEOUT)].append(nxt.start - a.end)
-                timeouts[a.label].append(nxt.start - a.end)
-            else:
-                edge_waits[(a.label, nxt.label, trig.label)].append(nxt.start - trig.end)
-                triggered[a.label] += 1
-                onset[a.label] = max(onset.get(a.label, -math.inf), trig.start - a.end)
-                if trig.start > a.end:
-                    late[a.label] += 1
-                if nxt.start < trig.end - tol:
-                    overlapped[a.label] += 1
-        steps.append(demo_steps)
     # Role groups: the destinations of one origin are alternatives at one decision.
+    uf = _UnionFind()
+    for label in labels:
+        uf.find(label)
     dests: dict[str, set[str]] = defaultdict(set)
-    for (o, dst, _), _w in edge_waits.items():
+    awaited: dict[str, set[str]] = defaultdict(set)   # node -> the responses that triggered it
+    for (o, dst, t) in stats.edges:
         dests[o].add(dst)
+        if t != TIMEOUT:
+            awaited[o].add(t)
     for o, ds in dests.items():
         ds = sorted(ds)
         for x in ds[1:]:
             uf.union(ds[0], x)
-    roots = sorted({uf.find(label) for label in durations})
-    members = {r: tuple(sorted(label for label in durations if uf.find(label) == r)) for r in roots}
+    roots = sorted({uf.find(label) for label in labels})
+    members = {r: tuple(sorted(label for label in labels if uf.find(label) == r)) for r in roots}
     group_index = {label: gi for gi, r in enumerate(roots) for label in members[r]}
-
-    awaited: dict[str, set[str]] = defaultdict(set)   # node -> the responses that triggered it
-    for (o, _dst, t) in edge_waits:
-        if t != TIMEOUT:
-            awaited[o].add(t)
 
     def listens(label: str) -> float:
         """omega_n. The robot listens at least as long as the demonstrator was seen waiting
         for an answer to begin; a node never seen timing out (every answer came quickly in a
         handful of demonstrations) listens as long as the nodes awaiting the same responses."""
-        wait = max(_mean(timeouts[label] or gaps[label]), onset.get(label, -math.inf) + tol)
-        if not timeouts[label] and late[label]:
+        n = nstats[label]
+        onset = n.onset if n.onset is not None else -math.inf
+        wait = max((n.timeout if n.timeout.n else n.gap).mean(), onset + tol)
+        if not n.timeout.n and n.late:
             # never seen timing out: the window is at least the latest onset M of n late
             # answers, estimated as M (n + 1) / n (the unbiased estimate of a uniform bound)
-            wait = max(wait, onset[label] * (late[label] + 1) / late[label] + tol)
-        if not timeouts[label] and awaited[label]:
-            alike = [_mean(timeouts[m]) for m in durations
-                     if m != label and timeouts[m] and awaited[m] & awaited[label]]
+            wait = max(wait, onset * (n.late + 1) / n.late + tol)
+        if not n.timeout.n and awaited[label]:
+            alike = [nstats[m].timeout.mean() for m in labels
+                     if m != label and nstats[m].timeout.n and awaited[m] & awaited[label]]
             wait = max([wait] + alike)
         return wait
 
     nodes = {}
-    for label in sorted(durations):
-        timeout = listens(label)
-        nodes[label] = Node(label=label, duration=_mean(durations[label]), timeout=timeout,
-                            count=len(durations[label]), terminal=terminals[label],
-                            start=starts[label],
+    for label in labels:
+        n = nstats[label]
+        nodes[label] = Node(label=label, duration=n.duration.mean(), timeout=listens(label),
+                            count=n.duration.n, terminal=n.terminal, start=n.start,
                             # the demonstrator waited for responses to end, most of the time
-                            waits=2 * overlapped[label] <= triggered[label],
-                            group=group_index[label])
-    edges = [Edge(o, dst, t, _mean(w), len(w)) for (o, dst, t), w in sorted(edge_waits.items())]
+                            waits=2 * n.overlapped <= n.triggered, group=group_index[label])
+    edges = [Edge(o, dst, t, w.mean(), w.n) for (o, dst, t), w in sorted(stats.edges.items())]
     edge_counts: dict[tuple[str, str], dict[str, int]] = defaultdict(dict)
     for e in edges:
         edge_counts[(e.origin, e.trigger)][e.destination] = e.count
@@ -174,38 +157,43 @@ def _learn(demos, transitions, tolerance, relations, features, fallback, sources
 
     def allowed(label: str, trigger: str, group: Group) -> dict[str, int]:
         return allowed_destinations(label, trigger, group.members, group.shares, edge_counts,
-                                    triggers, {n: x.terminal for n, x in nodes.items()})
+                                    triggers, terminals)
 
     # --- 2. decision contexts -----------------------------------------------------------
     examples: list[Counter] = [Counter() for _ in roots]  # per group: (feature tuple, target) -> n
-    for demo_steps in steps:
+    for seq, times in stats.sequences.items():
         occurrence = [0] * len(roots)
-        for label, t, r, h, target in demo_steps:
+        previous = "START"
+        for label, t, r, target in seq:
             g = group_index[label]
             occurrence[g] += 1
             # in the order of FEATURES: L, T, R, K, H
-            examples[g][((label, t, r, str(occurrence[g]), h), target)] += 1
+            examples[g][((label, t, r, str(occurrence[g]), previous), target)] += times
+            previous = step_token(label, t)
 
     # --- 3. context selection, ITR factoring, n-gram tables -------------------------------
     usable = [f for f in FEATURES if f in features]
     continuations = {o: set(ds) | ({END} if terminals[o] else set()) for o, ds in dests.items()}
-    for label in nodes:
+    for label in labels:
         if terminals[label]:
             continuations.setdefault(label, {END})
     groups = [_learn_group(members[r], examples[gi], usable, relations, allowed, continuations)
               for gi, r in enumerate(roots)]
 
+    option = fallback
     if fallback == "auto":
         fallback = next((n for n in nodes if n.upper() == "ABORT"), None)
     elif fallback is not None and fallback not in nodes:
         raise InputError(f"fallback {fallback!r} is not an action of the demonstrations", field="fallback")
-    summary = {"demonstrations": len(demos),
-               "longest": max(len(st) for st in steps),
-               "sources": sorted(set(sources) or {d.source for d in demos if d.source})[:20]}
+    summary = {"demonstrations": stats.demonstrations, "longest": stats.longest,
+               "sources": list(stats.sources)}
+    kept = None
+    if keep_statistics:
+        kept = {**stats.to_dict(), "options": {"features": list(features), "fallback": option}}
     return TCGModel(nodes=nodes, edges=edges, groups=groups, transitions=transitions,
-                    tolerance=tolerance, relations=relations, fallback=fallback,
-                    max_wait=round(max(2.0 * longest_obs, 5.0), 3), summary=summary)
-
+                    tolerance=tol, relations=relations, fallback=fallback,
+                    max_wait=round(max(2.0 * stats.longest_response, 5.0), 3), summary=summary,
+                    statistics=kept)
 
 
 def _project(examples: Counter, idx: Sequence[int], maps: Sequence[dict | None] = ()) -> dict:

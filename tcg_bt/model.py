@@ -94,6 +94,7 @@ class TCGModel:
     fallback: str | None = None               # action chosen when nothing can be inferred
     max_wait: float = 10.0                    # longest wait for a response that never ends
     summary: dict[str, Any] = field(default_factory=dict)
+    statistics: dict[str, Any] | None = None  # what it was counted from (`tcg_bt.statistics`), if kept
 
     # --- derived look-ups (not stored) ---------------------------------------------------
     def __post_init__(self) -> None:
@@ -271,6 +272,7 @@ def to_dict(model: TCGModel) -> dict[str, Any]:
                        for t in g.tables],
         } for g in model.groups],
         "summary": model.summary,
+        **({"statistics": model.statistics} if model.statistics is not None else {}),
     }
 
 
@@ -387,7 +389,18 @@ def _from_dict(d: Any) -> TCGModel:
                     transitions=tuple(_need(d, "transitions", list, "")),
                     tolerance=_need(d, "tolerance", float, ""),
                     relations=_need(d, "relations", str, ""), fallback=fallback,
-                    max_wait=_need(d, "max_wait", float, ""), summary=dict(d.get("summary") or {}))
+                    max_wait=_need(d, "max_wait", float, ""), summary=dict(d.get("summary") or {}),
+                    statistics=_statistics(d.get("statistics")))
+
+
+def _statistics(d: Any) -> dict[str, Any] | None:
+    """Kept statistics are checked where they are read (`Statistics.from_dict`); here only
+    their shape, so that a model without them or with them loads the same."""
+    if d is None:
+        return None
+    if not isinstance(d, dict):
+        raise ModelError("expected a mapping", field="statistics")
+    return d
 
 
 def load(path: str | Path) -> TCGModel:

@@ -1,0 +1,221 @@
+"""What learning counts: the sufficient statistics of a TCG, which merge.
+
+Learning is two steps: `count` reads demonstrations into `Statistics` (sums, counts
+and each distinct sequence of decisions with how often it occurred), and
+`tcg_bt.learning.fit` turns statistics into a model. Statistics of two sets merge
+by adding them, so a model that keeps its statistics (`tcg-bt learn --update`) can
+take new demonstrations without the old files, and shards counted apart (`--jobs`,
+or machines of a cluster) merge into exactly the model of one pass over everything:
+sums are kept exact (fractions), everything else is counts, maxima and sets.
+"""
+from __future__ import annotations
+
+import math
+from collections import Counter, defaultdict
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Any, Iterable
+
+from .context import TIMEOUT, recorded_steps
+from .demonstrations import Demonstration
+from .errors import ModelError
+
+Step = tuple[str, str, str, str]      # (action, trigger T, relation R, next action or END)
+MAX_SOURCES = 20
+
+
+class Total:
+    """A sum of floats and how many: fast to add to, exact once merged or stored."""
+
+    __slots__ = ("values", "exact", "n")
+
+    def __init__(self, exact: Fraction | None = None, n: int = 0):
+        self.values: list[float] = []
+        self.exact = exact
+        self.n = n
+
+    def add(self, x: float) -> None:
+        self.values.append(x)
+        self.n += 1
+
+    def total(self) -> float:
+        """The correctly rounded sum (what math.fsum gives over every value)."""
+        if self.exact is None:
+            return math.fsum(self.values)
+        return float(self.exact + sum(map(Fraction, self.values), Fraction(0)))
+
+    def mean(self, default: float = 0.0) -> float:
+        return self.total() / self.n if self.n else default
+
+    def exactly(self) -> Fraction:
+        self.exact = (self.exact or Fraction(0)) + sum(map(Fraction, self.values), Fraction(0))
+        self.values = []
+        return self.exact
+
+    def merged(self, other: "Total") -> "Total":
+        return Total(self.exactly() + other.exactly(), self.n + other.n)
+
+    def to_list(self) -> list:
+        f = self.exactly()
+        return [f"{f.numerator}/{f.denominator}", self.n]
+
+    @classmethod
+    def from_list(cls, v: Any, where: str) -> "Total":
+        try:
+            text, n = v
+            num, den = str(text).split("/")
+            if len(num) > 5000 or len(den) > 5000 or int(n) < 0:
+                raise ValueError
+            return cls(Fraction(int(num), int(den)), int(n))
+        except (TypeError, ValueError, ZeroDivisionError):
+            raise ModelError("expected [\"NUM/DEN\", count]", field=where) from None
+
+
+@dataclass
+class NodeStats:
+    duration: Total = field(default_factory=Total)
+    timeout: Total = field(default_factory=Total)   # waits before a timeout transition
+    gap: Total = field(default_factory=Total)       # waits before any next action
+    start: int = 0
+    terminal: int = 0
+    overlapped: int = 0     # the next action began while its trigger was still going on
+    triggered: int = 0
+    late: int = 0           # responses that began after the action ended
+    onset: float | None = None   # the latest a response began after the action ended
+
+    def merged(self, o: "NodeStats") -> "NodeStats":
+        onsets = [x for x in (self.onset, o.onset) if x is not None]
+        return NodeStats(self.duration.merged(o.duration), self.timeout.merged(o.timeout),
+                         self.gap.merged(o.gap), self.start + o.start, self.terminal + o.terminal,
+                         self.overlapped + o.overlapped, self.triggered + o.triggered,
+                         self.late + o.late, max(onsets) if onsets else None)
+
+
+@dataclass
+class Statistics:
+    tolerance: float
+    relations: str
+    transitions: set[str] = field(default_factory=set)
+    demonstrations: int = 0
+    longest: int = 0                # most decisions in one demonstration
+    longest_response: float = 0.0
+    sources: list[str] = field(default_factory=list)
+    nodes: dict[str, NodeStats] = field(default_factory=lambda: defaultdict(NodeStats))
+    edges: dict[tuple[str, str, str], Total] = field(default_factory=lambda: defaultdict(Total))
+    sequences: Counter = field(default_factory=Counter)   # tuple[Step, ...] -> demonstrations
+
+    def add(self, demo: Demonstration) -> None:
+        """Count one demonstration (linear in its length)."""
+        tol = self.tolerance
+        robot = [a for a in demo.actions if not a.transition]
+        obs = [a for a in demo.actions if a.transition]
+        self.demonstrations += 1
+        self.nodes[robot[0].label].start += 1
+        self.nodes[robot[-1].label].terminal += 1
+        for o in obs:
+            self.longest_response = max(self.longest_response, o.end - o.start)
+        seq = []
+        for a, nxt, trig, _last, t, r in recorded_steps(robot, obs, tol, self.relations):
+            node = self.nodes[a.label]
+            node.duration.add(a.end - a.start)
+            seq.append((a.label, t, r, nxt.label if nxt is not None else "END"))
+            if nxt is None:
+                continue
+            node.gap.add(nxt.start - a.end)
+            if trig is None:
+                self.edges[(a.label, nxt.label, TIMEOUT)].add(nxt.start - a.end)
+                node.timeout.add(nxt.start - a.end)
+            else:
+                self.edges[(a.label, nxt.label, trig.label)].add(nxt.start - trig.end)
+                node.triggered += 1
+                node.onset = max(node.onset if node.onset is not None else -math.inf,
+                                 trig.start - a.end)
+                if trig.start > a.end:
+                    node.late += 1
+                if nxt.start < trig.end - tol:
+                    node.overlapped += 1
+        self.sequences[tuple(seq)] += 1
+        self.longest = max(self.longest, len(seq))
+
+    def merged(self, other: "Statistics") -> "Statistics":
+        """The statistics of both sets (as if counted in one pass)."""
+        if (self.tolerance, self.relations) != (other.tolerance, other.relations):
+            raise ModelError(f"cannot merge statistics counted with tolerance {other.tolerance} and "
+                             f"relations {other.relations!r} into ones with {self.tolerance} and "
+                             f"{self.relations!r}", field="statistics")
+        out = Statistics(self.tolerance, self.relations, self.transitions | other.transitions,
+                         self.demonstrations + other.demonstrations,
+                         max(self.longest, other.longest),
+                         max(self.longest_response, other.longest_response),
+                         sorted(set(self.sources) | set(other.sources))[:MAX_SOURCES])
+        for label in set(self.nodes) | set(other.nodes):
+            out.nodes[label] = self.nodes.get(label, NodeStats()).merged(
+                other.nodes.get(label, NodeStats()))
+        for key in set(self.edges) | set(other.edges):
+            out.edges[key] = self.edges.get(key, Total()).merged(other.edges.get(key, Total()))
+        out.sequences = self.sequences + other.sequences
+        return out
+
+    # --- plain data --------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "tolerance": self.tolerance, "relations": self.relations,
+            "transitions": sorted(self.transitions), "demonstrations": self.demonstrations,
+            "longest": self.longest, "longest_response": self.longest_response,
+            "sources": list(self.sources),
+            "nodes": {k: {"duration": n.duration.to_list(), "timeout": n.timeout.to_list(),
+                          "gap": n.gap.to_list(), "start": n.start, "terminal": n.terminal,
+                          "overlapped": n.overlapped, "triggered": n.triggered, "late": n.late,
+                          "onset": n.onset}
+                      for k, n in sorted(self.nodes.items())},
+            "edges": [[o, d, t, *w.to_list()] for (o, d, t), w in sorted(self.edges.items())],
+            "sequences": [[n, [list(step) for step in seq]]
+                          for seq, n in sorted(self.sequences.items(), key=lambda x: (-x[1], x[0]))],
+        }
+
+    @classmethod
+    def from_dict(cls, d: Any) -> "Statistics":
+        where = "statistics"
+        if not isinstance(d, dict):
+            raise ModelError("expected a mapping", field=where)
+        try:
+            s = cls(float(d["tolerance"]), str(d["relations"]), set(map(str, d["transitions"])),
+                    int(d["demonstrations"]), int(d["longest"]), float(d["longest_response"]),
+                    [str(x) for x in d["sources"]])
+            for label, nd in dict(d["nodes"]).items():
+                w = f"{where}.nodes.{label}"
+                onset = nd.get("onset")
+                s.nodes[str(label)] = NodeStats(
+                    Total.from_list(nd["duration"], f"{w}.duration"),
+                    Total.from_list(nd["timeout"], f"{w}.timeout"),
+                    Total.from_list(nd["gap"], f"{w}.gap"), int(nd["start"]), int(nd["terminal"]),
+                    int(nd["overlapped"]), int(nd["triggered"]), int(nd["late"]),
+                    None if onset is None else float(onset))
+            for i, row in enumerate(d["edges"]):
+                o, dst, t, text, n = row
+                s.edges[(str(o), str(dst), str(t))] = Total.from_list([text, n], f"{where}.edges[{i}]")
+            for i, (n, seq) in enumerate(d["sequences"]):
+                steps = tuple(tuple(str(x) for x in step) for step in seq)
+                if not steps or any(len(step) != 4 for step in steps) or int(n) < 1:
+                    raise ModelError("expected [count, [[action, trigger, relation, next], ...]]",
+                                     field=f"{where}.sequences[{i}]")
+                s.sequences[steps] += int(n)
+        except ModelError:
+            raise
+        except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as exc:
+            raise ModelError(f"malformed statistics ({type(exc).__name__}: {exc})", field=where) from None
+        return s
+
+
+def count(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance: float,
+          relations: str = "allen", sources: Iterable[str] = ()) -> Statistics:
+    """The statistics of a set of demonstrations, one demonstration at a time."""
+    stats = Statistics(tolerance, relations, set(transitions))
+    given = set(sources)
+    seen: set[str] = set()
+    for d in demos:
+        stats.add(d)
+        if d.source:
+            seen.add(d.source)
+    stats.sources = sorted(given or seen)[:MAX_SOURCES]
+    return stats
