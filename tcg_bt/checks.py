@@ -40,28 +40,22 @@ def check(demos: Sequence[Demonstration], transitions: Iterable[str], tol: float
     """Everything suspicious about a training set; an empty list when nothing is."""
     trans = set(transitions)
     out: list[Finding] = []
-    seen: Counter = Counter()
     where: dict[str, str] = {}
-    for d in demos:
-        for a in d.actions:
-            seen[a.label] += 1
-            where.setdefault(a.label, d.source or d.name)
-    for label in sorted(trans - set(seen)):
-        out.append(Finding(f"transition {label!r} is declared but never occurs in the "
-                           f"demonstrations (learning anyway: it will be discarded when observed)"))
-    by_spelling = {spelling(t): t for t in trans}
-    for label in sorted(set(seen) - trans):
-        twin = by_spelling.get(spelling(label))
-        if twin is not None:
-            out.append(Finding(f"label {label!r} differs from transition {twin!r} only by case or "
-                               f"underscores: it is learned as a robot action", where[label]))
+    counts: Counter = Counter()          # robot actions per label
     overlaps = 0
     negative: Counter = Counter()
     overlapping_labels: Counter = Counter()
     for d in demos:
-        robot = [a for a in d.actions if a.label not in trans]
-        for a, b in zip(robot, robot[1:]):
-            if b.start < a.end - tol:
+        labels = {a.label for a in d.actions}
+        for label in labels - where.keys():
+            where[label] = d.source or d.name
+        prev = None
+        for b in d.actions:
+            if b.label in trans:
+                continue
+            counts[b.label] += 1
+            a, prev = prev, b
+            if a is not None and b.start < a.end - tol:
                 overlaps += 1
                 overlapping_labels[a.label] += 1
                 overlapping_labels[b.label] += 1
@@ -69,9 +63,17 @@ def check(demos: Sequence[Demonstration], transitions: Iterable[str], tol: float
                 if overlaps <= limit:
                     out.append(Finding(f"robot actions overlap: {a.label} ({a.start:g}-{a.end:g}) "
                                        f"and {b.label} ({b.start:g}-{b.end:g})", d.source or d.name))
+    for label in sorted(trans - where.keys()):
+        out.insert(0, Finding(f"transition {label!r} is declared but never occurs in the "
+                              f"demonstrations (learning anyway: it will be discarded when observed)"))
+    by_spelling = {spelling(t): t for t in trans}
+    for label in sorted(where.keys() - trans):
+        twin = by_spelling.get(spelling(label))
+        if twin is not None:
+            out.append(Finding(f"label {label!r} differs from transition {twin!r} only by case or "
+                               f"underscores: it is learned as a robot action", where[label]))
     if overlaps > limit:
         out.append(Finding(f"robot actions overlap in {overlaps} places in all"))
-    counts = Counter(a.label for d in demos for a in d.actions if a.label not in trans)
     for label in sorted(negative):
         if 2 * negative[label] > counts[label]:
             out.append(Finding(f"the next robot action usually starts before {label} ends "

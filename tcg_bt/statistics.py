@@ -27,16 +27,19 @@ MAX_SOURCES = 20
 class Total:
     """A sum of floats and how many: fast to add to, exact once merged or stored."""
 
-    __slots__ = ("values", "exact", "n")
+    __slots__ = ("values", "exact", "_n")
 
     def __init__(self, exact: Fraction | None = None, n: int = 0):
-        self.values: list[float] = []
+        self.values: list[float] = []   # added since the last exact sum (appended to directly)
         self.exact = exact
-        self.n = n
+        self._n = n
+
+    @property
+    def n(self) -> int:
+        return self._n + len(self.values)
 
     def add(self, x: float) -> None:
         self.values.append(x)
-        self.n += 1
 
     def total(self) -> float:
         """The correctly rounded sum (what math.fsum gives over every value)."""
@@ -49,6 +52,7 @@ class Total:
 
     def exactly(self) -> Fraction:
         self.exact = (self.exact or Fraction(0)) + sum(map(Fraction, self.values), Fraction(0))
+        self._n += len(self.values)
         self.values = []
         return self.exact
 
@@ -109,33 +113,41 @@ class Statistics:
         tol = self.tolerance
         robot = [a for a in demo.actions if not a.transition]
         obs = [a for a in demo.actions if a.transition]
+        nodes, edges = self.nodes, self.edges
         self.demonstrations += 1
-        self.nodes[robot[0].label].start += 1
-        self.nodes[robot[-1].label].terminal += 1
+        nodes[robot[0].label].start += 1
+        nodes[robot[-1].label].terminal += 1
+        longest = self.longest_response
         for o in obs:
-            self.longest_response = max(self.longest_response, o.end - o.start)
+            if o.end - o.start > longest:
+                longest = o.end - o.start
+        self.longest_response = longest
         seq = []
-        for a, nxt, trig, _last, t, r in recorded_steps(robot, obs, tol, self.relations):
-            node = self.nodes[a.label]
-            node.duration.add(a.end - a.start)
-            seq.append((a.label, t, r, nxt.label if nxt is not None else "END"))
+        for a, nxt, trig, t, r in recorded_steps(robot, obs, tol, self.relations):
+            node = nodes[a.label]
+            node.duration.values.append(a.end - a.start)
             if nxt is None:
+                seq.append((a.label, t, r, "END"))
                 continue
-            node.gap.add(nxt.start - a.end)
+            seq.append((a.label, t, r, nxt.label))
+            wait = nxt.start - a.end
+            node.gap.values.append(wait)
             if trig is None:
-                self.edges[(a.label, nxt.label, TIMEOUT)].add(nxt.start - a.end)
-                node.timeout.add(nxt.start - a.end)
+                edges[(a.label, nxt.label, TIMEOUT)].values.append(wait)
+                node.timeout.values.append(wait)
             else:
-                self.edges[(a.label, nxt.label, trig.label)].add(nxt.start - trig.end)
+                edges[(a.label, nxt.label, trig.label)].values.append(nxt.start - trig.end)
                 node.triggered += 1
-                node.onset = max(node.onset if node.onset is not None else -math.inf,
-                                 trig.start - a.end)
-                if trig.start > a.end:
+                onset = trig.start - a.end
+                if node.onset is None or onset > node.onset:
+                    node.onset = onset
+                if onset > 0:
                     node.late += 1
                 if nxt.start < trig.end - tol:
                     node.overlapped += 1
         self.sequences[tuple(seq)] += 1
-        self.longest = max(self.longest, len(seq))
+        if len(seq) > self.longest:
+            self.longest = len(seq)
 
     def merged(self, other: "Statistics") -> "Statistics":
         """The statistics of both sets (as if counted in one pass)."""
