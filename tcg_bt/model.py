@@ -7,7 +7,7 @@ is versioned, human-readable YAML; `load(save(m)) == m`.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -116,6 +116,20 @@ class TCGModel:
             if node.is_terminal:
                 self.destinations.setdefault(label, set()).add(END)
         self._allowed: dict[tuple[str, str], dict[str, int]] = {}
+        self._caches: dict[str, dict] = {}
+
+    def cache(self, name: str) -> dict:
+        """A memo that lives as long as this model object (never copied, never saved)."""
+        return self._caches.setdefault(name, {})
+
+    def __getstate__(self) -> dict:
+        # copies and pickles carry the data only; derived look-ups are rebuilt
+        return {k: v for k, v in self.__dict__.items()
+                if k in {f.name for f in fields(self)}}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._index()
 
     def allowed(self, label: str, trigger: str) -> dict[str, int]:
         """What the graph lets follow `label` after `trigger`, with the evidence (edge counts).

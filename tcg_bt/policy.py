@@ -8,6 +8,7 @@ discarded and counted.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -53,13 +54,31 @@ class Decision:
         return text
 
 
+PREDICTIONS = 4096   # distinct contexts remembered per model (a session sees a few dozen)
+
+
 def predict(model: TCGModel, ctx: dict[str, str]) -> Decision | None:
     """The n-gram inference with back-off; None when no action can be inferred.
 
     At every level the candidates are what the graph allows after the observed trigger
     (`TCGModel.allowed`); ties go to the evidence (the longer contexts' counts, then the
-    edges'), never to a label's spelling.
+    edges'), never to a label's spelling. The model is immutable once loaded, so the
+    inference is computed once per distinct context and remembered.
     """
+    key = (ctx.get("L"), ctx.get("T"), ctx.get("R"), ctx.get("K"), ctx.get("H"))
+    cache = model.cache("predict")
+    hit = cache.get(key, cache)
+    if hit is cache:
+        hit = _infer(model, ctx)
+        if len(cache) >= PREDICTIONS:
+            cache.clear()
+        cache[key] = hit
+    if hit is None:
+        return None
+    return dataclasses.replace(hit, candidates=dict(hit.candidates), context=dict(hit.context))
+
+
+def _infer(model: TCGModel, ctx: dict[str, str]) -> Decision | None:
     label = ctx["L"]
     node = model.nodes.get(label)
     if node is None:
