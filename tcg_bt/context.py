@@ -87,10 +87,20 @@ def step_token(label: str, trigger: str) -> str:
     return f"{label}/{trigger}"
 
 
+class Step(NamedTuple):
+    """One recorded decision: after `action`, `next` (None: the session ended), with the
+    trigger (`T`: a response label or TIMEOUT) and relation (`R`) learning sees."""
+
+    action: Span
+    next: Span | None
+    trigger: Span | None
+    T: str
+    R: str
+
+
 def recorded_steps(robot: Sequence[Span], observations: Sequence[Span], tol: float,
-                   relations: str = "allen") -> Iterator[tuple]:
-    """The decisions of a demonstration as learning reads them, linear in its length:
-    (action, next action or None, trigger or None, T, R) for each robot action.
+                   relations: str = "allen") -> Iterator[Step]:
+    """The decisions of a demonstration as learning reads them, linear in its length.
 
     Both lists are sorted by start. The decision after robot action `a` sees the responses
     begun before the next action (for the ending: before `a` ended, as the recording does not
@@ -105,4 +115,4 @@ def recorded_steps(robot: Sequence[Span], observations: Sequence[Span], tol: flo
         last = observations[j] if j >= 0 else None
         trig = last if last is not None and last.start >= a.start - tol else None
         t, r = trigger_and_relation(a, trig, last, tol, relations)
-        yield a, nxt, trig, t, r
+        yield Step(a, nxt, trig, t, r)
