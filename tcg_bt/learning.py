@@ -28,6 +28,10 @@ from .model import Edge, Group, Node, Table, TCGModel, allowed_destinations
 from .statistics import Statistics, count
 
 MAX_CONTEXT = 4
+# Between contexts that predict the training set equally well, of one size: the one whose
+# features do not depend on timing (counting is how protocols bound repetition; a relation
+# moves with every jitter of perception), history last.
+PREFERENCE = ("L", "T", "K", "R", "H")
 
 
 class _UnionFind:
@@ -368,8 +372,10 @@ def _learn_group(members: tuple[str, ...], examples: Counter, allowed_features: 
         group = fits[0]
         group.selection = {"criterion": "only candidate"}
         return group
-    scored = sorted(((-_loo(g, examples, allowed), len(g.features), i) for i, g in enumerate(fits)))
-    (score, _, best), (runner_score, _, runner) = scored[0], scored[1]
+    scored = sorted((-_loo(g, examples, allowed), len(g.features),
+                     tuple(sorted(PREFERENCE.index(f) for f in g.features)), i)
+                    for i, g in enumerate(fits))
+    (score, _, _, best), (runner_score, _, _, runner) = scored[0], scored[1]
     group = fits[best]
     group.selection = {"criterion": "leave-one-out", "score": round(-score, 4),
                        "runner_up": "+".join(fits[runner].features) or "()",
