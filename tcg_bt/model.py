@@ -363,8 +363,7 @@ def _from_dict(d: Any) -> TCGModel:
         for f in feats:
             if f not in FEATURES:
                 raise ModelError(f"unknown context feature {f!r}", field=f"{w}features")
-        factors = {str(f): {str(k): str(v) for k, v in m.items()}
-                   for f, m in _need(gd, "factors", dict, w).items()}
+        factors = _factor_maps(_need(gd, "factors", dict, w), f"{w}factors")
         tables = []
         for j, td in enumerate(_need(gd, "tables", list, w)):
             tw = f"{w}tables[{j}]."
@@ -379,18 +378,25 @@ def _from_dict(d: Any) -> TCGModel:
                 counts[_unkey(str(k), len(tf), f"{tw}counts")] = {str(a): n for a, n in c.items()}
             tfactors = None
             if "factors" in td:
-                tfactors = {str(f): {str(k): str(v) for k, v in m.items()}
-                            for f, m in _need(td, "factors", dict, tw).items()}
+                tfactors = _factor_maps(_need(td, "factors", dict, tw), f"{tw}factors")
+                for f in tf:
+                    if f not in tfactors:
+                        raise ModelError(f"no factors for feature {f!r}", field=f"{tw}factors")
             tables.append(Table(tf, counts, tfactors))
         if not tables:
             raise ModelError("group has no tables", field=f"{w}tables")
-        comparisons = tuple(gd.get("comparisons") or ())
+        comparisons = gd.get("comparisons") or []
+        if not isinstance(comparisons, list):
+            raise ModelError("expected a list", field=f"{w}comparisons")
         for c in comparisons:
-            if c not in COMPARISONS:
-                raise ModelError(f"unknown end-point comparison {c!r}", field=f"{w}comparisons")
+            if not isinstance(c, str) or c not in COMPARISONS:
+                raise ModelError(f"unknown end-point comparison {c!r}"[:80], field=f"{w}comparisons")
+        comparisons = tuple(comparisons)
         selection = gd.get("selection") or {}
-        if not isinstance(selection, dict):
-            raise ModelError("expected a mapping", field=f"{w}selection")
+        if not isinstance(selection, dict) or not all(
+                isinstance(k, str) and (v is None or isinstance(v, (str, int, float)))
+                for k, v in selection.items()):
+            raise ModelError("expected a mapping of names to values", field=f"{w}selection")
         groups.append(Group(tuple(_need(gd, "members", list, w)), feats, factors, tables,
                             int(gd.get("ambiguous", 0)), comparisons, dict(selection)))
     for n in nodes.values():
@@ -405,6 +411,15 @@ def _from_dict(d: Any) -> TCGModel:
                     relations=_need(d, "relations", str, ""), fallback=fallback,
                     max_wait=_need(d, "max_wait", float, ""), summary=dict(d.get("summary") or {}),
                     statistics=_statistics(d.get("statistics")))
+
+
+def _factor_maps(d: dict, where: str) -> dict[str, dict[str, str]]:
+    out = {}
+    for f, m in d.items():
+        if not isinstance(m, dict):
+            raise ModelError("expected a mapping of values to factor ids", field=f"{where}.{f}")
+        out[str(f)] = {str(k): str(v) for k, v in m.items()}
+    return out
 
 
 def _statistics(d: Any) -> dict[str, Any] | None:
