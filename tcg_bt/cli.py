@@ -95,7 +95,11 @@ def _cmd_demos(args) -> int:
         raise InputError(f"--n must be at least 1, got {args.n}", field="--n")
     if args.split is not None and not 0 < args.split < args.n:
         raise InputError(f"--split must be between 1 and {args.n - 1}, got {args.split}", field="--split")
-    demos = generate(args.task, args.n, args.seed, max_prompts=args.max_prompts, items=args.items)
+    if args.retracts < 1:
+        raise InputError(f"--retracts must be at least 1, got {args.retracts}", field="--retracts")
+    extra = {"retracts": args.retracts} if args.task == "handover" else {}
+    demos = generate(args.task, args.n, args.seed, max_prompts=args.max_prompts, items=args.items,
+                     population=args.population, **extra)
     trans = TRANSITIONS[args.task]
     if args.split is None:
         write_set(demos, args.out, fmt=args.format, transitions=trans)
@@ -202,12 +206,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_replay)
 
     s = sub.add_parser("demos", help="write a simulated demonstration set")
-    s.add_argument("task", choices=["object_naming", "packaging"])
+    s.add_argument("task", choices=["object_naming", "packaging", "handover"])
     s.add_argument("out")
     s.add_argument("--n", type=int, default=20)
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--max-prompts", type=int, default=4)
     s.add_argument("--items", type=int, default=6)
+    s.add_argument("--retracts", type=int, default=3,
+                   help="handover: the k-th Retract_Arm ends the session (default 3)")
+    s.add_argument("--population", choices=["default", "varied"], default="default",
+                   help="default: the shipped sets' people; varied: a personality per session")
     s.add_argument("--format", choices=["text", "yaml"], default="text")
     s.add_argument("--split", type=int, help="write the first K to OUT/train, the rest to OUT/validation")
     s.set_defaults(func=_cmd_demos)
