@@ -5,40 +5,51 @@ fallback: null
 max_wait: 5.0
 transitions: [Reach_Out, wave_Off]
 nodes:
-  Offer_Item: {duration: 3.0691346153846153, timeout: 3.1977857142857142, count: 52, terminal: 0, start: 30,
+  Offer_Item: {duration: 3.028898305084746, timeout: 3.205714285714286, count: 59, terminal: 0, start: 30,
     waits: true, group: 0}
-  Release_Grip: {duration: 0.9881875, timeout: 0.0, count: 16, terminal: 16, start: 0, waits: true, group: 1}
-  Retract_Arm: {duration: 1.4938620689655173, timeout: 0.30222727272727257, count: 29, terminal: 7, start: 0,
-    waits: true, group: 1}
-  Stow_Item: {duration: 1.9909999999999997, timeout: 0.0, count: 7, terminal: 7, start: 0, waits: true,
+  Release_Grip: {duration: 1.0261666666666667, timeout: 0.0, count: 18, terminal: 18, start: 0, waits: true,
     group: 1}
+  Retract_Arm: {duration: 1.5003684210526316, timeout: 0.3059210526315789, count: 38, terminal: 0, start: 0,
+    waits: true, group: 1}
+  Stow_Item: {duration: 1.972666666666667, timeout: 0.0, count: 3, terminal: 3, start: 0, waits: true,
+    group: 1}
+  say_Sorry: {duration: 2.0076666666666667, timeout: 0.0, count: 9, terminal: 9, start: 0, waits: true,
+    group: 0}
 edges:
-- {origin: Offer_Item, destination: Release_Grip, trigger: Reach_Out, wait: 0.6103750000000001, count: 16}
-- {origin: Offer_Item, destination: Retract_Arm, trigger: Reach_Out, wait: 0.7514666666666663, count: 15}
-- {origin: Offer_Item, destination: Retract_Arm, trigger: TIMEOUT, wait: 3.1977857142857142, count: 14}
-- {origin: Offer_Item, destination: Stow_Item, trigger: wave_Off, wait: 0.6285714285714289, count: 7}
-- {origin: Retract_Arm, destination: Offer_Item, trigger: TIMEOUT, wait: 0.30222727272727257, count: 22}
+- {origin: Offer_Item, destination: Release_Grip, trigger: Reach_Out, wait: 0.5898333333333335, count: 18}
+- {origin: Offer_Item, destination: Retract_Arm, trigger: Reach_Out, wait: 0.6782941176470586, count: 17}
+- {origin: Offer_Item, destination: Retract_Arm, trigger: TIMEOUT, wait: 3.205714285714286, count: 21}
+- {origin: Offer_Item, destination: Stow_Item, trigger: wave_Off, wait: 0.5866666666666666, count: 3}
+- {origin: Retract_Arm, destination: Offer_Item, trigger: TIMEOUT, wait: 0.30803448275862055, count: 29}
+- {origin: Retract_Arm, destination: say_Sorry, trigger: TIMEOUT, wait: 0.29911111111111155, count: 9}
 groups:
-- members: [Offer_Item]
-  features: [T, R]
+- members: [Offer_Item, say_Sorry]
+  features: [L, T, R]
   ambiguous: 0
   factors:
+    L: {Offer_Item: '0', say_Sorry: '1'}
     T: {Reach_Out: '0', TIMEOUT: '0', wave_Off: '1'}
     R: {b: '0', bi: '1', d: '0', none: '0', oi: '0'}
   tables:
-  - features: [T, R]
+  - features: [L, T, R]
     counts:
-      0|0: {Retract_Arm: 29}
-      0|1: {Release_Grip: 16}
-      1|0: {Stow_Item: 1}
-      1|1: {Stow_Item: 6}
-  - features: [T]
+      0|0|0: {Retract_Arm: 38}
+      0|0|1: {Release_Grip: 18}
+      0|1|0: {Stow_Item: 1}
+      0|1|1: {Stow_Item: 2}
+      1|0|0: {END: 9}
+  - features: [L, T]
     counts:
-      '0': {Release_Grip: 16, Retract_Arm: 29}
-      '1': {Stow_Item: 7}
+      0|0: {Release_Grip: 18, Retract_Arm: 38}
+      0|1: {Stow_Item: 3}
+      1|0: {END: 9}
+  - features: [L]
+    counts:
+      '0': {Release_Grip: 18, Retract_Arm: 38, Stow_Item: 3}
+      '1': {END: 9}
   - features: []
     counts:
-      (): {Release_Grip: 16, Retract_Arm: 29, Stow_Item: 7}
+      (): {END: 9, Release_Grip: 18, Retract_Arm: 38, Stow_Item: 3}
 - members: [Release_Grip, Retract_Arm, Stow_Item]
   features: [L, K]
   ambiguous: 0
@@ -48,18 +59,18 @@ groups:
   tables:
   - features: [L, K]
     counts:
-      0|0: {END: 22}
-      0|1: {END: 1}
-      1|0: {Offer_Item: 22}
-      1|1: {END: 7}
+      0|0: {END: 18}
+      0|1: {END: 3}
+      1|0: {Offer_Item: 29}
+      1|1: {say_Sorry: 9}
   - features: [L]
     counts:
-      '0': {END: 23}
-      '1': {END: 7, Offer_Item: 22}
+      '0': {END: 21}
+      '1': {Offer_Item: 29, say_Sorry: 9}
   - features: []
     counts:
-      (): {END: 30, Offer_Item: 22}
+      (): {END: 21, Offer_Item: 29, say_Sorry: 9}
 summary:
   demonstrations: 30
-  longest: 6
+  longest: 7
   sources: [tcg_bt/data/handover/train]

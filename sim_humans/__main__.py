@@ -16,7 +16,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--format", choices=("text", "yaml"), default="text")
     ap.add_argument("--max-prompts", type=int, default=4)
     ap.add_argument("--items", type=int, default=6)
-    ap.add_argument("--retracts", type=int, default=3, help="handover: the k-th Retract_Arm ends")
+    ap.add_argument("--retracts", type=int, default=3, help="handover: give up after the k-th Retract_Arm")
     ap.add_argument("--population", choices=POPULATIONS, default="default")
     ap.add_argument("--heldout", type=int, default=0, metavar="M",
                     help="also write M sessions with unseen patterns to OUT_DIR/../heldout-<name>")

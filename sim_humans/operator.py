@@ -27,12 +27,12 @@ from .population import check_population, varied_session
 from .receiver import OFFER, REACH, WAVE, Receiver, ReceiverConfig
 
 PLACEMENTS = ("P_DQA", "P_SQA", "P_BOX")
-HANDOVER_ROBOT = ("Offer_Item", "Retract_Arm", "Release_Grip", "Stow_Item")
+HANDOVER_ROBOT = ("Offer_Item", "Retract_Arm", "Release_Grip", "Stow_Item", "say_Sorry")
 DEFAULT_DURATIONS = {  # label: (mean, sd) of a normal draw, clipped to min_duration
     "COMMAND": (2.5, 0.2), "PROMPT": (3.0, 0.2), "REWARD": (1.5, 0.1), "ABORT": (2.0, 0.1),
     "PICK": (4.0, 0.2), "P_DQA": (3.0, 0.15), "P_SQA": (2.5, 0.15), "P_BOX": (2.0, 0.1),
     "Offer_Item": (3.0, 0.25), "Retract_Arm": (1.5, 0.1), "Release_Grip": (1.0, 0.1),
-    "Stow_Item": (2.0, 0.1),
+    "Stow_Item": (2.0, 0.1), "say_Sorry": (2.0, 0.15),
 }
 
 
@@ -52,7 +52,7 @@ class OperatorConfig:
     # object naming: an impatient operator judges a response this long (uniform range) after
     # it began and acts then, without waiting for its end; None: it waits for the end
     judge: tuple[float, float] | None = None
-    retracts: int = 3         # handover: the k-th Retract_Arm ends the session
+    retracts: int = 3         # handover: after the k-th Retract_Arm the robot gives up (say_Sorry)
 
     def __post_init__(self) -> None:
         unknown = set(self.durations) - set(DEFAULT_DURATIONS)
@@ -156,26 +156,26 @@ def _packaging(rng, human, items: int, config: OperatorConfig) -> list[Action]:
 
 
 def _handover(rng, human, config: OperatorConfig) -> list[Action]:
-    """Offer until the item is taken or waved off; the k-th retraction ends the session.
+    """Offer until the item is taken or waved off; after the k-th retraction, give up.
 
     After an offer the operator waits for the person's response to end (the arm never
     moves while a hand reaches for it), then: `wave_Off` -> `Stow_Item`; a `Reach_Out`
     that began while the offer was still going on -> `Retract_Arm`, whatever its end;
     one that began after it -> `Release_Grip`; nothing within the window -> `Retract_Arm`.
-    After a `Retract_Arm` the item is offered again, unless it was the k-th.
+    After a `Retract_Arm` the item is offered again, unless it was the k-th: then the
+    robot gives up (`say_Sorry`) and the session ends.
     """
     human.new_session(rng)
     rec = _Recorder(config, rng)
     t, retracts, label = 0.0, 0, OFFER
     while True:
         act = rec.robot(label, t)
-        if label in ("Release_Grip", "Stow_Item"):
+        if label in ("Release_Grip", "Stow_Item", "say_Sorry"):
             return rec.actions
         if label == "Retract_Arm":
             retracts += 1
-            if retracts >= config.retracts:
-                return rec.actions
-            t, label = act.end + rec.gauss(config.gap), OFFER
+            t = act.end + rec.gauss(config.gap)
+            label = "say_Sorry" if retracts >= config.retracts else OFFER
             continue
         deadline = act.end + config.window
         heard = [r for r in human.respond(label, act.start, act.end) if r.start < deadline]

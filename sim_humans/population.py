@@ -65,7 +65,8 @@ def varied_session(task: str, rng: random.Random) -> tuple[dict, dict]:
             during_margin=rng.uniform(0.0, 0.3),
             duration=(rng.uniform(0.3, 0.6), rng.uniform(0.9, 2.5)))
     elif task == "packaging":
-        op["gap"] = (rng.uniform(0.1, 0.8), 0.05)
+        # the Sawyer's own pace between actions is not varied: a replay acts at the learned
+        # pace, and inspections that end near a PICK end point would change their relation
         slow = rng.uniform(0.6, 1.8)   # a slow or quick inspector
         human = dict(delay=(0.0, rng.uniform(0.5, 3.0)),
                      detailed=(rng.uniform(1.0, 4.0) * slow, rng.uniform(8.0, 16.0) * slow),

@@ -8,7 +8,8 @@ The third shipped task, designed for what the first two do not exercise:
   (`oi`) are the same case; a reach that begins after the arm stopped is taken
   (`Release_Grip`). The label is the same in both cases: only its start point
   relative to the robot action tells them apart;
-- **counting**: the k-th `Retract_Arm` (default 3) ends the session;
+- **counting**: after the k-th `Retract_Arm` (default 3) the robot gives up
+  (`say_Sorry`) and the session ends;
 - labels with underscores and mixed case (`Offer_Item`, `wave_Off`).
 
 Per offer the person reaches early, reaches late, waves the item off (the robot

@@ -118,6 +118,8 @@ def _cmd_experiments(args) -> int:
             import matplotlib  # noqa: F401  (checked before the run, not after it)
         except ImportError:
             raise InputError("--plot needs matplotlib: pip install 'tcg-bt[plot]'", field="--plot")
+    if args.curve:
+        return _curve(args)
     config = Config.quick(args.seed) if args.quick else Config(seed=args.seed)
     if args.tree:
         import dataclasses
@@ -132,6 +134,27 @@ def _cmd_experiments(args) -> int:
     else:
         print(format_table(rows))
     print(f"experiments: {len(rows)} rows in {time.perf_counter() - t0:.1f} s"
+          + (f", plot -> {args.plot}" if args.plot else ""), file=sys.stderr)
+    return 0
+
+
+def _curve(args) -> int:
+    """`tcg-bt experiments --curve`: the learning curve of `tcg_bt.curve`."""
+    import time
+    from .curve import (CurveConfig, format_summary, plot_curve, run_curve, summarize,
+                        terminal_progress, to_json)
+    config = CurveConfig.quick(args.seed) if args.quick else CurveConfig(seed=args.seed)
+    show = not args.no_progress and sys.stderr.isatty()
+    t0 = time.perf_counter()
+    rows = run_curve(config, progress=terminal_progress() if show else None)
+    summary = summarize(rows)
+    if args.plot:
+        plot_curve(summary, args.plot)
+    if args.json:
+        print(json.dumps(to_json(rows, config), indent=2))
+    else:
+        print(format_summary(summary))
+    print(f"curve: {len(rows)} rows in {time.perf_counter() - t0:.1f} s"
           + (f", plot -> {args.plot}" if args.plot else ""), file=sys.stderr)
     return 0
 
@@ -213,7 +236,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--max-prompts", type=int, default=4)
     s.add_argument("--items", type=int, default=6)
     s.add_argument("--retracts", type=int, default=3,
-                   help="handover: the k-th Retract_Arm ends the session (default 3)")
+                   help="handover: give up (say_Sorry) after the k-th Retract_Arm (default 3)")
     s.add_argument("--population", choices=["default", "varied"], default="default",
                    help="default: the shipped sets' people; varied: a personality per session")
     s.add_argument("--format", choices=["text", "yaml"], default="text")
@@ -228,6 +251,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
     s.add_argument("--tree", action="store_true",
                    help="run the noise-free sessions closed-loop through the behaviour tree (100 Hz)")
+    s.add_argument("--curve", action="store_true",
+                   help="the learning curve instead: 3..all demonstrations, 10 draws, three tasks, "
+                        "reproduced among learnable held-out sessions (varied population)")
     s.set_defaults(func=_cmd_experiments)
     s = sub.add_parser("soak", help="many random simulated sessions: exceptions, hangs, memory")
     s.add_argument("--n", type=int, default=10_000)
