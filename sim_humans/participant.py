@@ -43,9 +43,10 @@ class ParticipantConfig:
     during_margin: float = 0.15       # `during` response ends at least this long before the utterance
     during_lead: float = 0.1          # ... and starts at least this long after the utterance starts
     duration: tuple[float, float] = (0.5, 1.2)      # response duration
+    during_finish: float = 0.0        # chance that a `during` answer ends with the utterance (`f`)
 
     def __post_init__(self) -> None:
-        for name in ("p_success", "p_incorrect"):
+        for name in ("p_success", "p_incorrect", "during_finish"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
         unknown = set(self.timing) - set(TIMINGS)
@@ -159,6 +160,9 @@ class Participant:
         if timing == "during":
             room = (u_end - c.during_margin) - (u_start + c.during_lead)
             if room >= c.duration[0]:
+                if c.during_finish and rng.random() < c.during_finish:   # no draw when 0
+                    dur = min(dur, room + c.during_margin)
+                    return u_end - dur, u_end
                 dur = min(dur, room)
                 end = u_end - c.during_margin - rng.uniform(0.0, room - dur)
                 return end - dur, end

@@ -52,8 +52,8 @@ def varied_session(task: str, rng: random.Random) -> tuple[dict, dict]:
     from .operator import DEFAULT_DURATIONS, ROBOT_LABELS
     op: dict = {"durations": _speeds(rng, ROBOT_LABELS[task], DEFAULT_DURATIONS)}
     if task == "object_naming":
-        op["react_gap"] = (rng.uniform(0.25, 1.2), 0.1)
-        op["timeout_gap"] = (rng.uniform(0.1, 0.6), 0.05)
+        op["react_gap"] = (rng.uniform(0.3, 1.2), 0.05)
+        op["timeout_gap"] = (rng.uniform(0.15, 0.6), 0.03)
         if rng.random() < 1 / 3:
             op["judge"] = (0.25, rng.uniform(0.4, 0.9))
         timing = _weights(rng, ("after", "overlap", "during"))
@@ -62,19 +62,19 @@ def varied_session(task: str, rng: random.Random) -> tuple[dict, dict]:
             p_success=rng.uniform(0.4, 0.9), p_incorrect=rng.uniform(0.15, 0.85), timing=timing,
             after_delay=(0.0, rng.uniform(0.8, 2.8)),
             overlap_lead=(0.2, rng.uniform(0.8, 2.2)), overlap_tail=rng.uniform(0.1, 0.6),
-            during_margin=rng.uniform(0.0, 0.3),
+            during_margin=rng.uniform(0.0, 0.3), during_finish=rng.uniform(0.0, 0.3),
             duration=(rng.uniform(0.3, 0.6), rng.uniform(0.9, 2.5)))
     elif task == "packaging":
         # the Sawyer's own pace between actions is not varied: a replay acts at the learned
         # pace, and inspections that end near a PICK end point would change their relation
         slow = rng.uniform(0.6, 1.8)   # a slow or quick inspector
-        human = dict(delay=(0.0, rng.uniform(0.5, 3.0)),
+        human = dict(delay=(0.05, rng.uniform(0.5, 3.0)),
                      detailed=(rng.uniform(1.0, 4.0) * slow, rng.uniform(8.0, 16.0) * slow),
                      superficial=(rng.uniform(0.5, 1.5) * slow, rng.uniform(3.0, 8.0) * slow))
     elif task == "handover":
-        op["react_gap"] = (rng.uniform(0.2, 1.0), 0.1)
-        op["timeout_gap"] = (rng.uniform(0.1, 0.6), 0.05)
-        op["gap"] = (rng.uniform(0.1, 0.6), 0.05)
+        op["react_gap"] = (rng.uniform(0.3, 1.0), 0.05)
+        op["timeout_gap"] = (rng.uniform(0.15, 0.6), 0.03)
+        op["gap"] = (rng.uniform(0.15, 0.6), 0.03)
         human = dict(responses=_weights(rng, ("early", "late", "wave", "none")),
                      early_overlap=rng.uniform(0.2, 0.8), wave_during=rng.uniform(0.0, 0.6),
                      lead=(0.25, rng.uniform(0.6, 2.5)),

@@ -4,6 +4,7 @@ Every set comes from `sim_humans` with fixed seeds, so a run is deterministic:
 
 - object naming: 165 demonstrations, the first 123 train and the last 42 validate
   (the paper's split); packaging: 30 train, 10 validate with 6 items (60 placements);
+  handover (the third task, `sim_humans.receiver`): 30 train, 20 validate;
 - held-out sets (`generate_heldout`): sessions whose answer pattern or placement
   sequence never occurs in training;
 - protocol variants learned with no code change: 3 prompts instead of 4, 4 items
@@ -56,6 +57,9 @@ class Config:
     noise_levels: tuple[float, ...] = NOISE_LEVELS
     noise_repeats: int = 5   # each noisy validation session is run this many times, new noise each
     variants: bool = True
+    handover: bool = True    # rows of the third task
+    handover_demos: int = 50
+    handover_train: int = 30
     tree: bool = False       # noise-free sessions closed-loop through the behaviour tree
     tree_hz: float = 100.0   # its tick rate on the simulated clock
 
@@ -125,6 +129,8 @@ def build_tasks(config: Config = Config()) -> list[TaskData]:
                    config.naming_train, False),
                   ("packaging/4_items", "packaging", 4, 4, config.packaging_demos,
                    config.packaging_train, False)]
+    if config.handover:   # the third task (sim_humans.receiver); last, so the seeds above stay
+        specs.append(("handover", "handover", 4, 6, config.handover_demos, config.handover_train, True))
     out = []
     for i, (name, task, prompts, items, n, n_train, noisy) in enumerate(specs):
         seed = config.seed * 1000 + 10 * i

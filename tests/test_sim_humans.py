@@ -27,7 +27,9 @@ def turns(demo):
     return out
 
 
-def check_object_naming(demo, max_prompts=4, window=3.0):
+def check_object_naming(demo, max_prompts=4, window=3.0, patient=True):
+    """The protocol's rules; `patient=False` lets the operator act once a response has
+    begun (and the utterance ended), before the response ended (the varied population)."""
     robot = demo.robot_actions
     labels = [a.label for a in robot]
     assert labels[0] == "COMMAND" and labels.count("COMMAND") == 1
@@ -50,7 +52,11 @@ def check_object_naming(demo, max_prompts=4, window=3.0):
             assert nxt.label == "PROMPT"
         else:
             assert nxt.label == "ABORT" and prompts == max_prompts
-        if rs:
+        if rs and not patient:
+            r = rs[0]
+            assert r.start < u.end + window
+            assert nxt.start > max(u.end, r.start)
+        elif rs:
             r = rs[0]
             assert r.start < u.end + window
             assert nxt.start > max(u.end, r.end)
