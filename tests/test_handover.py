@@ -191,6 +191,16 @@ def test_tcg_learns_the_end_point_rule_and_the_count():
     # unseen counts: every session that gives up does so after exactly 3 retractions
     assert all(r.produced.count("Retract_Arm") == 3 for r in report.results
                if r.produced[-1] == "say_Sorry")
-    # the context-free baseline cannot count the retractions
+    # nobody ever reaches: three offers, three retractions, give up; the context-free
+    # baseline cannot count the retractions and offers on
+    silent = demonstrate("handover", random.Random(3), Receiver.scripted("none, none, none"))
+    assert replay(model, [silent]).reproduced == 1
     fsm = learn(train, TRANSITIONS["handover"], features=("L", "T"))
-    assert replay(fsm, val).reproduced < len(val)
+    (r,) = replay(fsm, [silent]).results
+    assert not r.match and r.produced[:7] == [a.label for a in silent.robot_actions][:6] + ["Offer_Item"]
+    # and neither baseline can tell a reach that began during the offer from a later one
+    early = demonstrate("handover", random.Random(3), Receiver.scripted("reach@overlap, reach@during, reach"))
+    assert replay(model, [early]).reproduced == 1
+    for options in ({"features": ("L", "T")}, {"relations": "point"}):
+        (r,) = replay(learn(train, TRANSITIONS["handover"], **options), [early]).results
+        assert r.produced[1] == "Release_Grip" != r.recorded[1] == "Retract_Arm"
