@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 import random
 import time
+import warnings
 from collections import defaultdict
 from dataclasses import asdict, dataclass, field
 from typing import Callable, Iterable, Sequence
@@ -146,6 +147,7 @@ class CurveRow:
     reproduced: int           # among all held-out sessions
     reproduced_learnable: int
     error: str = ""
+    warnings: int = 0         # warnings raised while learning this draw (shown nowhere else)
     failures: list[dict] = field(default_factory=list)   # learnable sessions not reproduced
 
     def to_dict(self) -> dict:
@@ -201,7 +203,10 @@ def run_curve(config: CurveConfig = CurveConfig(),
         for model_name in config.models:
             row = CurveRow(task, model_name, train_size, label, draw, len(held), sum(ok), 0, 0)
             try:
-                model = learn(train, TRANSITIONS[task], **MODEL_OPTIONS[model_name])
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always")
+                    model = learn(train, TRANSITIONS[task], **MODEL_OPTIONS[model_name])
+                row.warnings = len(caught)
             except (TCGError, InputError, ValueError) as exc:
                 row.error = str(exc)
                 rows.append(row)

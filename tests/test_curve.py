@@ -52,6 +52,18 @@ def test_role_groups_are_the_destinations_of_one_origin_transitively():
     assert model.nodes["PROMPT"].group == model.nodes["REWARD"].group != model.nodes["COMMAND"].group
 
 
+@pytest.mark.parametrize("task", ["object_naming", "packaging", "handover"])
+def test_role_groups_agree_with_the_learner_on_real_sets(task):
+    from sim_humans import TRANSITIONS, generate
+    for population, n in (("default", 30), ("varied", 30), ("varied", 5)):
+        demos = generate(task, n, 7, population=population)
+        model = learn(demos, TRANSITIONS[task])
+        groups = role_groups(demos)
+        assert set(groups) == set(model.nodes)
+        for a in model.nodes:
+            assert groups[a] == {b for b in model.nodes if model.nodes[b].group == model.nodes[a].group}
+
+
 def test_learnable_hand_made_cases():
     # every step of the session occurs in the draw after its own action
     assert learnable(CORRECT_FIRST, [CORRECT_FIRST, SILENT_THEN_CORRECT])
