@@ -320,7 +320,7 @@ def _sessions(task: str, seed: int, max_prompts: int, items: int, human, populat
         if population == "default":
             yield demonstrate(task, rng, shared, max_prompts=max_prompts, items=items, config=op)
             continue
-        op_drawn, human_drawn = varied_session(task, rng)
+        op_drawn, human_drawn = varied_session(task, rng, max_prompts)
         person = human or default_human(task, max_prompts, **{**human_drawn, **human_settings})
         yield demonstrate(task, rng, person, max_prompts=max_prompts, items=items,
                           config=OperatorConfig(**{**op_drawn, **op_settings}))

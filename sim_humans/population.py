@@ -47,7 +47,7 @@ def _weights(rng: random.Random, names, floor: float = 0.05) -> dict[str, float]
     return {n: floor + rng.random() for n in names}
 
 
-def varied_session(task: str, rng: random.Random) -> tuple[dict, dict]:
+def varied_session(task: str, rng: random.Random, max_prompts: int = 4) -> tuple[dict, dict]:
     """(OperatorConfig settings, human config settings) of one session of the varied population."""
     from .operator import DEFAULT_DURATIONS, ROBOT_LABELS
     op: dict = {"durations": _speeds(rng, ROBOT_LABELS[task], DEFAULT_DURATIONS)}
@@ -59,7 +59,8 @@ def varied_session(task: str, rng: random.Random) -> tuple[dict, dict]:
         timing = _weights(rng, ("after", "overlap", "during"))
         timing["after"] += 0.5
         human = dict(
-            p_success=rng.uniform(0.4, 0.9), p_incorrect=rng.uniform(0.15, 0.85), timing=timing,
+            p_success=rng.uniform(0.25, 0.95), p_incorrect=rng.uniform(0.15, 0.85), timing=timing,
+            correct_turn_weights=[0.2 + rng.random() for _ in range(max_prompts + 1)],
             after_delay=(0.0, rng.uniform(0.8, 2.8)),
             overlap_lead=(0.2, rng.uniform(0.8, 2.2)), overlap_tail=rng.uniform(0.1, 0.6),
             during_margin=rng.uniform(0.0, 0.3), during_finish=rng.uniform(0.0, 0.3),
