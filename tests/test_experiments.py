@@ -223,3 +223,11 @@ def test_through_the_tree_gives_the_same_results_as_the_selector_alone():
     assert alone.keys() == tree.keys()
     for key, row in alone.items():
         assert (tree[key].reproduced, tree[key].sessions) == (row.reproduced, row.sessions), key
+
+
+def test_tcg_reproduces_the_third_task(rows):
+    for set_name, n in (("validation", 20), ("heldout", 40)):
+        r = row(rows, "handover", set_name, "tcg")
+        assert (r.sessions, r.reproduced) == (n, n), r.failures
+        for model in ("point", "fsm"):    # a start-point order cannot tell early from late reaches
+            assert row(rows, "handover", set_name, model).reproduced < n
