@@ -26,6 +26,8 @@ groups:
 - members: [Offer_Item, say_Sorry]
   features: [L, T, R]
   ambiguous: 0
+  comparisons: [se]
+  selection: {criterion: leave-one-out, score: 1.0, runner_up: L+T+R+K, runner_up_score: 1.0, candidates: 3}
   factors:
     L: {Offer_Item: '0', say_Sorry: '1'}
     T: {Reach_Out: '0', TIMEOUT: '0', wave_Off: '1'}
@@ -39,20 +41,28 @@ groups:
       0|1|1: {Stow_Item: 2}
       1|0|0: {END: 9}
   - features: [L, T]
+    factors:
+      L: {Offer_Item: '0', say_Sorry: '1'}
+      T: {Reach_Out: '0', TIMEOUT: '1', wave_Off: '2'}
     counts:
-      0|0: {Release_Grip: 18, Retract_Arm: 38}
-      0|1: {Stow_Item: 3}
-      1|0: {END: 9}
+      0|0: {Release_Grip: 18, Retract_Arm: 17}
+      0|1: {Retract_Arm: 21}
+      0|2: {Stow_Item: 3}
+      1|1: {END: 9}
   - features: [L]
+    factors:
+      L: {Offer_Item: '0', say_Sorry: '1'}
     counts:
       '0': {Release_Grip: 18, Retract_Arm: 38, Stow_Item: 3}
       '1': {END: 9}
   - features: []
+    factors: {}
     counts:
       (): {END: 9, Release_Grip: 18, Retract_Arm: 38, Stow_Item: 3}
 - members: [Release_Grip, Retract_Arm, Stow_Item]
   features: [L, K]
   ambiguous: 0
+  selection: {criterion: leave-one-out, score: 1.0, runner_up: L+T+K, runner_up_score: 1.0, candidates: 4}
   factors:
     L: {Release_Grip: '0', Retract_Arm: '1', Stow_Item: '0'}
     K: {'1': '0', '2': '0', '3': '1'}
@@ -64,10 +74,13 @@ groups:
       1|0: {Offer_Item: 29}
       1|1: {say_Sorry: 9}
   - features: [L]
+    factors:
+      L: {Release_Grip: '0', Retract_Arm: '1', Stow_Item: '0'}
     counts:
       '0': {END: 21}
       '1': {Offer_Item: 29, say_Sorry: 9}
   - features: []
+    factors: {}
     counts:
       (): {END: 21, Offer_Item: 29, say_Sorry: 9}
 summary:

@@ -10,8 +10,8 @@ population of `sim_humans` (a personality per session), on all three tasks.
 A session the draw never showed the way to cannot be asked of any learner, so
 the rate that counts is among the *learnable* held-out sessions (`learnable`):
 every step the session takes -- (robot action, trigger or ``TIMEOUT``, next action
-or ``END``), the trigger computed exactly as learning computes it
-(`tcg_bt.context.trigger_of` / `trigger_and_relation` over the demonstration) --
+or ``END``), read from the demonstration exactly as learning reads it
+(`tcg_bt.context.recorded_steps`) --
 occurs in the draw after that action or after another member of its role group
 (the actions that are alternatives at one decision: the destinations of one
 origin share a group, transitively, as in learning). The session's first action
@@ -20,7 +20,6 @@ session can still fail because the model waits too long or too short.
 """
 from __future__ import annotations
 
-import math
 import random
 import time
 import warnings
@@ -28,7 +27,7 @@ from collections import defaultdict
 from dataclasses import asdict, dataclass, field
 from typing import Callable, Iterable, Sequence
 
-from .context import END, TIMEOUT, trigger_and_relation, trigger_of
+from .context import END, recorded_steps
 from .demonstrations import Demonstration
 from .errors import InputError, TCGError
 
@@ -41,18 +40,15 @@ Step = tuple[str, str, str]         # (robot action, trigger or TIMEOUT, next ac
 # --- learnability ---------------------------------------------------------------------------
 
 def steps(demo: Demonstration, tol: float = 0.05) -> list[Step]:
-    """The decisions of `demo` as learning sees them: (action, trigger, next), the first
-    one being (START, "", first action)."""
+    """The decisions of `demo` as learning reads them (`tcg_bt.context.recorded_steps`):
+    (action, trigger, next), the first one being (START, "", first action)."""
     robot = [a for a in demo.actions if not a.transition]
     obs = [a for a in demo.actions if a.transition]
     if not robot:
         return []
     out: list[Step] = [(START, "", robot[0].label)]
-    for i, a in enumerate(robot):
-        nxt = robot[i + 1] if i + 1 < len(robot) else None
-        before = nxt.start - tol if nxt is not None else math.inf
-        t, _ = trigger_and_relation(a, trigger_of(a, obs, before, tol), None, tol)
-        out.append((a.label, t, nxt.label if nxt is not None else END))
+    for st in recorded_steps(robot, obs, tol):
+        out.append((st.action.label, st.T, st.next.label if st.next is not None else END))
     return out
 
 
