@@ -229,7 +229,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_replay)
 
     s = sub.add_parser("demos", help="write a simulated demonstration set")
-    s.add_argument("task", choices=["object_naming", "packaging", "handover"])
+    from sim_humans.operator import TASKS as SIM_TASKS   # the simulator's task table
+    s.add_argument("task", choices=list(SIM_TASKS))
     s.add_argument("out")
     s.add_argument("--n", type=int, default=20)
     s.add_argument("--seed", type=int, default=0)
@@ -237,7 +238,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--items", type=int, default=6)
     s.add_argument("--retracts", type=int, default=3,
                    help="handover: give up (say_Sorry) after the k-th Retract_Arm (default 3)")
-    s.add_argument("--population", choices=["default", "varied"], default="default",
+    from sim_humans.population import POPULATIONS
+    s.add_argument("--population", choices=list(POPULATIONS), default="default",
                    help="default: the shipped sets' people; varied: a personality per session")
     s.add_argument("--format", choices=["text", "yaml"], default="text")
     s.add_argument("--split", type=int, help="write the first K to OUT/train, the rest to OUT/validation")

@@ -32,7 +32,7 @@ from .demonstrations import Demonstration
 from .errors import InputError, TCGError
 
 START = "START"
-TASKS = ("object_naming", "packaging", "handover")
+TASKS = ("object_naming", "packaging", "handover")   # sim_humans.TASKS, in the table's order
 SIZES = (3, 5, 10, 20, 40, 0)      # 0: all of the pool
 Step = tuple[str, str, str]         # (robot action, trigger or TIMEOUT, next action or END)
 

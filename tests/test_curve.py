@@ -149,3 +149,8 @@ def test_cli_curve_table_and_plot(tmp_path, capsys):
     text = capsys.readouterr().out
     assert text.splitlines()[0].split()[:4] == ["task", "model", "size", "draws"]
     assert "handover" in text
+
+
+def test_the_curve_covers_every_simulated_task():
+    from sim_humans import TASKS
+    assert CurveConfig().tasks == TASKS == ("object_naming", "packaging", "handover")
