@@ -103,7 +103,11 @@ def _cmd_demos(args) -> int:
         raise InputError(f"--n must be at least 1, got {args.n}", field="--n")
     if args.split is not None and not 0 < args.split < args.n:
         raise InputError(f"--split must be between 1 and {args.n - 1}, got {args.split}", field="--split")
-    demos = generate(args.task, args.n, args.seed, max_prompts=args.max_prompts, items=args.items)
+    if args.retracts < 1:
+        raise InputError(f"--retracts must be at least 1, got {args.retracts}", field="--retracts")
+    extra = {"retracts": args.retracts} if args.task == "handover" else {}
+    demos = generate(args.task, args.n, args.seed, max_prompts=args.max_prompts, items=args.items,
+                     population=args.population, **extra)
     trans = TRANSITIONS[args.task]
     if args.split is None:
         write_set(demos, args.out, fmt=args.format, transitions=trans)
@@ -122,6 +126,8 @@ def _cmd_experiments(args) -> int:
             import matplotlib  # noqa: F401  (checked before the run, not after it)
         except ImportError:
             raise InputError("--plot needs matplotlib: pip install 'tcg-bt[plot]'", field="--plot")
+    if args.curve:
+        return _curve(args)
     config = Config.quick(args.seed) if args.quick else Config(seed=args.seed)
     if args.tree:
         import dataclasses
@@ -136,6 +142,27 @@ def _cmd_experiments(args) -> int:
     else:
         print(format_table(rows))
     print(f"experiments: {len(rows)} rows in {time.perf_counter() - t0:.1f} s"
+          + (f", plot -> {args.plot}" if args.plot else ""), file=sys.stderr)
+    return 0
+
+
+def _curve(args) -> int:
+    """`tcg-bt experiments --curve`: the learning curve of `tcg_bt.curve`."""
+    import time
+    from .curve import (CurveConfig, format_summary, plot_curve, run_curve, summarize,
+                        terminal_progress, to_json)
+    config = CurveConfig.quick(args.seed) if args.quick else CurveConfig(seed=args.seed)
+    show = not args.no_progress and sys.stderr.isatty()
+    t0 = time.perf_counter()
+    rows = run_curve(config, progress=terminal_progress() if show else None)
+    summary = summarize(rows)
+    if args.plot:
+        plot_curve(summary, args.plot)
+    if args.json:
+        print(json.dumps(to_json(rows, config), indent=2))
+    else:
+        print(format_summary(summary))
+    print(f"curve: {len(rows)} rows in {time.perf_counter() - t0:.1f} s"
           + (f", plot -> {args.plot}" if args.plot else ""), file=sys.stderr)
     return 0
 
@@ -214,12 +241,18 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_replay)
 
     s = sub.add_parser("demos", help="write a simulated demonstration set")
-    s.add_argument("task", choices=["object_naming", "packaging"])
+    from sim_humans.operator import TASKS as SIM_TASKS   # the simulator's task table
+    s.add_argument("task", choices=list(SIM_TASKS))
     s.add_argument("out")
     s.add_argument("--n", type=int, default=20)
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--max-prompts", type=int, default=4)
     s.add_argument("--items", type=int, default=6)
+    s.add_argument("--retracts", type=int, default=3,
+                   help="handover: give up (say_Sorry) after the k-th Retract_Arm (default 3)")
+    from sim_humans.population import POPULATIONS
+    s.add_argument("--population", choices=list(POPULATIONS), default="default",
+                   help="default: the shipped sets' people; varied: a personality per session")
     s.add_argument("--format", choices=["text", "yaml"], default="text")
     s.add_argument("--split", type=int, help="write the first K to OUT/train, the rest to OUT/validation")
     s.set_defaults(func=_cmd_demos)
@@ -232,6 +265,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
     s.add_argument("--tree", action="store_true",
                    help="run the noise-free sessions closed-loop through the behaviour tree (100 Hz)")
+    s.add_argument("--curve", action="store_true",
+                   help="the learning curve instead: 3..all demonstrations, 10 draws, three tasks, "
+                        "reproduced among learnable held-out sessions (varied population)")
     s.set_defaults(func=_cmd_experiments)
     s = sub.add_parser("soak", help="many random simulated sessions: exceptions, hangs, memory")
     s.add_argument("--n", type=int, default=10_000)
