@@ -12,7 +12,7 @@ from __future__ import annotations
 import warnings
 from collections import Counter
 from dataclasses import dataclass
-from typing import Iterable, Sequence
+from typing import Iterable
 
 from .demonstrations import Demonstration
 
@@ -35,60 +35,80 @@ def spelling(label: str) -> str:
     return "".join(ch for ch in label.lower() if ch not in "_- ")
 
 
-def check(demos: Sequence[Demonstration], transitions: Iterable[str], tol: float = 0.05,
-          limit: int = 3) -> list[Finding]:
-    """Everything suspicious about a training set; an empty list when nothing is."""
-    trans = set(transitions)
-    out: list[Finding] = []
-    where: dict[str, str] = {}
-    counts: Counter = Counter()          # robot actions per label
-    overlaps = 0
-    negative: Counter = Counter()
-    overlapping_labels: Counter = Counter()
-    for d in demos:
-        labels = {a.label for a in d.actions}
-        for label in labels - where.keys():
+class Checker:
+    """The checks over a stream of demonstrations, one at a time (learning does not hold the
+    set in memory for them)."""
+
+    def __init__(self, transitions: Iterable[str], tol: float = 0.05, limit: int = 3):
+        self.trans = set(transitions)
+        self.tol, self.limit = tol, limit
+        self.where: dict[str, str] = {}        # label -> the first file it occurs in
+        self.counts: Counter = Counter()       # robot actions per label
+        self.overlaps = 0
+        self.negative: Counter = Counter()
+        self.overlapping: Counter = Counter()
+        self.openers: set[str] = set()         # labels that begin a demonstration
+        self.shown: list[Finding] = []
+
+    def add(self, d: Demonstration) -> None:
+        trans, tol, where = self.trans, self.tol, self.where
+        if d.actions:
+            self.openers.add(d.actions[0].label)
+        for label in {a.label for a in d.actions} - where.keys():
             where[label] = d.source or d.name
         prev = None
         for b in d.actions:
             if b.label in trans:
                 continue
-            counts[b.label] += 1
+            self.counts[b.label] += 1
             a, prev = prev, b
             if a is not None and b.start < a.end - tol:
-                overlaps += 1
-                overlapping_labels[a.label] += 1
-                overlapping_labels[b.label] += 1
-                negative[a.label] += 1
-                if overlaps <= limit:
-                    out.append(Finding(f"robot actions overlap: {a.label} ({a.start:g}-{a.end:g}) "
-                                       f"and {b.label} ({b.start:g}-{b.end:g})", d.source or d.name))
-    for label in sorted(trans - where.keys()):
-        out.insert(0, Finding(f"transition {label!r} is declared but never occurs in the "
-                              f"demonstrations (learning anyway: it will be discarded when observed)"))
-    by_spelling = {spelling(t): t for t in trans}
-    for label in sorted(where.keys() - trans):
-        twin = by_spelling.get(spelling(label))
-        if twin is not None:
-            out.append(Finding(f"label {label!r} differs from transition {twin!r} only by case or "
-                               f"underscores: it is learned as a robot action", where[label]))
-    if overlaps > limit:
-        out.append(Finding(f"robot actions overlap in {overlaps} places in all"))
-    for label in sorted(negative):
-        if 2 * negative[label] > counts[label]:
-            out.append(Finding(f"the next robot action usually starts before {label} ends "
-                               f"(negative waits in {negative[label]} of {counts[label]})"))
-    if overlaps and not trans:
-        # a label that begins a demonstration is the robot's; the others that overlap are
-        # candidates, the most often overlapping (for how often they occur) first
-        openers = {d.actions[0].label for d in demos if d.actions}
-        likely = sorted((lab for lab in overlapping_labels if lab not in openers),
-                        key=lambda lab: (-overlapping_labels[lab] / counts[lab], lab))[:8]
-        if likely:
-            out.append(Finding("no transition labels were given, yet robot actions overlap: human "
-                               "responses may have been learned as robot actions; likely "
-                               f"transitions: {', '.join(likely)} (give them with --transitions)"))
-    return out
+                self.overlaps += 1
+                self.overlapping[a.label] += 1
+                self.overlapping[b.label] += 1
+                self.negative[a.label] += 1
+                if self.overlaps <= self.limit:
+                    self.shown.append(Finding(f"robot actions overlap: {a.label} ({a.start:g}-"
+                                              f"{a.end:g}) and {b.label} ({b.start:g}-{b.end:g})",
+                                              d.source or d.name))
+
+    def findings(self) -> list[Finding]:
+        trans, where, counts = self.trans, self.where, self.counts
+        out = [Finding(f"transition {label!r} is declared but never occurs in the demonstrations "
+                       f"(learning anyway: it will be discarded when observed)")
+               for label in sorted(trans - where.keys())]
+        out += self.shown
+        by_spelling = {spelling(t): t for t in trans}
+        for label in sorted(where.keys() - trans):
+            twin = by_spelling.get(spelling(label))
+            if twin is not None:
+                out.append(Finding(f"label {label!r} differs from transition {twin!r} only by case "
+                                   f"or underscores: it is learned as a robot action", where[label]))
+        if self.overlaps > self.limit:
+            out.append(Finding(f"robot actions overlap in {self.overlaps} places in all"))
+        for label in sorted(self.negative):
+            if 2 * self.negative[label] > counts[label]:
+                out.append(Finding(f"the next robot action usually starts before {label} ends "
+                                   f"(negative waits in {self.negative[label]} of {counts[label]})"))
+        if self.overlaps and not trans:
+            # a label that begins a demonstration is the robot's; the others that overlap are
+            # candidates, the most often overlapping (for how often they occur) first
+            likely = sorted((lab for lab in self.overlapping if lab not in self.openers),
+                            key=lambda lab: (-self.overlapping[lab] / counts[lab], lab))[:8]
+            if likely:
+                out.append(Finding("no transition labels were given, yet robot actions overlap: "
+                                   "human responses may have been learned as robot actions; likely "
+                                   f"transitions: {', '.join(likely)} (give them with --transitions)"))
+        return out
+
+
+def check(demos: Iterable[Demonstration], transitions: Iterable[str], tol: float = 0.05,
+          limit: int = 3) -> list[Finding]:
+    """Everything suspicious about a training set; an empty list when nothing is."""
+    checker = Checker(transitions, tol, limit)
+    for d in demos:
+        checker.add(d)
+    return checker.findings()
 
 
 def warn(findings: Iterable[Finding]) -> None:

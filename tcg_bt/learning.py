@@ -16,11 +16,10 @@ import gc
 import itertools
 import math
 from collections import Counter, defaultdict
-from typing import Iterable, Sequence
+from typing import Iterable, Iterator, Sequence
 
 from .context import BACKOFF_ORDER, END, FEATURES, TIMEOUT, step_token
-from .checks import check as findings
-from .checks import warn
+from .checks import Checker, warn
 from .demonstrations import Demonstration
 from .errors import InputError
 from .intervals import COMPARISONS, signs
@@ -67,17 +66,26 @@ def learn(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance:
     enabled = gc.isenabled()
     gc.disable()      # no cycles are made here; full collections only cost time on big sets
     try:
-        demos = list(demos)
-        if not demos:
-            raise InputError("no demonstrations to learn from")
         transitions = list(transitions)
-        if check:
-            warn(findings(demos, transitions, tolerance))
-        stats = count(demos, transitions, tolerance, relations, sources)
+        # one streaming pass: a demonstration at a time is checked and counted, so memory
+        # holds the statistics, not the set (an iterator of demonstrations is never listed)
+        checker = Checker(transitions, tolerance) if check else None
+        stats = count(_checked(demos, checker), transitions, tolerance, relations, sources)
+        if not stats.demonstrations:
+            raise InputError("no demonstrations to learn from")
+        if checker is not None:
+            warn(checker.findings())
         return fit(stats, features, fallback, keep_statistics)
     finally:
         if enabled:
             gc.enable()
+
+
+def _checked(demos: Iterable[Demonstration], checker: Checker | None) -> Iterator[Demonstration]:
+    for d in demos:
+        if checker is not None:
+            checker.add(d)
+        yield d
 
 
 def update(model: TCGModel, demos: Iterable[Demonstration], transitions: Iterable[str] = (),
@@ -88,11 +96,11 @@ def update(model: TCGModel, demos: Iterable[Demonstration], transitions: Iterabl
         raise InputError("the model keeps no statistics to update (learn it with --keep-statistics)",
                          field="statistics")
     old = Statistics.from_dict(model.statistics)
-    demos = list(demos)
     trans = set(transitions) | old.transitions
-    if check:
-        warn(findings(demos, trans, old.tolerance))
-    new = count(demos, trans, old.tolerance, old.relations)
+    checker = Checker(trans, old.tolerance) if check else None
+    new = count(_checked(demos, checker), trans, old.tolerance, old.relations)
+    if checker is not None:
+        warn(checker.findings())
     options = model.statistics.get("options", {})
     return fit(old.merged(new), tuple(options.get("features", FEATURES)),
                options.get("fallback", "auto"), True)
