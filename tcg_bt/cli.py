@@ -183,8 +183,9 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_ros(args) -> int:
-    from .ros.node import overrides_of, run
-    return run(overrides_of(args), ["--ros-args", *args.ros_args] if args.ros_args else [])
+    from .ros.main import overrides_of, run
+    return run(overrides_of(args), ["--ros-args", *args.ros_args] if args.ros_args else [],
+               lifecycle=args.lifecycle)
 
 
 def _cmd_soak(args) -> int:
@@ -297,11 +298,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="print the run as JSON (no trees)")
     s.set_defaults(func=_cmd_run)
 
-    from .ros.node import PARAMETERS, add_arguments
+    from .ros.parameters import add_arguments, epilog
     s = sub.add_parser("ros", help="run a learned TCG tree as a ROS 2 node (rclpy)",
-                       formatter_class=argparse.RawDescriptionHelpFormatter,
-                       epilog="parameters (--ros-args -p NAME:=VALUE):\n" + "\n".join(
-                           f"  {k:<16} {v[1]} (default {v[0]!r})" for k, v in PARAMETERS.items()))
+                       formatter_class=argparse.RawDescriptionHelpFormatter, epilog=epilog())
     add_arguments(s)
     s.add_argument("--ros-args", dest="ros_args", nargs=argparse.REMAINDER, default=None,
                    help="ROS arguments: -p NAME:=VALUE, -r __ns:=/robot, --params-file F ...")

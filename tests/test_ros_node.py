@@ -270,9 +270,11 @@ def test_packaging_over_topics(harness, models):
 
 
 def test_driver_that_never_reports_done(harness, models):
-    """Without done reports every action ends after action_timeout (and the TCG goes on)."""
+    """action_timeout_means:=done (the old behaviour): without done reports every action ends
+    after action_timeout (and the TCG goes on)."""
     h = harness("object_naming", driver=False, speed=20.0,
-                params={"action_timeout": 1.0, "exit_when_done": True})
+                params={"action_timeout": 1.0, "exit_when_done": True,
+                        "action_timeout_means": "done"})
     run_session(h)
     assert h.sequence == ["COMMAND", "PROMPT", "PROMPT", "PROMPT", "PROMPT", "ABORT"]
     assert h.output().count("no done report for") == 6

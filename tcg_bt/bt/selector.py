@@ -136,6 +136,14 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
                    "min_confidence": old.min_confidence, "tolerance": old.tol, **policy_options}
         self.policy_selector = PolicySelector(self.model, **options)
 
+    def use_observations_key(self, key: str) -> None:
+        """Take observations from the blackboard list `key` from now on (a tree built with the
+        default key, given a key of its own: two selectors in one process never share one)."""
+        self.bb.register_key(key, access=Access.WRITE)
+        self.observations_key = key
+        self._observations_abs = py_trees.blackboard.Blackboard.absolute_name(
+            self.bb.namespace, key)
+
     def _reset(self) -> None:
         self.selected: str | None = None
         self.begun = self.done = False

@@ -1,7 +1,8 @@
-"""`python -m tcg_bt.ros --model MODEL [--tree TREE] [--ros-args ...]`: see `tcg_bt.ros.node`."""
+"""`python -m tcg_bt.ros --model MODEL [--tree TREE] [--lifecycle] [--ros-args ...]`: see
+`tcg_bt.ros.node`."""
 import sys
 
-from .node import main
+from .main import main
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -6,8 +6,13 @@ behind ROS topics:
 - to start an action it publishes the label on the command topic (`std_msgs/String`);
 - the driver publishes the same label on the done topic when the action has
   finished (``!LABEL`` when it failed);
-- when the driver says nothing for `timeout_for(label)` seconds the action counts
-  as finished (a warning is logged), so a driver that only listens still works;
+- when the driver says nothing for `timeout_for(command)` seconds the action
+  *fails*: the executor publishes the stop (``""``) and `reason` says why, so the
+  session ends as failed instead of commanding a robot that is gone. With
+  ``timeout_means="done"`` the action counts as finished instead (a warning is
+  logged), for a driver that only listens;
+- a command topic that loses its last subscriber while an action runs fails the
+  action at once (the driver died);
 - when the tree stops an action early (a preempted subtree, shutdown) it publishes
   an empty string on the command topic: "stop what you are doing".
 
@@ -16,7 +21,8 @@ With ``command_format="json"`` the command is the whole `tcg_bt.bt.Command`
 bare label, for a driver that wants the phrase or the motion name.
 
 A done report for an action that is not running (late, or for a stopped action)
-is logged and ignored.
+is counted and ignored; the warnings about them are rate-limited (`Warnings`), so
+a flood of bogus reports cannot flood the log.
 """
 from __future__ import annotations
 
@@ -37,39 +43,67 @@ class RosClock:
         return self._clock.now().nanoseconds / 1e9
 
 
+class Warnings:
+    """Warnings counted by kind: the first `first` of a kind are logged one by one, then at
+    most one every `period` s per kind (rclpy's ``throttle_duration_sec``, on a child
+    logger per kind so one noisy kind does not hide the others)."""
+
+    def __init__(self, logger, first: int = 20, period: float = 1.0) -> None:
+        self.logger, self.first, self.period = logger, first, period
+        self.counts: dict[str, int] = {}
+        self._children: dict[str, Any] = {}
+
+    def warn(self, kind: str, text: str) -> None:
+        n = self.counts[kind] = self.counts.get(kind, 0) + 1
+        if n <= self.first:
+            self.logger.warning(text)
+            return
+        child = self._children.get(kind)
+        if child is None:
+            child = self._children[kind] = self.logger.get_child(kind)
+        child.warning(f"{text} ({n} so far)", throttle_duration_sec=self.period)
+
+
 class TopicExecutor:
     """A `tcg_bt.bt.Executor` for a driver behind a command and a done topic (see the module doc).
 
     `timeout_for(command)` gives the seconds after which an action with no done
-    report counts as finished. `command_format` "label" sends the label,
-    "json" the whole `tcg_bt.bt.Command` (phrase, gesture, motion, duration...)
+    report fails (``timeout_means="failed"``) or counts as finished ("done").
+    `command_format` "label" sends the label, "json" the whole `tcg_bt.bt.Command`
     as a JSON object. `on_done` (if given) is called after each accepted done
     report, so the node can tick at once and the action's end is stamped when
-    it happened. `ended_at` is when the last action finished.
+    it happened. `ended_at` is when the last action finished; `reason` why the
+    last one failed.
     """
 
     def __init__(self, node, command_topic: str, done_topic: str,
                  timeout_for: Callable[[Any], float], clock=None,
                  on_done: Callable[[], None] | None = None, command_format: str = "label",
-                 qos_depth: int = 10) -> None:
+                 qos_depth: int = 10, timeout_means: str = "failed") -> None:
         from std_msgs.msg import String
         if command_format not in ("label", "json"):
             raise ValueError(f"command_format must be label or json, got {command_format!r}")
+        if timeout_means not in ("failed", "done"):
+            raise ValueError(f"timeout_means must be failed or done, got {timeout_means!r}")
         self._String = String
         self.node = node
         self.clock = clock or RosClock(node)
         self.timeout_for = timeout_for
         self.on_done = on_done
         self.command_format = command_format
+        self.timeout_means = timeout_means
         self.publisher = node.create_publisher(String, command_topic, qos_depth)
         self.subscription = node.create_subscription(String, done_topic, self._on_done, qos_depth)
+        self.warnings = Warnings(node.get_logger(), first=10)
         self.label: str | None = None
         self.deadline: float | None = None
         self.started_at: float | None = None
         self.ended_at: float | None = None
         self.result: Status | None = None
+        self.reason: str | None = None
+        self._had_driver = False
         self.counts = {"started": 0, "done": 0, "failed": 0, "timeouts": 0, "cancelled": 0,
-                       "ignored": 0}
+                       "ignored": 0, "driver_lost": 0}
 
     @property
     def driver_connected(self) -> bool:
@@ -81,11 +115,19 @@ class TopicExecutor:
         """When the running action times out, if no done report comes first."""
         return self.deadline if self.label is not None and self.result is None else None
 
+    def health(self) -> dict[str, str]:
+        """Key/values for /diagnostics."""
+        return {"driver_connected": str(self.driver_connected).lower(),
+                "command_topic": self.publisher.topic_name,
+                **{f"actions_{k}": str(v) for k, v in self.counts.items()}}
+
     # --- the executor protocol ---------------------------------------------------------------
     def start(self, command, now: float) -> None:
         self.label, self.started_at, self.ended_at, self.result = command.action, now, None, None
+        self.reason = None
         self.deadline = now + self.timeout_for(command)
         self.counts["started"] += 1
+        self._had_driver = self.driver_connected
         data = command.action if self.command_format == "label" else \
             json.dumps(dataclasses.asdict(command), sort_keys=True)
         self.publisher.publish(self._String(data=data))
@@ -93,13 +135,27 @@ class TopicExecutor:
     def poll(self, now: float) -> Status:
         if self.label is None:
             return Status.FAILURE
-        if self.result is None and now >= self.deadline:
+        if self.result is None and self._had_driver and not self.driver_connected:
+            self.counts["driver_lost"] += 1
+            self._fail(now, f"the driver on {self.publisher.topic_name} went away during "
+                            f"{self.label}")
+        elif self.result is None and now >= self.deadline:
             self.counts["timeouts"] += 1
-            self.node.get_logger().warning(
-                f"no done report for {self.label} on {self.subscription.topic_name} within "
-                f"{self.deadline - self.started_at:.2f} s: taking it as finished")
-            self.result, self.ended_at = Status.SUCCESS, now
+            waited = f"{self.deadline - self.started_at:.2f} s"
+            if self.timeout_means == "done":
+                self.node.get_logger().warning(
+                    f"no done report for {self.label} on {self.subscription.topic_name} within "
+                    f"{waited}: taking it as finished (action_timeout_means done)")
+                self.result, self.ended_at = Status.SUCCESS, now
+            else:
+                self._fail(now, f"no done report for {self.label} on "
+                                f"{self.subscription.topic_name} within {waited}")
         return self.result or Status.RUNNING
+
+    def _fail(self, now: float, reason: str) -> None:
+        self.node.get_logger().error(f"{reason}: the action failed; sending stop")
+        self.publisher.publish(self._String(data=""))
+        self.result, self.ended_at, self.reason = Status.FAILURE, now, reason
 
     def cancel(self, now: float) -> None:
         """Stop the running action early: publishes "" on the command topic."""
@@ -116,12 +172,13 @@ class TopicExecutor:
         if self.label is None or label != self.label or self.result is not None:
             self.counts["ignored"] += 1
             running = self.label if self.label is not None and self.result is None else None
-            self.node.get_logger().warning(
-                f"ignored done report {data[:60]!r}: "
-                + (f"{running} is running" if running else "no action is running"))
+            self.warnings.warn("ignored_done", f"ignored done report {data[:60]!r}: " + (
+                f"{running} is running" if running else "no action is running"))
             return
         self.ended_at = max(self.clock.now(), self.started_at)
         self.result = Status.FAILURE if failed else Status.SUCCESS
+        if failed:
+            self.reason = f"the driver reported {label} failed"
         self.counts["failed" if failed else "done"] += 1
         if self.on_done is not None:
             self.on_done()
@@ -134,6 +191,10 @@ class SimExecutor:
     def __init__(self, time_scale: float = 1.0) -> None:
         self.time_scale = time_scale
         self.pending: float | None = None
+        self.reason: str | None = None
+
+    def health(self) -> dict[str, str]:
+        return {"executor": "sim"}
 
     def start(self, command, now: float) -> None:
         self.pending = now + max(0.0, command.duration) * self.time_scale

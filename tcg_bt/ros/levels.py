@@ -19,7 +19,13 @@ Message forms (``data`` of a `std_msgs/String`, surrounding white space ignored)
 
 Anything else (invalid JSON, a missing or non-string label, an unknown event, a
 label with white space or control characters, an offset without an onset) is
-`Malformed`: the caller logs it and ignores it.
+`Malformed`: the caller logs it and ignores it. Parsing never raises anything
+else: messages are at most `MAX_MESSAGE` characters and JSON at most
+`MAX_DEPTH` levels deep (checked before `json.loads`, which would recurse).
+
+`LevelTracker` keeps state only for labels it is told are known: an unknown
+label is reported (``("unknown", label, t)``) and never stored, so a feed of
+ever-new labels cannot grow it.
 """
 from __future__ import annotations
 
@@ -30,6 +36,7 @@ from dataclasses import dataclass
 
 LABEL = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.:/-]{0,127}$")
 MAX_MESSAGE = 4096
+MAX_DEPTH = 4             # the documented JSON form is one flat object
 
 
 class Malformed(ValueError):
@@ -55,6 +62,28 @@ def _short(raw: str, n: int = 60) -> str:
     return repr(raw if len(raw) <= n else raw[:n] + "...")
 
 
+def _depth(text: str) -> int:
+    """The deepest nesting of [ and { outside JSON strings (a bound, not a validation)."""
+    depth = deepest = 0
+    in_string = escaped = False
+    for ch in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                in_string = False
+        elif ch == '"':
+            in_string = True
+        elif ch in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch in "]}":
+            depth -= 1
+    return deepest
+
+
 def parse(data: object) -> Event:
     """Parse the `data` of one message (see the module docstring); raises `Malformed`."""
     if not isinstance(data, str):
@@ -65,8 +94,12 @@ def parse(data: object) -> Event:
     if not text:
         return Event("level", "")
     if text[0] == "{":
+        if _depth(text) > MAX_DEPTH:
+            raise Malformed(f"JSON nested deeper than {MAX_DEPTH} levels in {_short(text)}")
         try:
             obj = json.loads(text)
+        except RecursionError:
+            raise Malformed(f"JSON nested too deeply in {_short(text)}") from None
         except ValueError as exc:
             raise Malformed(f"invalid JSON ({exc.msg}) in {_short(text)}") from None
         if not isinstance(obj, dict):
@@ -96,19 +129,36 @@ class LevelTracker:
     `feed` returns the changes the event caused: ``("onset", label, t)`` and
     ``("offset", label, start, t)`` tuples, in order. Raises `Malformed` for an
     offset of an action that is not going on.
+
+    With `known` (a collection of labels), any other label is reported once per
+    onset as ``("unknown", label, t)`` and not stored: its offsets are ignored, and
+    a level-style unknown label ends what was going on (one thing at a time) and is
+    remembered only as the one current level label, so its repeats are not new.
     """
 
     def __init__(self) -> None:
         self.open: dict[str, float] = {}     # label -> start, in onset order
+        self.level_unknown: str | None = None
 
-    def feed(self, event: Event, t: float) -> list[tuple]:
+    def feed(self, event: Event, t: float, known=None) -> list[tuple]:
         out: list[tuple] = []
+        unknown = known is not None and event.label and event.label not in known
         if event.kind == "level":
-            for label in [x for x in self.open if x != event.label]:
+            keep = None if unknown else event.label
+            for label in [x for x in self.open if x != keep]:
                 out.append(("offset", label, self.open.pop(label), t))
+            if unknown:
+                if event.label != self.level_unknown:
+                    out.append(("unknown", event.label, t))
+                self.level_unknown = event.label
+                return out
+            self.level_unknown = None
             if event.label and event.label not in self.open:
                 self.open[event.label] = t
                 out.append(("onset", event.label, t))
+        elif unknown:
+            if event.kind == "onset":
+                out.append(("unknown", event.label, t))
         elif event.kind == "onset":
             if event.label not in self.open:     # a repeated onset continues the action
                 self.open[event.label] = t
@@ -123,4 +173,5 @@ class LevelTracker:
         """End everything still going on at t (the end of a recording or session)."""
         out = [("offset", label, start, max(t, start)) for label, start in self.open.items()]
         self.open.clear()
+        self.level_unknown = None
         return out

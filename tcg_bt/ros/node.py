@@ -1,390 +1,636 @@
 """`tcg-bt ros` / `python -m tcg_bt.ros`: a learned TCG tree as an rclpy node.
 
-The node builds the tree (`tcg_bt.ros.trees.build_tree`) and ticks it on a ROS
-timer with the ROS clock, so ``use_sim_time`` with a ``/clock`` publisher works.
-Between two periodic ticks it also ticks when the TCG's deadline (or the
-running action's timeout) falls, with a one-shot timer, and when the driver
-reports an action done, so neither a decision nor an action's end waits for
-the next periodic tick.
+`TCGNode` (a plain `rclpy.node.Node`) and `TCGLifecycleNode` (``--lifecycle``, an
+`rclpy.lifecycle.LifecycleNode`) are module-level classes: import them, subclass
+them (override `make_executor` or `make_tree` for your robot), or spin several in
+one process (each gets a blackboard observation list of its own).
+
+The tree is a `py_trees.trees.BehaviourTree` ticked on a ROS timer with the ROS
+clock, so ``use_sim_time`` with a ``/clock`` publisher works; its
+`py_trees.visitors.SnapshotVisitor` says when a status changed, and only then is
+the tree published. Between two periodic ticks the node also ticks when the TCG's
+deadline (or the running action's timeout) falls, with a one-shot timer, and when
+the driver or action server reports an action done, so neither a decision nor an
+action's end waits for the next periodic tick.
 
 Topics (relative to the node: ``~/x`` is ``/<namespace>/<node name>/x``):
 
 - ``~/observation`` (sub, `std_msgs/String`, reliable, depth 1000): the human's
   actions, level-style or as explicit events (`tcg_bt.ros.levels`), stamped
-  with the ROS time of arrival and appended to the blackboard list
-  ``/tcg/observations``. Malformed messages and labels that are not
-  transitions of the model are logged and ignored.
-- ``~/action`` (pub, `std_msgs/String`): each action the TCG selects.
-- ``~/decision`` (pub, `std_msgs/String`): each decision's explanation
-  (`Decision.explain()`), including the session's end.
-- ``~/tree`` (pub, `std_msgs/String`, transient local, depth 1): the ASCII tree
-  and the TCG status line whenever a behaviour's status changes.
-- ``command_topic`` / ``done_topic`` (parameters, default ``~/command`` /
-  ``~/done``): the robot driver's two topics (`tcg_bt.ros.executor`).
+  with the ROS time of arrival and appended to the node's blackboard list
+  (``/tcg/observations`` by default). Malformed messages and labels that are not
+  transitions of the model are counted and ignored (warnings rate-limited);
+  observations that arrive outside a session are dropped and counted.
+- ``~/action``, ``~/decision`` (pub): each action the TCG selects, each decision
+  explained; ``~/tree`` (pub, transient local, depth 1): the ASCII tree and the
+  TCG status line whenever a status changes.
+- ``~/outcome`` (pub, reliable, transient local, depth 10): one JSON object per
+  session end: ``{"session", "outcome", "reason", "actions"}``.
+- ``/diagnostics`` (pub, `diagnostic_msgs/DiagnosticArray`, 1 Hz of steady time).
+- ``~/start``, ``~/stop`` (services, `std_srvs/Trigger`): start a session, stop the
+  running one (its action is stopped or its goal canceled).
+- the robot: ``command_topic`` / ``done_topic`` (`tcg_bt.ros.executor`) or action
+  servers (`tcg_bt.ros.actions`).
 
-Parameters: see `PARAMETERS` (``tcg-bt ros --help`` prints them).
+Session outcomes: ``success`` (the model ended the session after a terminal
+action), ``failed`` (fallback ending, no inference, a failed action), ``stopped``
+(``~/stop``, deactivation, shutdown), ``cut`` (the policy's length limit, or ROS
+time jumping backwards: then a fresh session replaces the cut one and the cut one
+does not count against ``sessions``).
+
+Parameters: see `tcg_bt.ros.parameters.PARAMETERS` (``tcg-bt ros --help``).
 """
 from __future__ import annotations
 
-import argparse
-import signal
-import sys
-import time
-from typing import Sequence
+import json
+from typing import Any, Sequence
 
+import py_trees
+import rclpy
+import rclpy.lifecycle
+import rclpy.node
+from py_trees.common import Status
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType, JumpThreshold
+from rclpy.duration import Duration
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+from ..bt import OBSERVATIONS, status_line
 from ..errors import InputError, TCGError
+from ..model import load
+from ..observation import Observation
+from .executor import RosClock, SimExecutor, TopicExecutor, Warnings
+from .levels import LevelTracker, Malformed, parse
+from .parameters import PARAMETERS, check
+from .trees import build_tree, policy_of
 
-# name: (default, description). Every one can be set with `--ros-args -p name:=value`.
-PARAMETERS: dict[str, tuple[object, str]] = {
-    "model": ("", "the model file to load (tcg-bt learn -o MODEL); required"),
-    "tree": ("tcg", "the tree: tcg (a TCGSelector over one robot-action leaf per model "
-                    "action), object_naming, packaging, or a .py/.xml tree file"),
-    "tick_hz": (10.0, "periodic tick rate in Hz of ROS time"),
-    "tolerance": (-1.0, "ITR tolerance in s used when acting; negative: the model's own"),
-    "fallback": ("auto", "action when nothing can be inferred: auto (the model's, ABORT if "
-                         "it has one), an action label, or end (end the session as failed)"),
-    "executor": ("topics", "how robot actions run: topics (command/done topics of a driver) "
-                           "or sim (the model's mean duration times time_scale on the clock)"),
-    "command_topic": ("~/command", "topic the action label is sent on to start it ('' stops it)"),
-    "done_topic": ("~/done", "topic the driver reports LABEL (done) or !LABEL (failed) on"),
-    "command_format": ("label", "what the command topic carries: label, or json (the whole "
-                                "command: action, robot, phrase, gesture, motion, duration)"),
-    "action_timeout": (0.0, "s after which an action with no done report counts as finished; "
-                            "0: twice the model's mean duration plus 2 s"),
-    "time_scale": (1.0, "sim executor: action durations are the model's means times this"),
-    "wait_for_driver": (True, "topics executor: start the session only once a driver "
-                              "subscribes to the command topic"),
-    "sessions": (1, "sessions to run one after another; 0: for ever"),
-    "exit_when_done": (False, "exit (status 0) after the last session instead of idling"),
-}
-MAX_LOGGED = 20          # malformed messages logged one by one; then once per second
+OUTCOME_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+TREE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+OBSERVATION_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+MAX_QUEUED = 10_000       # observations waiting for a tick; more are dropped and counted
+BACKWARDS = 1e-3          # s: ROS time going back by more than this is a jump
+_KEYS: dict[str, str] = {}    # blackboard observation keys in use in this process -> node
 
 
-def make_node(overrides: dict | None = None, node_name: str = "tcg"):
-    """Build the node (an `rclpy.node.Node`); raises `InputError` for a bad parameter or model.
+class TCGNodeMixin:
+    """The node's behaviour, shared by `TCGNode` and `TCGLifecycleNode` (mixed before the
+    rclpy class). `configure` loads model, tree and executor; `activate` starts ticking;
+    `deactivate` stops the session; `cleanup` releases the tree and the executor."""
 
-    The class is made here so that importing this module does not need rclpy.
-    """
-    import py_trees
-    import rclpy.node
-    from py_trees.common import Status
-    from rcl_interfaces.msg import ParameterDescriptor
-    from rclpy.parameter import Parameter
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    from std_msgs.msg import String
+    # --- construction (always) ---------------------------------------------------------------
+    def _tcg_init(self) -> None:
+        self.p = self._read_parameters()
+        self.configured = self.active = False
+        self.finished = False
+        self.model = self.robot = self.tree = self.selector = None
+        self.clock = RosClock(self)
+        self.period = 1.0 / self.p["tick_hz"]
+        self.sessions, self.exit_when_done = self.p["sessions"], self.p["exit_when_done"]
+        self.autostart = self.p["autostart"]
+        self.want_start = self.autostart
+        self.running = False
+        self.session_no = self.done_sessions = 0
+        self.last_outcome: dict | None = None
+        self.counts = {"messages": 0, "observations": 0, "malformed": 0, "unknown": 0,
+                       "outside_session": 0, "overflow": 0}
+        self.warnings = Warnings(self.get_logger())
+        self.tracker = LevelTracker()
+        self.confidence: dict[str, float | None] = {}
+        self.waiting: str | None = None
+        self.last_now: float | None = None
+        self.last_message_at: float | None = None
+        self.last_decision_at: float | None = None
+        self.obs_key: str | None = None
+        self.bb = None
+        self.timer = self.oneshot = None
+        self.oneshot_at: float | None = None
+        self.next_tick = 0.0
+        self.published = 0
+        self.selector_session = None
+        self.pub_action = self.create_publisher(String, "~/action", 100)
+        self.pub_decision = self.create_publisher(String, "~/decision", 100)
+        self.pub_tree = self.create_publisher(String, "~/tree", TREE_QOS)
+        self.pub_outcome = self.create_publisher(String, "~/outcome", OUTCOME_QOS)
+        from diagnostic_msgs.msg import DiagnosticArray
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        from std_srvs.srv import Trigger
+        self.create_service(Trigger, "~/start", self._on_start)
+        self.create_service(Trigger, "~/stop", self._on_stop)
+        self.sub = self.create_subscription(String, "~/observation", self._on_observation,
+                                            OBSERVATION_QOS)
+        self.health_timer = self.create_timer(1.0, self._on_health,
+                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._jump = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-1_000_000),
+                          on_clock_change=False), post_callback=self._on_jump)
 
-    from ..bt import OBSERVATIONS, status_line
-    from ..model import load
-    from ..observation import Observation
-    from .executor import RosClock, SimExecutor, TopicExecutor
-    from .levels import LevelTracker, Malformed, parse
-    from .trees import build_tree, policy_of
+    def _read_parameters(self) -> dict:
+        p = {}
+        for name, (default, doc) in PARAMETERS.items():
+            desc = ParameterDescriptor(description=doc, read_only=True,
+                                       dynamic_typing=isinstance(default, (int, float))
+                                       and not isinstance(default, bool))
+            p[name] = self.declare_parameter(name, default, desc).value
+        return check(p)
 
-    class TCGNode(rclpy.node.Node):
-        def __init__(self) -> None:
-            super().__init__(node_name, parameter_overrides=[
-                Parameter(k, value=v) for k, v in (overrides or {}).items()])
-            self.finished = False
-            p = self._read_parameters()
-            self.model = load(p["model"])
-            self.clock = RosClock(self)
-            self.period = 1.0 / p["tick_hz"]
-            self.sessions, self.exit_when_done = p["sessions"], p["exit_when_done"]
-            self.wait_for_driver = p["wait_for_driver"]
-            fallback = None if p["fallback"] == "end" else p["fallback"]
-            if fallback not in (None, "auto") and fallback not in self.model.nodes:
-                raise InputError(f"fallback {fallback!r} is not an action of the model "
-                                 f"(actions: {', '.join(self.model.actions)})", field="fallback")
-            self.String = String
-            self.pub_action = self.create_publisher(String, "~/action", 100)
-            self.pub_decision = self.create_publisher(String, "~/decision", 100)
-            latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                                 reliability=ReliabilityPolicy.RELIABLE)
-            self.pub_tree = self.create_publisher(String, "~/tree", latched)
-            if p["executor"] == "topics":
-                timeout = p["action_timeout"]
-                self.robot = TopicExecutor(
-                    self, p["command_topic"], p["done_topic"],
-                    lambda c: timeout if timeout > 0 else 2 * c.duration + 2.0,
-                    self.clock, on_done=self._tick, command_format=p["command_format"])
-            else:
-                self.robot = SimExecutor(p["time_scale"])
-                self.wait_for_driver = False
-            self.root, self.selector = build_tree(
-                p["tree"], self.model, self.clock, self.robot, fallback=fallback,
-                tolerance=None if p["tolerance"] < 0 else p["tolerance"])
-            self.root.setup_with_descendants()
-            self.bb = py_trees.blackboard.Client(name="ros_observations")
-            self.bb.register_key(OBSERVATIONS, access=py_trees.common.Access.WRITE)
-            self.tracker = LevelTracker()
-            self.confidence: dict[str, float | None] = {}
-            self.counts = {"messages": 0, "observations": 0, "malformed": 0, "unknown": 0}
-            self.sub = self.create_subscription(String, "~/observation", self._on_observation,
-                                                QoSProfile(depth=1000,
-                                                           reliability=ReliabilityPolicy.RELIABLE))
-            self.running = False
-            self.done_sessions = 0
-            self.published = 0
-            self.session = None
-            self.tree_key = None
-            self.waiting: str | None = None
-            self.next_tick = 0.0
+    @property
+    def use_sim_time(self) -> bool:
+        return bool(self.get_parameter("use_sim_time").value)
+
+    # --- what a subclass may override ---------------------------------------------------------
+    def make_executor(self):
+        """The robot's executor (`tcg_bt.bt.Executor`) from the parameters."""
+        p = self.p
+        timeout = p["action_timeout"]
+
+        def timeout_for(command) -> float:
+            return timeout if timeout > 0 else 2 * command.duration + 2.0
+        if p["executor"] == "topics":
+            return TopicExecutor(self, p["command_topic"], p["done_topic"], timeout_for,
+                                 self.clock, on_done=self._tick,
+                                 command_format=p["command_format"],
+                                 timeout_means=p["action_timeout_means"])
+        if p["executor"] == "action":
+            from .actions import ActionExecutor, load_goals
+            goals = load_goals(p["action_goals"], self.model.actions)
+            return ActionExecutor(self, goals, self.clock, server_timeout=p["server_timeout"],
+                                  timeout_for=timeout_for, on_done=self._tick)
+        return SimExecutor(p["time_scale"])
+
+    def make_tree(self):
+        """(root, selector) of the tree to tick (`tcg_bt.ros.trees.build_tree`)."""
+        p = self.p
+        fallback = None if p["fallback"] == "end" else p["fallback"]
+        return build_tree(p["tree"], self.model, self.clock, self.robot, fallback=fallback,
+                          tolerance=None if p["tolerance"] < 0 else p["tolerance"])
+
+    def on_session_end(self, outcome: dict) -> None:
+        """Called after each session's outcome is published (a hook for subclasses)."""
+
+    # --- life cycle ---------------------------------------------------------------------------
+    def configure(self) -> None:
+        """Load the model, the executor and the tree; raises `InputError` for bad input."""
+        p = self.p
+        self.model = load(p["model"])
+        fallback = None if p["fallback"] == "end" else p["fallback"]
+        if fallback not in (None, "auto") and fallback not in self.model.nodes:
+            raise InputError(f"fallback {fallback!r} is not an action of the model "
+                             f"(actions: {', '.join(self.model.actions)})", field="fallback")
+        self.robot = self.make_executor()
+        try:
+            root, self.selector = self.make_tree()
+            self.obs_key = self._claim_key(p["observations_key"])
+            if self.selector.observations_key != self.obs_key:
+                self.selector.use_observations_key(self.obs_key)
+            self.tree = py_trees.trees.BehaviourTree(root)
+            self.snapshot = py_trees.visitors.SnapshotVisitor()
+            self.tree.add_visitor(self.snapshot)
+            self.tree.setup(node=self)
+        except BaseException:
+            self._release()
+            raise
+        self.bb = py_trees.blackboard.Client(name=f"ros_observations {self.get_fully_qualified_name()}")
+        self.bb.register_key(self.obs_key, access=py_trees.common.Access.WRITE)
+        self.bb.set(self.obs_key, [])
+        self.tree_text = None
+        self.configured = True
+        self._publish_tree(force=True)
+        ex = p["executor"]
+        where = (f" on {self.robot.publisher.topic_name} / {self.robot.subscription.topic_name}"
+                 if ex == "topics" else f" ({p['action_goals']})" if ex == "action" else "")
+        self.get_logger().info(
+            f"tree {p['tree']!r} over {p['model']} ({len(self.model.nodes)} actions, "
+            f"transitions {', '.join(self.model.transitions)}), {p['tick_hz']:g} Hz, "
+            f"executor {ex}{where}, observations on blackboard {self.obs_key}")
+
+    def activate(self) -> None:
+        """Start ticking (sessions start as `autostart` and ``~/start`` say)."""
+        if self.timer is None:
             self.timer = self.create_timer(self.period, self._on_timer)
             self.oneshot = self.create_timer(self.period, self._on_oneshot, autostart=False)
-            self.oneshot_at: float | None = None
-            self._publish_tree()
-            self.get_logger().info(
-                f"tree {p['tree']!r} over {p['model']} ({len(self.model.nodes)} actions, "
-                f"transitions {', '.join(self.model.transitions)}), {p['tick_hz']:g} Hz, "
-                f"executor {p['executor']}" + (f" on {self.robot.publisher.topic_name} / "
-                                               f"{self.robot.subscription.topic_name}"
-                                               if p["executor"] == "topics" else ""))
+        else:
+            self.timer.reset()
+        self.active = True
 
-        # --- parameters -----------------------------------------------------------------
-        def _read_parameters(self) -> dict:
-            p = {}
-            for name, (default, doc) in PARAMETERS.items():
-                desc = ParameterDescriptor(description=doc, read_only=True,
-                                           dynamic_typing=isinstance(default, (int, float))
-                                           and not isinstance(default, bool))
-                p[name] = self.declare_parameter(name, default, desc).value
-            for name, kind in (("tick_hz", float), ("tolerance", float), ("action_timeout", float),
-                               ("time_scale", float), ("sessions", int)):
-                v = p[name]
-                if isinstance(v, bool) or not isinstance(v, (int, float)) or v != v:
-                    raise InputError(f"must be a number, got {v!r}", field=name)
-                p[name] = kind(v)
-            for name in ("wait_for_driver", "exit_when_done"):
-                if not isinstance(p[name], bool):
-                    raise InputError(f"must be true or false, got {p[name]!r}", field=name)
-            for name in ("model", "tree", "fallback", "executor", "command_topic", "done_topic",
-                         "command_format"):
-                if not isinstance(p[name], str):
-                    raise InputError(f"must be a string, got {p[name]!r}", field=name)
-            if not p["model"]:
-                raise InputError("no model given: --model MODEL or -p model:=MODEL", field="model")
-            if not 0 < p["tick_hz"] <= 1000:
-                raise InputError(f"must be in (0, 1000], got {p['tick_hz']}", field="tick_hz")
-            if p["time_scale"] <= 0 or p["action_timeout"] < 0 or p["sessions"] < 0:
-                raise InputError("time_scale must be > 0, action_timeout and sessions >= 0",
-                                 field="time_scale/action_timeout/sessions")
-            if p["command_format"] not in ("label", "json"):
-                raise InputError(f"must be label or json, got {p['command_format']!r}",
-                                 field="command_format")
-            if p["executor"] not in ("topics", "sim"):
-                raise InputError(f"must be topics or sim, got {p['executor']!r}", field="executor")
-            return p
-
-        # --- observations -----------------------------------------------------------------
-        def _warn(self, kind: str, text: str) -> None:
-            self.counts[kind] += 1
-            if self.counts[kind] <= MAX_LOGGED:
-                self.get_logger().warning(text)
-            else:
-                self.get_logger().warning(f"{text} ({self.counts[kind]} so far)",
-                                          throttle_duration_sec=1.0)
-
-        def _on_observation(self, msg) -> None:
-            self.counts["messages"] += 1
-            t = self.clock.now()
-            try:
-                event = parse(msg.data)
-                changes = self.tracker.feed(event, t)
-            except Malformed as exc:
-                self._warn("malformed", f"ignored malformed observation: {exc}")
-                return
-            for ch in changes:
-                label = ch[1]
-                if label not in self.model.transitions:
-                    if ch[0] == "onset":
-                        self._warn("unknown", f"ignored observation {label}: not a transition of "
-                                              f"the model ({', '.join(self.model.transitions)})")
-                    continue
-                if ch[0] == "onset":
-                    self.confidence[label] = event.confidence
-                    obs = Observation(label, ch[2], None, event.confidence)
-                else:
-                    conf = self.confidence.pop(label, None)
-                    obs = Observation(label, ch[2], ch[3],
-                                      conf if event.confidence is None else event.confidence)
-                self._post(obs)
-
-        def _post(self, obs) -> None:
-            self.counts["observations"] += 1
-            items = self.bb.get(OBSERVATIONS) if self.bb.exists(OBSERVATIONS) else None
-            if not isinstance(items, list):
-                items = []
-                self.bb.set(OBSERVATIONS, items)
-            items.append(obs)
-
-        # --- ticking ----------------------------------------------------------------------
-        def _on_timer(self) -> None:
-            self.next_tick = self.clock.now() + self.period
-            self._tick()
-
-        def _on_oneshot(self) -> None:
-            self.oneshot.cancel()
-            self.oneshot_at = None
-            self._tick()
-
-        def _wait(self, why: str | None) -> bool:
-            if why is not None and why != self.waiting:
-                self.get_logger().info(why)
-            self.waiting = why
-            return why is not None
-
-        def _tick(self) -> None:
-            if self.finished or (self.sessions and self.done_sessions >= self.sessions):
-                return
-            now = self.clock.now()
-            if not self.running:
-                if self._wait("waiting for /clock (use_sim_time)" if now <= 0 else
-                              f"waiting for a driver on {self.robot.publisher.topic_name}"
-                              if self.wait_for_driver and not self.robot.driver_connected
-                              else None):
-                    return
-                self.running = True
-                self.published = 0
-            self.root.tick_once()
-            sel = self.selector
-            if sel.session != self.session:
-                self.session, self.published = sel.session, 0
-            for d in policy_of(sel).decisions[self.published:]:
-                self.get_logger().info(f"session {sel.session}: {d.explain()}")
-                self.pub_decision.publish(self.String(data=d.explain()))
-                if d.action is not None:
-                    self.pub_action.publish(self.String(data=d.action))
-            self.published = len(policy_of(sel).decisions)
-            self._publish_tree()
-            if sel.status in (Status.SUCCESS, Status.FAILURE):
-                self.running = False
-                self.done_sessions += 1
-                self.get_logger().info(f"session {sel.session} ended: {sel.outcome} "
-                                       f"({' '.join(r.label for r in sel.history)}); "
-                                       f"{self.summary()}")
-                if self.sessions and self.done_sessions >= self.sessions:
-                    self.finished = self.exit_when_done
-                    self.oneshot.cancel()
-                    return
-            self._schedule(now)
-
-        def _schedule(self, now: float) -> None:
-            """Tick again at the TCG deadline or action timeout if that comes before the next tick."""
-            times = [t for t in (policy_of(self.selector).deadline, self.robot.pending)
-                     if t is not None]
-            at = min(times) if times else None
-            if at is None or at >= self.next_tick:
-                if self.oneshot_at is not None:
-                    self.oneshot.cancel()
-                    self.oneshot_at = None
-                return
-            if at == self.oneshot_at:
-                return
-            self.oneshot.cancel()
-            self.oneshot.timer_period_ns = max(int((at - now) * 1e9), 100_000)
-            self.oneshot.reset()
-            self.oneshot_at = at
-
-        def _publish_tree(self) -> None:
-            key = tuple((b.id, b.status) for b in self.root.iterate())
-            if key == self.tree_key:
-                return
-            self.tree_key = key
-            text = py_trees.display.ascii_tree(self.root, show_status=True)
-            self.pub_tree.publish(self.String(data=f"{text.rstrip()}\n{status_line(self.selector)}\n"))
-
-        def summary(self) -> str:
-            c = self.counts
-            return (f"{c['messages']} observation messages: {c['observations']} observations "
-                    f"posted, {c['malformed']} malformed and {c['unknown']} unknown ignored")
-
-        def close(self) -> None:
-            """Stop a running session (the driver is told to stop) and the timers."""
+    def deactivate(self, reason: str = "deactivated") -> None:
+        """Stop the running session (its action is stopped) and the ticking."""
+        self.stop_session("stopped", reason)
+        self.active = False
+        if self.timer is not None:
             self.timer.cancel()
             self.oneshot.cancel()
-            if self.selector.status == Status.RUNNING:
-                self.root.stop(Status.INVALID)
-                self.get_logger().info(f"stopped session {self.selector.session} at shutdown")
+            self.oneshot_at = None
 
-    return TCGNode()
+    def cleanup(self) -> None:
+        """Release the tree, the executor's topics or action clients and the timers."""
+        if self.active:
+            self.deactivate()
+        for t in (self.timer, self.oneshot):
+            if t is not None:
+                self.destroy_timer(t)
+        self.timer = self.oneshot = None
+        if self.tree is not None:
+            self.tree.shutdown()
+        destroy = getattr(self.robot, "destroy", None)
+        if destroy is not None:
+            destroy()
+        self._release()
+        self.model = self.robot = self.tree = self.selector = None
+        self.configured = False
 
+    def close(self, reason: str = "shutdown") -> None:
+        """Stop a running session (the robot is told to stop) and the timers."""
+        if self.active:
+            self.deactivate(reason)
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="tcg-bt ros", formatter_class=argparse.RawDescriptionHelpFormatter,
-        description="Run a learned TCG tree as a ROS 2 node.",
-        epilog="parameters (--ros-args -p NAME:=VALUE):\n" + "\n".join(
-            f"  {k:<16} {v[1]} (default {v[0]!r})" for k, v in PARAMETERS.items()))
-    add_arguments(p)
-    return p
+    def _claim_key(self, wanted: str) -> str:
+        me = self.get_fully_qualified_name()
+        key = wanted or (OBSERVATIONS if _KEYS.get(OBSERVATIONS, me) == me
+                         else f"/tcg{me}/observations")
+        owner = _KEYS.get(key)
+        if owner is not None and owner != me:
+            raise InputError(f"blackboard key {key} is already used by node {owner} in this "
+                             "process", field="observations_key")
+        _KEYS[key] = me
+        return key
 
+    def _release(self) -> None:
+        if self.obs_key is not None and _KEYS.get(self.obs_key) == self.get_fully_qualified_name():
+            del _KEYS[self.obs_key]
+        self.obs_key = None
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--model", help="model file (parameter model)")
-    p.add_argument("--tree", help="tree name (parameter tree, default tcg)")
-    p.add_argument("--tick-hz", type=float, help="tick rate (parameter tick_hz, default 10)")
+    # --- services -----------------------------------------------------------------------------
+    def _on_start(self, _request, response):
+        if not self.active:
+            response.success, response.message = False, "the node is not active"
+        elif self.running:
+            response.success, response.message = False, f"session {self.session_no} is running"
+        elif self.sessions and self.done_sessions >= self.sessions:
+            response.success = False
+            response.message = f"all {self.sessions} sessions are done (parameter sessions)"
+        else:
+            self.want_start = True
+            response.success, response.message = True, f"session {self.session_no + 1} starting"
+            self._tick()
+        return response
 
+    def _on_stop(self, _request, response):
+        self.want_start = False
+        if self.stop_session("stopped", "stop requested (~/stop)"):
+            response.success, response.message = True, f"session {self.session_no} stopped"
+        else:
+            response.success, response.message = True, "no session was running"
+        return response
 
-def overrides_of(args) -> dict:
-    """Command-line options as parameter values (they win over --ros-args -p)."""
-    return {k: v for k, v in (("model", args.model), ("tree", args.tree),
-                              ("tick_hz", args.tick_hz)) if v is not None}
-
-
-def run(overrides: dict, ros_args: Sequence[str] = ()) -> int:
-    """Spin the node until SIGINT/SIGTERM (or the last session with exit_when_done): exit status."""
-    stop: list[int] = []
-
-    def on_signal(signum, _frame) -> None:
-        stop.append(signum)
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
+    # --- observations -------------------------------------------------------------------------
+    def _on_observation(self, msg) -> None:
+        self.counts["messages"] += 1
+        t = self.clock.now()
+        self.last_message_at = t
+        if self.model is None:
+            self.counts["outside_session"] += 1
+            return
+        known = self.model.transitions
         try:
-            import rclpy
-        except ImportError as exc:
-            print(f"tcg-bt ros: error: needs rclpy ({exc}): pip install 'tcg-bt[ros]'",
-                  file=sys.stderr)
-            return 2
-        from rclpy.exceptions import ParameterException
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.signals import SignalHandlerOptions
-        rclpy.init(args=["tcg-bt-ros", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
-        node = None
+            event = parse(msg.data)
+            changes = self.tracker.feed(event, t, known=known) if self.running else \
+                ([("unknown", event.label, t)] if event.label and event.label not in known
+                 and event.kind != "offset" else [])
+        except Malformed as exc:
+            self.counts["malformed"] += 1
+            self.warnings.warn("malformed", f"ignored malformed observation: {exc}")
+            return
+        for ch in changes:
+            if ch[0] == "unknown":
+                self.counts["unknown"] += 1
+                self.warnings.warn("unknown", f"ignored observation {ch[1]}: not a transition "
+                                              f"of the model ({', '.join(known)})")
+        if not self.running:
+            if event.label in known or not event.label:
+                self.counts["outside_session"] += 1
+                self.warnings.warn("outside_session", "dropped an observation: no session "
+                                                      "is running")
+            return
+        for ch in changes:
+            if ch[0] == "onset":
+                self.confidence[ch[1]] = event.confidence
+                self._post(Observation(ch[1], ch[2], None, event.confidence))
+            elif ch[0] == "offset":
+                conf = self.confidence.pop(ch[1], None)
+                self._post(Observation(ch[1], ch[2], ch[3],
+                                       conf if event.confidence is None else event.confidence))
+
+    def _post(self, obs) -> None:
+        items = self.bb.get(self.obs_key) if self.bb.exists(self.obs_key) else None
+        if not isinstance(items, list):
+            items = []
+            self.bb.set(self.obs_key, items)
+        if len(items) >= MAX_QUEUED:
+            self.counts["overflow"] += 1
+            self.warnings.warn("overflow", f"dropped an observation: {MAX_QUEUED} wait for a tick")
+            return
+        self.counts["observations"] += 1
+        items.append(obs)
+
+    # --- ticking ------------------------------------------------------------------------------
+    def _on_timer(self) -> None:
+        self.next_tick = self.clock.now() + self.period
+        self._tick()
+
+    def _on_oneshot(self) -> None:
+        self.oneshot.cancel()
+        self.oneshot_at = None
+        self._tick()
+
+    def _on_jump(self, _jump) -> None:
+        if self.active:
+            self._tick()
+
+    def _wait(self, why: str | None) -> bool:
+        if why is not None and why != self.waiting:
+            self.get_logger().info(why)
+        self.waiting = why
+        return why is not None
+
+    def _may_start(self, now: float) -> bool:
+        if not self.want_start or self.sessions and self.done_sessions >= self.sessions:
+            return False
+        robot = self.robot
+        return not self._wait(
+            "waiting for /clock (use_sim_time)" if now <= 0 else
+            f"waiting for a driver on {robot.publisher.topic_name}"
+            if self.p["wait_for_driver"] and isinstance(robot, TopicExecutor)
+            and not robot.driver_connected else None)
+
+    def _tick(self) -> None:
+        if not self.active or self.finished or self.tree is None:
+            return
+        now = self.clock.now()
+        if self.last_now is not None and now < self.last_now - BACKWARDS:
+            self._time_went_back(self.last_now, now)
+        self.last_now = now
+        if not self.running:
+            if not self._may_start(now):
+                return
+            self._begin_session(now)
+        self.tree.tick()
+        self._publish_decisions()
+        self._publish_tree()
+        if self.selector.status in (Status.SUCCESS, Status.FAILURE):
+            self._end_session(*self._selector_outcome())
+            return
+        self._schedule(now)
+
+    def _begin_session(self, now: float) -> None:
+        self.running = True
+        self.session_no += 1
+        self.published = 0
+        self.last_message_at = now
+        self.tracker = LevelTracker()
+        self.confidence.clear()
+        self.bb.set(self.obs_key, [])
+        self.get_logger().info(f"session {self.session_no} starting")
+
+    def _publish_decisions(self) -> None:
+        sel = self.selector
+        if sel.session != self.selector_session:
+            self.selector_session, self.published = sel.session, 0
+        decisions = policy_of(sel).decisions
+        for d in decisions[self.published:]:
+            self.get_logger().info(f"session {self.session_no}: {d.explain()}")
+            self.pub_decision.publish(String(data=d.explain()))
+            if d.action is not None:
+                self.pub_action.publish(String(data=d.action))
+            self.last_decision_at = self.clock.now()
+        self.published = len(decisions)
+
+    def _selector_outcome(self) -> tuple[str, str]:
+        sel = self.selector
+        last = sel.history[-1].label if sel.history else "no action"
+        decisions = policy_of(sel).decisions
+        reason = decisions[-1].reason if decisions else ""
+        if sel.outcome == "success":
+            return "success", f"the model ended the session after {last}"
+        if sel.outcome == "action_failed":
+            why = getattr(self.robot, "reason", None) or "its subtree failed"
+            return "failed", f"action {last} failed: {why}"
+        if sel.outcome == "fallback":
+            used = [d for d in decisions if d.fallback and d.action is not None]
+            return "failed", used[-1].reason if used else "the fallback ended the session"
+        if "session cut" in reason:
+            return "cut", reason
+        return "failed", reason or f"the session ended: {sel.outcome}"
+
+    def _end_session(self, outcome: str, reason: str, count: bool = True) -> None:
+        sel = self.selector
+        self.running = False
+        if count:
+            self.done_sessions += 1
+        actions = [r.label for r in sel.history]
+        self.last_outcome = {"session": self.session_no, "outcome": outcome, "reason": reason,
+                             "actions": actions}
+        self.pub_outcome.publish(String(data=json.dumps(self.last_outcome)))
+        self.get_logger().info(f"session {self.session_no} ended: {outcome} ({' '.join(actions)}); "
+                               f"{reason}; {self.summary()}")
+        if self.oneshot is not None:
+            self.oneshot.cancel()
+            self.oneshot_at = None
+        if self.sessions and self.done_sessions >= self.sessions:
+            self.want_start = False
+            self.finished = self.exit_when_done
+        elif not self.autostart and count:
+            self.want_start = False
+        self.on_session_end(self.last_outcome)
+
+    def stop_session(self, outcome: str, reason: str, count: bool = True) -> bool:
+        """End the running session now (its action is stopped); False when none runs."""
+        if not self.running:
+            return False
+        self.tree.root.stop(Status.INVALID)
+        self._publish_decisions()
+        self._publish_tree()
+        self._end_session(outcome, reason, count)
+        return True
+
+    def _time_went_back(self, before: float, now: float) -> None:
+        why = f"ROS time jumped back from {before:.3f} to {now:.3f} s"
+        self.get_logger().warning(f"{why}: stopping the running action and starting a fresh "
+                                  "session" if self.running else why)
+        self.next_tick = now + self.period
+        if self.timer is not None:
+            self.timer.reset()
+        self.stop_session("cut", why, count=False)
+
+    def _schedule(self, now: float) -> None:
+        """Tick again at the TCG deadline or action timeout if that comes before the next tick."""
+        times = [t for t in (policy_of(self.selector).deadline, getattr(self.robot, "pending", None))
+                 if t is not None]
+        at = min(times) if times else None
+        if at is None or at >= self.next_tick:
+            if self.oneshot_at is not None:
+                self.oneshot.cancel()
+                self.oneshot_at = None
+            return
+        if at == self.oneshot_at:
+            return
+        self.oneshot.cancel()
+        self.oneshot.timer_period_ns = max(int((at - now) * 1e9), 100_000)
+        self.oneshot.reset()
+        self.oneshot_at = at
+
+    def _publish_tree(self, force: bool = False) -> None:
+        snap = self.snapshot
+        if not (force or snap.changed or snap.visited.keys() != snap.previously_visited.keys()):
+            return
+        text = py_trees.display.ascii_tree(self.tree.root, show_status=True)
+        text = f"{text.rstrip()}\n{status_line(self.selector)}\n"
+        if text != self.tree_text:
+            self.tree_text = text
+            self.pub_tree.publish(String(data=text))
+
+    # --- health -------------------------------------------------------------------------------
+    def _on_health(self) -> None:
+        now = self.clock.now()
+        if self.active and self.last_now is not None and now < self.last_now - BACKWARDS:
+            self._tick()          # timers on ROS time may wait for the new time to catch up
+        if self.active and self.use_sim_time and now <= 0 and self.want_start:
+            self.get_logger().info("waiting for /clock (use_sim_time): no time received yet",
+                                   throttle_duration_sec=10.0)
+        self._publish_diagnostics(now)
+
+    def state(self) -> str:
+        if not self.configured:
+            return "unconfigured"
+        if not self.active:
+            return "inactive"
+        if self.running:
+            return "running"
+        if self.sessions and self.done_sessions >= self.sessions:
+            return "finished"
+        return "waiting" if self.want_start else "idle"
+
+    def health(self, now: float) -> tuple[list[str], dict[str, str]]:
+        """(warnings, key/values) for /diagnostics."""
+        warnings = []
+        values = {"state": self.state(), "session": str(self.session_no),
+                  "sessions_done": str(self.done_sessions),
+                  "last_outcome": self.last_outcome["outcome"] if self.last_outcome else "",
+                  "executor": self.p["executor"]}
+        values.update({f"observation_{k}": str(v) for k, v in self.counts.items()})
+        if self.selector is not None:
+            values["policy_discarded"] = str(self.selector.counts.get("discarded", 0))
+        values["last_decision_age_s"] = (f"{now - self.last_decision_at:.1f}"
+                                         if self.last_decision_at is not None else "")
+        silent = now - self.last_message_at if self.last_message_at is not None else None
+        values["perception_silent_s"] = f"{silent:.1f}" if silent is not None else ""
+        if self.running and self.p["silence_warning"] > 0 and silent is not None \
+                and silent > self.p["silence_warning"]:
+            warnings.append(f"perception silent for {silent:.0f} s")
+        robot = self.robot
+        if robot is not None:
+            values.update(getattr(robot, "health", lambda: {})())
+            for server in getattr(robot, "servers_gone", lambda: [])():
+                warnings.append(f"action server {server} is gone")
+            if isinstance(robot, TopicExecutor) and not robot.driver_connected \
+                    and (self.running or self.p["wait_for_driver"]):
+                warnings.append(f"no driver on {robot.publisher.topic_name}")
+        if self.waiting:
+            values["waiting_for"] = self.waiting
+        return warnings, values
+
+    def _publish_diagnostics(self, now: float) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+        warnings, values = self.health(now)
+        name = self.get_fully_qualified_name()
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN if warnings else DiagnosticStatus.OK,
+            name=f"tcg_bt: {name}", hardware_id=name,
+            message="; ".join(warnings) if warnings else f"{values['state']}, session "
+                                                         f"{self.session_no}",
+            values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diagnostics.publish(msg)
+
+    def summary(self) -> str:
+        c = self.counts
+        return (f"{c['messages']} observation messages: {c['observations']} observations "
+                f"posted, {c['malformed']} malformed and {c['unknown']} unknown ignored, "
+                f"{c['outside_session']} outside a session dropped")
+
+
+class TCGNode(TCGNodeMixin, rclpy.node.Node):
+    """The node: configured and active once built; raises `InputError` for a bad parameter,
+    model, tree or goals file. `overrides` are parameter values (they win over
+    ``--ros-args -p``); other keyword arguments go to `rclpy.node.Node`."""
+
+    def __init__(self, node_name: str = "tcg", overrides: dict | None = None, **kwargs: Any):
+        super().__init__(node_name, parameter_overrides=[
+            Parameter(k, value=v) for k, v in (overrides or {}).items()], **kwargs)
+        self._tcg_init()
+        self.configure()
+        self.activate()
+
+
+class TCGLifecycleNode(TCGNodeMixin, rclpy.lifecycle.LifecycleNode):
+    """The node as a managed node (``--lifecycle``): starts unconfigured; configure loads
+    the model and tree, activate starts ticking, deactivate stops the session and its
+    action, cleanup releases them, shutdown ends the process (exit 0)."""
+
+    def __init__(self, node_name: str = "tcg", overrides: dict | None = None, **kwargs: Any):
+        super().__init__(node_name, parameter_overrides=[
+            Parameter(k, value=v) for k, v in (overrides or {}).items()], **kwargs)
+        self._tcg_init()
+
+    def _transition(self, name: str, fn) -> Any:
+        from rclpy.lifecycle import TransitionCallbackReturn
         try:
-            try:
-                node = make_node(overrides)
-            except (TCGError, ValueError, ParameterException) as exc:
-                print(f"tcg-bt ros: error: {exc}", file=sys.stderr)
-                return 2
-            executor = SingleThreadedExecutor()
-            executor.add_node(node)
-            while not stop and not node.finished and rclpy.ok():
-                executor.spin_once(timeout_sec=0.05)
-            if stop:
-                node.get_logger().info(f"{signal.Signals(stop[0]).name}: shutting down; "
-                                       f"{node.summary()}")
-            node.close()
-            # let the last messages (a stop command, the final decision) reach subscribers
-            linger = time.monotonic() + (0.05 if stop else 0.3)
-            while time.monotonic() < linger and rclpy.ok():
-                executor.spin_once(timeout_sec=0.01)
-            return 0
-        finally:
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
+            fn()
+        except (TCGError, ValueError) as exc:
+            self.get_logger().error(f"{name} failed: {exc}")
+            return TransitionCallbackReturn.FAILURE
+        self.get_logger().info(f"{name}: {self.state()}")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_configure(self, state):
+        return self._transition("configure", self.configure)
+
+    def on_activate(self, state):
+        super().on_activate(state)
+        return self._transition("activate", self.activate)
+
+    def on_deactivate(self, state):
+        super().on_deactivate(state)
+        return self._transition("deactivate", self.deactivate)
+
+    def on_cleanup(self, state):
+        return self._transition("cleanup", self.cleanup)
+
+    def on_shutdown(self, state):
+        def shutdown() -> None:
+            if self.configured:
+                self.cleanup()
+            self.finished = True
+        return self._transition("shutdown", shutdown)
+
+
+def make_node(overrides: dict | None = None, node_name: str = "tcg") -> TCGNode:
+    """The node (kept for older callers: use `TCGNode`)."""
+    return TCGNode(node_name, overrides)
+
+
+def run(overrides: dict, ros_args: Sequence[str] = (), lifecycle: bool = False) -> int:
+    from .main import run as _run
+    return _run(overrides, ros_args, lifecycle)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if "--ros-args" in argv:
-        i = argv.index("--ros-args")
-        own, ros_args = argv[:i], argv[i:]
-    else:
-        own, ros_args = argv, []
-    args = build_parser().parse_args(own)
-    return run(overrides_of(args), ros_args)
+    from .main import main as _main
+    return _main(argv)
+
+
+__all__ = ["PARAMETERS", "TCGLifecycleNode", "TCGNode", "TCGNodeMixin", "make_node", "run", "main"]

@@ -1,0 +1,88 @@
+"""Running the node as a program: ``tcg-bt ros`` and ``python -m tcg_bt.ros``.
+
+Bad input never ends in a traceback: the parameters files are read first
+(`tcg_bt.ros.parameters.check_params_files`), then rclpy starts, then the node
+checks its parameters, model, tree and goals file; each problem is one line on
+stderr naming the file or field, and exit status 2. SIGINT and SIGTERM stop the
+running session (outcome ``stopped``, the robot told to stop), let the last
+messages go out and exit 0. This module imports rclpy only when it runs.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from typing import Sequence
+
+from ..errors import InputError, TCGError
+from .parameters import build_parser, check_params_files, overrides_of, split_argv
+
+
+def _error(text: str) -> int:
+    print(f"tcg-bt ros: error: {text}", file=sys.stderr)
+    return 2
+
+
+def run(overrides: dict, ros_args: Sequence[str] = (), lifecycle: bool = False) -> int:
+    """Spin the node until SIGINT/SIGTERM (or the last session with exit_when_done, or a
+    lifecycle shutdown): the exit status."""
+    try:
+        check_params_files(ros_args)
+    except InputError as exc:
+        return _error(str(exc))
+    try:
+        import rclpy
+        from .node import TCGLifecycleNode, TCGNode
+    except ImportError as exc:
+        return _error(f"needs rclpy ({exc}): pip install 'tcg-bt[ros]'")
+    from rclpy.exceptions import ParameterException
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    stop: list[int] = []
+
+    def on_signal(signum, _frame) -> None:
+        stop.append(signum)
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        try:
+            rclpy.init(args=["tcg-bt-ros", *ros_args],
+                       signal_handler_options=SignalHandlerOptions.NO)
+        except Exception as exc:      # noqa: BLE001 - rcl's argument errors, as one line
+            return _error(f"bad ROS arguments {' '.join(ros_args)!r}: "
+                          f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}")
+        node = None
+        try:
+            try:
+                node = (TCGLifecycleNode if lifecycle else TCGNode)("tcg", overrides)
+            except (TCGError, ValueError, ParameterException) as exc:
+                return _error(str(exc))
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            while not stop and not node.finished and rclpy.ok():
+                executor.spin_once(timeout_sec=0.05)
+            if stop:
+                name = signal.Signals(stop[0]).name
+                node.get_logger().info(f"{name}: shutting down; {node.summary()}")
+                node.close(f"shutdown ({name})")
+            else:
+                node.close()
+            # let the last messages (a stop command, a goal's cancel, the outcome) go out
+            linger = time.monotonic() + (0.1 if stop else 0.3)
+            while time.monotonic() < linger and rclpy.ok():
+                executor.spin_once(timeout_sec=0.01)
+            return 0
+        finally:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    own, ros_args = split_argv(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(own)
+    return run(overrides_of(args), ros_args, lifecycle=args.lifecycle)

@@ -1,0 +1,173 @@
+"""The node's parameters and command line, without rclpy.
+
+Kept apart from `tcg_bt.ros.node` (which needs rclpy) so that ``tcg-bt --help`` and
+every other command work on a machine without ROS, and so that bad input is found
+before rclpy starts: `check_params_files` reads every ``--params-file`` the way rcl
+will, and a missing or malformed one is an `InputError` naming the file (exit 2)
+instead of rcl's traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+from typing import Any, Sequence
+
+from ..errors import InputError
+
+EXECUTORS = ("topics", "sim", "action")
+TIMEOUT_MEANS = ("failed", "done")
+
+# name: (default, description). Every one can be set with `--ros-args -p name:=value`.
+PARAMETERS: dict[str, tuple[object, str]] = {
+    "model": ("", "the model file to load (tcg-bt learn -o MODEL); required"),
+    "tree": ("tcg", "the tree: tcg (a TCGSelector over one robot-action leaf per model "
+                    "action), object_naming, packaging, or a .py/.xml tree file"),
+    "tick_hz": (10.0, "periodic tick rate in Hz of ROS time"),
+    "tolerance": (-1.0, "ITR tolerance in s used when acting; negative: the model's own"),
+    "fallback": ("auto", "action when nothing can be inferred: auto (the model's, ABORT if "
+                         "it has one), an action label, or end (end the session as failed)"),
+    "executor": ("topics", "how robot actions run: topics (command/done topics of a driver), "
+                           "action (one ROS action goal per action, see action_goals) "
+                           "or sim (the model's mean duration times time_scale on the clock)"),
+    "command_topic": ("~/command", "topic the action label is sent on to start it ('' stops it)"),
+    "done_topic": ("~/done", "topic the driver reports LABEL (done) or !LABEL (failed) on"),
+    "command_format": ("label", "what the command topic carries: label, or json (the whole "
+                                "command: action, robot, phrase, gesture, motion, duration)"),
+    "action_timeout": (0.0, "s after which an action with no done report (topics) or no "
+                            "result (action) fails; 0: twice the model's mean duration plus 2 s"),
+    "action_timeout_means": ("failed", "topics executor: what an action_timeout means: failed "
+                                       "(stop sent, session failed) or done (the action counts "
+                                       "as finished, the old behaviour)"),
+    "action_goals": ("", "action executor: YAML file mapping each robot action (and default) "
+                         "to {server, type, goal}"),
+    "server_timeout": (5.0, "action executor: s to wait for an action server when its goal "
+                            "is due before the action fails"),
+    "time_scale": (1.0, "sim executor: action durations are the model's means times this"),
+    "wait_for_driver": (True, "topics executor: start the session only once a driver "
+                              "subscribes to the command topic"),
+    "autostart": (True, "start sessions by themselves; false: only on the ~/start service"),
+    "sessions": (1, "sessions to run one after another; 0: for ever"),
+    "exit_when_done": (False, "exit (status 0) after the last session instead of idling"),
+    "observations_key": ("", "blackboard list the observations are posted to; empty: "
+                             "/tcg/observations, or a key of its own for a second node in "
+                             "the same process"),
+    "silence_warning": (60.0, "s without any observation message during a session before "
+                              "/diagnostics warns that perception is silent; 0: never"),
+}
+
+_FLOATS = ("tick_hz", "tolerance", "action_timeout", "time_scale", "server_timeout",
+           "silence_warning")
+_BOOLS = ("wait_for_driver", "exit_when_done", "autostart")
+
+
+def check(p: dict[str, Any]) -> dict[str, Any]:
+    """The parameter values checked and converted; `InputError` naming the parameter."""
+    p = dict(p)
+    for name in (*_FLOATS, "sessions"):
+        v = p[name]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise InputError(f"must be a number, got {v!r}", field=name)
+        p[name] = int(v) if name == "sessions" else float(v)
+    for name in _BOOLS:
+        if not isinstance(p[name], bool):
+            raise InputError(f"must be true or false, got {p[name]!r}", field=name)
+    for name, (default, _doc) in PARAMETERS.items():
+        if isinstance(default, str) and not isinstance(p[name], str):
+            raise InputError(f"must be a string, got {p[name]!r}", field=name)
+    if not p["model"]:
+        raise InputError("no model given: --model MODEL or -p model:=MODEL", field="model")
+    if not 0 < p["tick_hz"] <= 1000:
+        raise InputError(f"must be in (0, 1000], got {p['tick_hz']}", field="tick_hz")
+    if p["time_scale"] <= 0 or p["action_timeout"] < 0 or p["sessions"] < 0:
+        raise InputError("time_scale must be > 0, action_timeout and sessions >= 0",
+                         field="time_scale/action_timeout/sessions")
+    if p["server_timeout"] < 0 or p["silence_warning"] < 0:
+        raise InputError("server_timeout and silence_warning must be >= 0",
+                         field="server_timeout/silence_warning")
+    if p["command_format"] not in ("label", "json"):
+        raise InputError(f"must be label or json, got {p['command_format']!r}",
+                         field="command_format")
+    if p["executor"] not in EXECUTORS:
+        raise InputError(f"must be one of {', '.join(EXECUTORS)}, got {p['executor']!r}",
+                         field="executor")
+    if p["action_timeout_means"] not in TIMEOUT_MEANS:
+        raise InputError(f"must be failed or done, got {p['action_timeout_means']!r}",
+                         field="action_timeout_means")
+    if p["executor"] == "action" and not p["action_goals"]:
+        raise InputError("executor action needs a goals file: -p action_goals:=FILE",
+                         field="action_goals")
+    if p["observations_key"] and not p["observations_key"].startswith("/"):
+        raise InputError(f"must be an absolute blackboard key (/...), got "
+                         f"{p['observations_key']!r}", field="observations_key")
+    return p
+
+
+def check_params_files(ros_args: Sequence[str]) -> None:
+    """Read every ``--params-file FILE`` of the ROS arguments as rcl will: `InputError` naming
+    the file (and the line) when it is missing, unreadable, not YAML or not shaped
+    ``node: {ros__parameters: {...}}``."""
+    import yaml
+    args = list(ros_args)
+    for i, a in enumerate(args):
+        if a != "--params-file":
+            continue
+        if i + 1 >= len(args):
+            raise InputError("--params-file needs a file name", field="--params-file")
+        path = args[i + 1]
+        try:
+            with open(path, encoding="utf-8") as f:
+                text = f.read()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InputError(f"cannot read params file: {getattr(exc, 'strerror', None) or exc}",
+                             path=path) from None
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            problem = getattr(exc, "problem", None) or "not valid YAML"
+            raise InputError(f"params file is not valid YAML: {problem}", path=path,
+                             line=mark.line + 1 if mark is not None else None) from None
+        if not isinstance(data, dict):
+            raise InputError("a params file maps node names to {ros__parameters: {...}}",
+                             path=path)
+        for node, body in data.items():
+            if not isinstance(body, dict) or not isinstance(body.get("ros__parameters"), dict):
+                raise InputError(f"node {node!r} needs a 'ros__parameters' mapping", path=path,
+                                 field=str(node))
+
+
+def epilog() -> str:
+    return "parameters (--ros-args -p NAME:=VALUE):\n" + "\n".join(
+        f"  {k:<20} {v[1]} (default {v[0]!r})" for k, v in PARAMETERS.items())
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="tcg-bt ros", formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Run a learned TCG tree as a ROS 2 node.", epilog=epilog())
+    add_arguments(p)
+    return p
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--model", help="model file (parameter model)")
+    p.add_argument("--tree", help="tree name (parameter tree, default tcg)")
+    p.add_argument("--tick-hz", type=float, help="tick rate (parameter tick_hz, default 10)")
+    p.add_argument("--lifecycle", action="store_true",
+                   help="run as a managed (lifecycle) node: configure, activate, deactivate, "
+                        "cleanup through ~/change_state")
+
+
+def overrides_of(args) -> dict:
+    """Command-line options as parameter values (they win over --ros-args -p)."""
+    return {k: v for k, v in (("model", args.model), ("tree", args.tree),
+                              ("tick_hz", args.tick_hz)) if v is not None}
+
+
+def split_argv(argv: Sequence[str]) -> tuple[list[str], list[str]]:
+    argv = list(argv)
+    if "--ros-args" in argv:
+        i = argv.index("--ros-args")
+        return argv[:i], argv[i:]
+    return argv, []
+
