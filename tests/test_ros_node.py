@@ -1,240 +1,19 @@
 """The ROS 2 node with real rclpy: the node runs as a separate process, this test process
-plays the robot driver and the simulated human over topics (and, mostly, drives /clock
-so a session of tens of seconds takes a few seconds: use_sim_time)."""
-import heapq
-import itertools
+plays the robot driver and the simulated human over topics (see `ros_harness`)."""
 import json
 import os
-import random
 import signal
 import subprocess
 import sys
 import time
-import uuid
-from pathlib import Path
 
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
-import rclpy.executors  # noqa: E402
-import rclpy.time  # noqa: E402
-
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-
-import tcg_bt  # noqa: E402
-from sim_humans import Inspector, OperatorConfig, Participant, demonstrate  # noqa: E402
-from sim_humans.operator import TRANSITIONS, generate  # noqa: E402
-from tcg_bt.replay import replay_one  # noqa: E402
-
-ROOT = Path(__file__).resolve().parent.parent
-SPEED = 10.0          # simulated seconds per wall second
-STEP = 0.002          # wall seconds between /clock messages
-T0 = 1000.0           # simulated time at the start
-
-
-@pytest.fixture(scope="module")
-def ros():
-    """One rclpy context for this test process, on a domain of its own, local discovery only."""
-    os.environ["ROS_DOMAIN_ID"] = str(random.Random(os.getpid() ^ time.time_ns()).randint(1, 100))
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ.pop("ROS_LOCALHOST_ONLY", None)
-    if "HOME" not in os.environ or "ROS_LOG_DIR" not in os.environ:
-        os.environ.setdefault("ROS_LOG_DIR", str(Path(os.environ.get("TMPDIR", "/tmp")) / "tcg_roslog"))
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
-
-
-@pytest.fixture(scope="module")
-def models(tmp_path_factory):
-    out = {}
-    folder = tmp_path_factory.mktemp("models")
-    for task in ("object_naming", "packaging"):
-        model = tcg_bt.learn(generate(task, 60, seed=1), TRANSITIONS[task])
-        tcg_bt.save(model, folder / f"{task}.yaml")
-        out[task] = (folder / f"{task}.yaml", model)
-    return out
-
-
-def human_for(task, script):
-    if task == "object_naming":
-        return Participant.scripted(script)
-    return Inspector.scripted(script)
-
-
-def protocol(task, model, script, items=6):
-    """The robot actions the task's protocol demands for this scripted human (the operator's
-    rules run with the model's mean durations), checked to be what the model reproduces."""
-    config = OperatorConfig(durations={a: (n.duration, 0.0) for a, n in model.nodes.items()},
-                            react_gap=(0.6, 0.0), timeout_gap=(0.2, 0.0), gap=(0.3, 0.0))
-    demo = demonstrate(task, random.Random(0), human_for(task, script), items=items, config=config)
-    assert replay_one(model, demo).match, "the model does not reproduce this protocol run"
-    return [a.label for a in demo.robot_actions]
-
-
-class Harness:
-    """The node in a subprocess; this process is its driver, its human and (sim) its /clock."""
-
-    def __init__(self, model_path, tree="tcg", params=None, human=None, speed=SPEED,
-                 driver=True, durations=None, cli=False):
-        self.ns = f"/t{uuid.uuid4().hex[:8]}"
-        self.speed = speed
-        self.durations = durations or {}
-        self.human = human
-        if human is not None:
-            human.new_session(random.Random(0))
-        params = {"tick_hz": 10.0, **(params or {})}
-        if speed:
-            params["use_sim_time"] = True
-        ros_args = ["--ros-args", "-r", f"__ns:={self.ns}", "-r", f"/clock:={self.ns}/clock"]
-        for k, v in params.items():
-            ros_args += ["-p", f"{k}:={str(v).lower() if isinstance(v, bool) else v}"]
-        cmd = [sys.executable, "-m", "tcg_bt.cli", "ros"] if cli else [sys.executable, "-m", "tcg_bt.ros"]
-        self.log_path = Path(os.environ.get("TMPDIR", "/tmp")) / f"tcg_node{self.ns[1:]}.log"
-        self.log = open(self.log_path, "w+")
-        self.proc = subprocess.Popen(cmd + ["--model", str(model_path), "--tree", tree] + ros_args,
-                                     stdout=self.log, stderr=subprocess.STDOUT, cwd=ROOT,
-                                     env={**os.environ, "PYTHONPATH": str(ROOT),
-                                          "PYTHONUNBUFFERED": "1", "RCUTILS_COLORIZED_OUTPUT": "0"})
-        from rosgraph_msgs.msg import Clock
-        from std_msgs.msg import String
-        self.String, self.Clock = String, Clock
-        self.node = rclpy.create_node("harness", namespace=self.ns)
-        self.executor = rclpy.executors.SingleThreadedExecutor()
-        self.executor.add_node(self.node)
-        self.t = T0 if speed else time.time()
-        self.wall0 = time.monotonic()
-        self.events = []
-        self.seq = itertools.count()
-        self.actions, self.decisions, self.trees, self.commands = [], [], [], []
-        base = f"{self.ns}/tcg"
-        self.clock_pub = self.node.create_publisher(Clock, f"{self.ns}/clock", 10) if speed else None
-        self.obs_pub = self.node.create_publisher(String, f"{base}/observation", 1000)
-        self.done_pub = self.node.create_publisher(String, f"{base}/done", 10)
-        sub = self.node.create_subscription
-        sub(String, f"{base}/action", lambda m: self.actions.append((self.now(), m.data)), 100)
-        sub(String, f"{base}/decision", lambda m: self.decisions.append(m.data), 100)
-        sub(String, f"{base}/tree", lambda m: self.trees.append(m.data),
-            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                       reliability=ReliabilityPolicy.RELIABLE))
-        self.base, self.driver = base, driver
-        self.clock_on = False
-
-    # --- time and events ----------------------------------------------------------------------
-    def now(self):
-        return self.t
-
-    def at(self, t, fn):
-        heapq.heappush(self.events, (t, next(self.seq), fn))
-
-    def publish(self, data):
-        self.obs_pub.publish(self.String(data=data))
-
-    def spin(self, until, timeout=30.0):
-        """Advance time and run events until `until()` or the wall timeout (then fail)."""
-        end = time.monotonic() + timeout
-        while not until():
-            if time.monotonic() > end:
-                pytest.fail(f"timed out; node log:\n{self.output()}")
-            if self.speed and self.clock_on:
-                self.t = T0 + self.speed * (time.monotonic() - self.wall0)
-                ns = int(self.t * 1e9)
-                self.clock_pub.publish(self.Clock(clock=rclpy.time.Time(nanoseconds=ns).to_msg()))
-            elif not self.speed:
-                self.t = time.time()
-            while self.events and self.events[0][0] <= self.t:
-                heapq.heappop(self.events)[2]()
-            self.executor.spin_once(timeout_sec=STEP)
-
-    def ready(self, driver=True):
-        return bool(self.trees) and self.obs_pub.get_subscription_count() > 0 \
-            and (not driver or self.done_pub.get_subscription_count() > 0) \
-            and self.node.count_publishers(f"{self.base}/action") > 0
-
-    def start(self, timeout=20.0, driver=True):
-        """Wait until the node is up and connected, then start /clock (sim time) and appear
-        as its driver: the session starts."""
-        self.spin(lambda: self.ready(driver) or self.proc.poll() is not None, timeout)
-        assert self.proc.poll() is None, self.output()
-        time.sleep(0.1)       # discovery is per endpoint: let the last ones match too
-        self.wall0, self.clock_on = time.monotonic(), True
-        if driver:
-            self.node.create_subscription(self.String, f"{self.base}/command", self._on_command, 10)
-        return self
-
-    # --- the robot driver and the human -----------------------------------------------------
-    def _on_command(self, msg):
-        t, label = self.now(), msg.data
-        self.commands.append((t, label))
-        if not label:
-            self.events = [e for e in self.events if getattr(e[2], "done", None) is None]
-            heapq.heapify(self.events)
-            return
-        if label.startswith("{"):
-            label = json.loads(label)["action"]
-        dur = self.durations.get(label, self.model_duration(label))
-        if self.driver:
-            def done(label=label):
-                self.done_pub.publish(self.String(data=label))
-                self.done_times.append((self.now(), label))
-            done.done = label
-            self.at(t + dur, done)
-        if self.human is not None:
-            for r in self.human.respond(label, t, t + dur):
-                self.at(r.start, lambda lab=r.label: self.publish(lab))
-                self.at(r.end, lambda: self.publish(""))
-
-    done_times = None
-
-    def model_duration(self, label):
-        return self.model.nodes[label].duration
-
-    # --- results ----------------------------------------------------------------------------
-    def wait_exit(self, timeout=60.0):
-        self.spin(lambda: self.proc.poll() is not None, timeout)
-        for _ in range(20):         # the last messages
-            self.executor.spin_once(timeout_sec=0.005)
-        return self.proc.returncode
-
-    def output(self):
-        self.log.flush()
-        return self.log_path.read_text()
-
-    @property
-    def sequence(self):
-        return [a for _, a in self.actions]
-
-    def close(self):
-        if self.proc.poll() is None:
-            self.proc.kill()
-            self.proc.wait()
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.log.close()
-
-
-@pytest.fixture
-def harness(ros, models):
-    made = []
-
-    def make(task="object_naming", **kwargs):
-        path, model = models[task]
-        h = Harness(path, **kwargs)
-        h.model, h.done_times = model, []
-        made.append(h)
-        return h
-    yield make
-    for h in made:
-        h.close()
-
-
-def run_session(h):
-    h.start()
-    assert h.wait_exit() == 0, h.output()
-    out = h.output()
-    assert "Traceback" not in out, out
-    return out
+from ros_harness import (ROOT, SPEED, Harness, harness, models, protocol,  # noqa: E402,F401
+                         ros, run_session)
+from sim_humans import Inspector, Participant  # noqa: E402
 
 
 # --- the protocol over topics ------------------------------------------------------------------
@@ -253,6 +32,9 @@ def test_object_naming_over_topics(harness, models, script):
     assert [c for _, c in h.commands if c] == expected       # what the driver was told
     assert len(h.decisions) == len(expected) + 1 and "END" in h.decisions[-1]
     assert "REWARD" in h.trees[-1] and "[TCG t=" in h.trees[-1]
+    h.spin(lambda: h.outcomes, 10)
+    assert h.outcomes == [{"session": 1, "outcome": "success", "actions": expected,
+                           "reason": f"the model ended the session after {expected[-1]}"}]
 
 
 def test_packaging_over_topics(harness, models):
@@ -351,6 +133,7 @@ def test_bad_parameters_exit_2(ros, models, args, message):
     assert message in r.stderr and "Traceback" not in r.stderr, r.stderr
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize("sig, cli", [(signal.SIGINT, False), (signal.SIGTERM, True)])
 def test_signal_shutdown_is_clean(harness, sig, cli):
     """While an action runs: exit 0, no traceback, and the driver is told to stop."""
@@ -370,6 +153,7 @@ def test_signal_shutdown_is_clean(harness, sig, cli):
 
 
 # --- latency -------------------------------------------------------------------------------------
+@pytest.mark.realtime
 def test_latency(harness, models):
     """Real time, tick_hz 2: how long after its deadline a decision reaches another process.
 
@@ -396,3 +180,184 @@ def test_latency(harness, models):
     print(f"\nlatency deadline -> action in another process (tick period 500 ms): "
           f"after an observation {1000 * obs_latency:.1f} ms, after a timeout "
           f"{1000 * timeout_latency:.1f} ms")
+
+
+# --- failure that means failure, outcomes, control ------------------------------------------------
+def test_dead_driver_fails_the_session(harness):
+    """No done report within action_timeout: the action fails, the stop is sent, the session
+    ends as failed with the reason, and no further action is commanded."""
+    h = harness("object_naming", driver=False, speed=20.0,
+                params={"action_timeout": 1.0, "exit_when_done": True})
+    run_session(h)
+    assert h.sequence == ["COMMAND"]
+    assert [c for _, c in h.commands] == ["COMMAND", ""]
+    h.spin(lambda: h.outcomes, 10)
+    [o] = h.outcomes
+    assert o["session"] == 1 and o["outcome"] == "failed" and o["actions"] == ["COMMAND"]
+    assert "no done report for COMMAND" in o["reason"], o
+
+
+def test_driver_that_goes_away_fails_the_action_at_once(harness):
+    h = harness("object_naming", driver=False, speed=SPEED,
+                params={"action_timeout": 600.0, "exit_when_done": True})
+    h.start()
+    h.spin(lambda: h.commands, 20)
+    h.node.destroy_subscription(h.command_sub)          # the driver dies during COMMAND
+    assert h.wait_exit() == 0, h.output()
+    h.spin(lambda: h.outcomes, 10)
+    assert h.outcomes[0]["outcome"] == "failed" and "went away" in h.outcomes[0]["reason"]
+
+
+def test_start_and_stop_services(harness):
+    """autostart:=false waits for ~/start; ~/stop ends the session as stopped (the driver is
+    told to stop); ~/start again runs another; SIGINT during a session: stopped too."""
+    from std_srvs.srv import Trigger
+    h = harness("object_naming", speed=SPEED, durations={"COMMAND": 600.0},
+                params={"autostart": False, "sessions": 0})
+    h.start()
+    t = h.now()
+    h.spin(lambda: h.now() > t + 2.0, 20)
+    assert h.commands == [] and h.actions == []          # nothing without ~/start
+    r = h.call(Trigger, "start")
+    assert r.success, r.message
+    h.spin(lambda: h.commands, 20)
+    assert not h.call(Trigger, "start").success           # already running
+    r = h.call(Trigger, "stop")
+    assert r.success and "stopped" in r.message, r.message
+    h.spin(lambda: len(h.outcomes) >= 1 and len(h.commands) >= 2, 20)
+    assert h.outcomes[0]["outcome"] == "stopped" and "~/stop" in h.outcomes[0]["reason"]
+    assert [c for _, c in h.commands] == ["COMMAND", ""]
+    assert h.call(Trigger, "start").success
+    h.spin(lambda: len(h.commands) >= 3, 20)
+    h.proc.send_signal(signal.SIGINT)
+    assert h.wait_exit(20) == 0, h.output()
+    h.spin(lambda: len(h.outcomes) >= 2, 10)
+    assert h.outcomes[1]["session"] == 2 and h.outcomes[1]["outcome"] == "stopped"
+    assert "SIGINT" in h.outcomes[1]["reason"]
+
+
+def test_diagnostics(harness):
+    """/diagnostics at 1 Hz: state, counts, decision age; a warning when perception is silent."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    h = harness("object_naming", speed=SPEED, durations={"COMMAND": 600.0},
+                params={"silence_warning": 5.0, "action_timeout": 1200.0})
+    got = []
+    h.node.create_subscription(DiagnosticArray, f"{h.ns}/diagnostics",
+                               lambda m: got.extend(m.status), 10)
+    h.start()
+    h.publish("CORRECT")
+    h.spin(lambda: any(s.level == DiagnosticStatus.WARN and "perception silent" in s.message
+                       for s in got), 60)
+    values = {kv.key: kv.value for kv in got[-1].values}
+    assert values["state"] == "running" and values["session"] == "1"
+    assert values["driver_connected"] == "true" and values["last_decision_age_s"]
+    assert int(values["observation_messages"]) >= 1 and "observation_malformed" in values
+    assert got[-1].name.startswith("tcg_bt: ") and got[-1].name.endswith("/tcg")
+
+
+def test_clock_going_backwards_starts_a_fresh_session(harness):
+    """/clock jumps back 500 s during the first session: a warning, the running action is
+    stopped, outcome cut, and a fresh session runs to its end (it replaces the cut one)."""
+    h = harness("object_naming", speed=20.0, params={"exit_when_done": True})
+    h.start()
+    h.spin(lambda: len(h.actions) >= 2, 30)                 # COMMAND done, PROMPT running
+    h.t0 -= 500.0
+    assert h.wait_exit(60) == 0, h.output()
+    out = h.output()
+    assert "ROS time jumped back" in out and "Traceback" not in out
+    h.spin(lambda: len(h.outcomes) >= 2, 10)
+    assert [o["outcome"] for o in h.outcomes] == ["cut", "success"], h.outcomes
+    assert "jumped back" in h.outcomes[0]["reason"]
+    assert h.outcomes[1]["actions"] == ["COMMAND", "PROMPT", "PROMPT", "PROMPT", "PROMPT", "ABORT"]
+    assert "" in [c for _, c in h.commands]                 # the stop of the running PROMPT
+
+
+def test_waiting_for_clock_is_logged(harness):
+    h = harness("object_naming", speed=SPEED)
+    h.spin(lambda: h.log_has("waiting for /clock") or h.proc.poll() is not None, 30)
+    assert h.proc.poll() is None and "waiting for /clock" in h.output()
+
+
+def test_lifecycle_transitions(harness):
+    from lifecycle_msgs.msg import State, Transition
+    from lifecycle_msgs.srv import ChangeState, GetState
+    h = harness("object_naming", speed=20.0, extra=["--lifecycle"],
+                params={"executor": "sim", "sessions": 0})
+    h.clock_start()
+
+    def change(transition):
+        return h.call(ChangeState, "change_state",
+                      ChangeState.Request(transition=Transition(id=transition))).success
+
+    assert h.call(GetState, "get_state").current_state.id == State.PRIMARY_STATE_UNCONFIGURED
+    t = h.now()
+    h.spin(lambda: h.now() > t + 2.0, 20)
+    assert h.actions == [] and h.trees == []                 # nothing before configure
+    assert change(Transition.TRANSITION_CONFIGURE)
+    h.spin(lambda: h.trees, 20)                              # the tree is built
+    t = h.now()
+    h.spin(lambda: h.now() > t + 2.0, 20)
+    assert h.actions == []                                   # configured, not ticking
+    assert change(Transition.TRANSITION_ACTIVATE)
+    h.spin(lambda: len(h.actions) >= 2, 30)
+    assert change(Transition.TRANSITION_DEACTIVATE)
+    h.spin(lambda: h.outcomes, 20)
+    assert h.outcomes[0]["outcome"] == "stopped" and h.outcomes[0]["reason"] == "deactivated"
+    n = len(h.actions)
+    t = h.now()
+    h.spin(lambda: h.now() > t + 2.0, 20)
+    assert len(h.actions) == n                               # inactive: no ticking
+    assert change(Transition.TRANSITION_CLEANUP)
+    assert h.call(GetState, "get_state").current_state.id == State.PRIMARY_STATE_UNCONFIGURED
+    assert change(Transition.TRANSITION_CONFIGURE) and change(Transition.TRANSITION_ACTIVATE)
+    h.spin(lambda: len(h.actions) >= n + 1, 30)              # configured again: a new session
+    assert change(Transition.TRANSITION_ACTIVE_SHUTDOWN)
+    assert h.wait_exit(20) == 0, h.output()
+    assert "Traceback" not in h.output()
+
+
+# --- params files ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("content, message", [
+    (None, "cannot read params file"),
+    ("tcg:\n  ros__parameters:\n    tick_hz: [1,\n", "not valid YAML"),
+    ("- just\n- a list\n", "maps node names"),
+    ("tcg:\n  tick_hz: 5\n", "ros__parameters"),
+])
+def test_bad_params_file_exits_2_naming_it(ros, models, tmp_path, content, message):
+    path = tmp_path / "params.yaml"
+    if content is not None:
+        path.write_text(content)
+    r = subprocess.run([sys.executable, "-m", "tcg_bt.cli", "ros", "--model",
+                        str(models["object_naming"][0]), "--ros-args", "--params-file", str(path)],
+                       capture_output=True, text=True, cwd=ROOT, timeout=60,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert r.returncode == 2, r.stderr
+    last = r.stderr.strip().splitlines()[-1]
+    assert str(path) in last and message in last and "Traceback" not in r.stderr, r.stderr
+
+
+def test_good_params_file(harness, tmp_path):
+    path = tmp_path / "params.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    executor: sim\n    time_scale: 0.5\n"
+                    "    exit_when_done: true\n")
+    h = harness("object_naming", speed=20.0, ros_extra=["--params-file", str(path)])
+    h.start(driver=False)
+    assert h.wait_exit() == 0, h.output()
+    assert h.sequence == ["COMMAND", "PROMPT", "PROMPT", "PROMPT", "PROMPT", "ABORT"]
+
+
+def test_flood_of_bogus_done_reports_is_rate_limited(harness):
+    h = harness("object_naming", speed=SPEED, durations={"COMMAND": 600.0},
+                params={"action_timeout": 1200.0})
+    h.start()
+    h.spin(lambda: h.commands, 20)
+    for i in range(2000):
+        h.done_pub.publish(h.String(data=f"BOGUS{i % 7}"))
+        if i % 100 == 0:
+            h.executor.spin_once(timeout_sec=0.001)
+    t = time.monotonic()
+    h.spin(lambda: time.monotonic() > t + 1.0, 10)
+    h.proc.send_signal(signal.SIGINT)
+    assert h.wait_exit(20) == 0
+    n = h.output().count("ignored done report")
+    assert 1 <= n < 100, n

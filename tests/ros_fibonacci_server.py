@@ -1,0 +1,78 @@
+"""A Fibonacci action server (test_msgs/action/Fibonacci) for the action-executor tests, run
+as a separate process: ``python tests/ros_fibonacci_server.py SERVER_NAME``.
+
+What it does depends on the goal's order, so a test picks the server's answer:
+99 rejects the goal, 100 aborts it after one feedback, 1000 and more run until
+canceled, anything else succeeds after `order` steps of 20 ms (one feedback a step).
+It prints one line per event (``goal order=N``, ``canceled order=N``, ``succeeded
+order=N``...) to stdout, and exits 0 on SIGINT/SIGTERM.
+"""
+import signal
+import sys
+import threading
+import time
+
+import rclpy
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+from test_msgs.action import Fibonacci
+
+
+def say(text):
+    print(text, flush=True)
+
+
+def main(name):
+    stop = threading.Event()
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, lambda *_: stop.set())
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("fibonacci_server")
+
+    def on_goal(goal):
+        say(f"goal order={goal.order}")
+        return GoalResponse.REJECT if goal.order == 99 else GoalResponse.ACCEPT
+
+    def on_cancel(_handle):
+        return CancelResponse.ACCEPT
+
+    def execute(handle):
+        order = handle.request.order
+        seq = [0, 1]
+        steps = 10 ** 9 if order >= 1000 else max(order, 1)
+        for i in range(steps):
+            if handle.is_cancel_requested:
+                handle.canceled()
+                say(f"canceled order={order}")
+                return Fibonacci.Result(sequence=seq)
+            if stop.is_set():
+                handle.abort()
+                return Fibonacci.Result(sequence=seq)
+            seq.append(seq[-1] + seq[-2])
+            handle.publish_feedback(Fibonacci.Feedback(sequence=seq))
+            if order == 100:
+                handle.abort()
+                say(f"aborted order={order}")
+                return Fibonacci.Result(sequence=seq)
+            time.sleep(0.02)
+        handle.succeed()
+        say(f"succeeded order={order}")
+        return Fibonacci.Result(sequence=seq)
+
+    ActionServer(node, Fibonacci, name, execute_callback=execute, goal_callback=on_goal,
+                 cancel_callback=on_cancel, callback_group=ReentrantCallbackGroup())
+    executor = MultiThreadedExecutor(num_threads=4)
+    executor.add_node(node)
+    say("ready")
+    while not stop.is_set():
+        executor.spin_once(timeout_sec=0.05)
+    executor.shutdown(timeout_sec=1.0)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1]))
