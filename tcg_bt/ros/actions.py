@@ -91,6 +91,39 @@ def _fill(template: Any, values: Mapping[str, str]) -> Any:
     return template
 
 
+_INTS = {"byte", "char", "octet", "int8", "uint8", "int16", "uint16", "int32", "uint32",
+         "int64", "uint64"}
+_FLOATS = {"float", "double", "float32", "float64", "long double"}
+
+
+def _typed(kind: str, value: Any) -> Any:
+    """`value` checked against a rosidl field type (the generated setters check nothing
+    unless ROS_PYTHON_CHECK_FIELDS is set): a ValueError when it does not fit."""
+    base = kind
+    if base.startswith("sequence<") or "[" in base:
+        if not isinstance(value, list):
+            raise ValueError(f"expected a list for {kind}")
+        base = base[len("sequence<"):].split(",")[0].rstrip(">") if base.startswith("sequence<") \
+            else base.split("[")[0]
+        return [_typed(base, v) for v in value]
+    if base in _INTS:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"expected an integer for {kind}")
+    elif base in _FLOATS:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"expected a number for {kind}")
+        value = float(value)
+    elif base == "boolean":
+        if not isinstance(value, bool):
+            raise ValueError(f"expected true or false for {kind}")
+    elif base.startswith("string") or base.startswith("wstring"):
+        if not isinstance(value, str):
+            raise ValueError(f"expected a string for {kind}")
+    else:
+        raise ValueError(f"{kind} is a message: give a map of its fields")
+    return value
+
+
 def _set_fields(msg, goal: Mapping[str, Any], values: Mapping[str, str], where: str) -> None:
     fields = msg.get_fields_and_field_types()
     for key, template in goal.items():
@@ -102,7 +135,7 @@ def _set_fields(msg, goal: Mapping[str, Any], values: Mapping[str, str], where: 
             _set_fields(getattr(msg, key), template, values, name)
             continue
         try:
-            setattr(msg, key, _fill(template, values))
+            setattr(msg, key, _typed(fields[key], _fill(template, values)))
         except KeyError as exc:
             raise InputError(f"unknown placeholder {{{exc.args[0]}}} (known: "
                              f"{', '.join('{' + p + '}' for p in PLACEHOLDERS)})",
@@ -175,8 +208,12 @@ def load_goals(source: str | Path | Mapping, actions) -> dict[str, GoalSpec]:
         try:
             goal_message(types[spec.type], spec,
                          Command(label, "robot", phrase="p", gesture="g", motion="m"))
-        except InputError as exc:
-            raise InputError(exc.reason, path=path, field=exc.field) from None
+        except InputError as exc:     # named where the goal is written: the action or default
+            where = exc.field or ""
+            top = where.split(".")[2] if where.count(".") >= 2 else None
+            if top is not None and top not in (data.get(label, {}).get("goal") or {}):
+                where = "default" + where[len(label):]
+            raise InputError(exc.reason, path=path, field=where) from None
         out[label] = spec
     return out
 

@@ -1,0 +1,214 @@
+"""Robot actions as ROS 2 action goals (`executor:=action`, `tcg_bt.ros.actions`) against a real
+Fibonacci action server (test_msgs) in another process: through the node (success, abort, no
+server, stop and shutdown cancel the goal), from a Python tree in this process (preemption
+cancels), and the goals file's errors (exit 2 naming the file and field)."""
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+pytest.importorskip("test_msgs")
+
+import yaml  # noqa: E402
+
+from ros_harness import ROOT, harness, models, ros, run_session  # noqa: E402,F401
+
+NEVER_CORRECT = ["COMMAND", "PROMPT", "PROMPT", "PROMPT", "PROMPT", "ABORT"]
+FIB = "test_msgs/action/Fibonacci"
+
+
+class Server:
+    """tests/ros_fibonacci_server.py in a subprocess; `log()` is what it printed."""
+
+    def __init__(self, tmp_path):
+        self.name = f"/fib_{uuid.uuid4().hex[:8]}"
+        self.path = tmp_path / f"server{self.name[1:]}.log"
+        self.file = open(self.path, "w+")
+        self.proc = subprocess.Popen([sys.executable, str(ROOT / "tests" / "ros_fibonacci_server.py"),
+                                      self.name], stdout=self.file, stderr=subprocess.STDOUT,
+                                     env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        end = time.monotonic() + 60
+        while "ready" not in self.log():
+            assert self.proc.poll() is None and time.monotonic() < end, self.log()
+            time.sleep(0.05)
+
+    def log(self):
+        self.file.flush()
+        return self.path.read_text()
+
+    def close(self):
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.file.close()
+
+
+@pytest.fixture
+def server(ros, tmp_path):
+    s = Server(tmp_path)
+    yield s
+    s.close()
+
+
+def goals_file(tmp_path, goals):
+    path = tmp_path / "goals.yaml"
+    path.write_text(yaml.safe_dump(goals))
+    return path
+
+
+def action_params(path, **more):
+    return {"executor": "action", "action_goals": str(path), "action_timeout": 600.0,
+            "server_timeout": 600.0, **more}
+
+
+def test_goals_through_the_node(harness, server, tmp_path):
+    """Each action sends one goal (COMMAND its own, the rest the default); each successful
+    result ends its action; feedback is logged; the outcome is success."""
+    path = goals_file(tmp_path, {"default": {"server": server.name, "type": FIB, "goal": {"order": 2}},
+                                 "COMMAND": {"goal": {"order": 3}}})
+    h = harness("object_naming", speed=20.0, params=action_params(path, exit_when_done=True))
+    h.start(driver=False)
+    assert h.wait_exit(90) == 0, h.output()
+    assert h.sequence == NEVER_CORRECT
+    log = server.log()
+    assert log.count("goal order=3") == 1 and log.count("goal order=2") == 5, log
+    assert log.count("succeeded") == 6, log
+    assert "COMMAND feedback from" in h.output()
+    h.spin(lambda: h.outcomes, 10)
+    assert h.outcomes[0]["outcome"] == "success" and h.outcomes[0]["actions"] == NEVER_CORRECT
+
+
+def test_aborted_goal_fails_the_session(harness, server, tmp_path):
+    path = goals_file(tmp_path, {"default": {"server": server.name, "type": FIB, "goal": {"order": 1}},
+                                 "PROMPT": {"goal": {"order": 100}}})
+    h = harness("object_naming", speed=20.0, params=action_params(path, exit_when_done=True))
+    h.start(driver=False)
+    assert h.wait_exit(90) == 0, h.output()
+    assert h.sequence == ["COMMAND", "PROMPT"]
+    h.spin(lambda: h.outcomes, 10)
+    o = h.outcomes[0]
+    assert o["outcome"] == "failed" and "aborted" in o["reason"] and server.name in o["reason"], o
+
+
+def test_rejected_goal_fails_the_session(harness, server, tmp_path):
+    path = goals_file(tmp_path, {"default": {"server": server.name, "type": FIB, "goal": {"order": 99}}})
+    h = harness("object_naming", speed=20.0, params=action_params(path, exit_when_done=True))
+    h.start(driver=False)
+    assert h.wait_exit(90) == 0, h.output()
+    h.spin(lambda: h.outcomes, 10)
+    assert h.outcomes[0]["outcome"] == "failed" and "rejected" in h.outcomes[0]["reason"]
+
+
+def test_no_server_fails_the_action_naming_it(harness, tmp_path):
+    path = goals_file(tmp_path, {"default": {"server": "/nobody_serves_this", "type": FIB,
+                                             "goal": {"order": 1}}})
+    h = harness("object_naming", speed=20.0,
+                params=action_params(path, exit_when_done=True, server_timeout=2.0))
+    h.start(driver=False)
+    assert h.wait_exit(90) == 0, h.output()
+    assert h.sequence == ["COMMAND"]
+    h.spin(lambda: h.outcomes, 10)
+    o = h.outcomes[0]
+    assert o["outcome"] == "failed", o
+    assert "action server /nobody_serves_this not available within 2 s" in o["reason"], o
+
+
+def test_stop_and_shutdown_cancel_the_goal(harness, server, tmp_path):
+    from std_srvs.srv import Trigger
+    path = goals_file(tmp_path, {"default": {"server": server.name, "type": FIB,
+                                             "goal": {"order": 1000}}})
+    h = harness("object_naming", speed=SPEED_SLOW, params=action_params(path, sessions=0))
+    h.start(driver=False)
+    h.spin(lambda: "goal order=1000" in server.log(), 60)
+    assert h.call(Trigger, "stop").success
+    h.spin(lambda: "canceled order=1000" in server.log(), 60)
+    h.spin(lambda: h.outcomes, 10)
+    assert h.outcomes[0]["outcome"] == "stopped"
+    assert h.call(Trigger, "start").success
+    h.spin(lambda: server.log().count("goal order=1000") == 2, 60)
+    h.proc.send_signal(signal.SIGTERM)
+    assert h.wait_exit(30) == 0, h.output()
+    h.spin(lambda: server.log().count("canceled order=1000") == 2, 30)
+    assert "Traceback" not in h.output()
+
+
+SPEED_SLOW = 2.0
+
+
+def test_python_tree_preemption_cancels(ros, server):
+    """The executor from a Python tree in this process: a leaf's goal succeeds; a preempted
+    leaf (stopped by its parent) cancels its goal on the server."""
+    import py_trees
+    from py_trees.common import Status
+
+    from tcg_bt.bt import NaoAction
+    from tcg_bt.ros.actions import ActionExecutor, load_goals
+    from tcg_bt.ros.executor import RosClock
+    node = rclpy.create_node(f"tree_{uuid.uuid4().hex[:6]}")
+    ex = rclpy.executors.SingleThreadedExecutor()
+    ex.add_node(node)
+    try:
+        goals = load_goals({"default": {"server": server.name, "type": FIB, "goal": {"order": 3}},
+                            "PROMPT": {"goal": {"order": 1000}}}, ["COMMAND", "PROMPT"])
+        robot = ActionExecutor(node, goals, server_timeout=60.0, timeout_for=120.0)
+        clock = RosClock(node)
+
+        def run(leaf, until, timeout=60.0):
+            end = time.monotonic() + timeout
+            while not until():
+                assert time.monotonic() < end, server.log()
+                leaf.tick_once()
+                ex.spin_once(timeout_sec=0.02)
+
+        command = NaoAction("COMMAND", clock=clock, executor=robot)
+        run(command, lambda: command.status == Status.SUCCESS)
+        assert robot.last_feedback is not None and list(robot.last_feedback.sequence)[:3] == [0, 1, 1]
+        prompt = NaoAction("PROMPT", clock=clock, executor=robot)
+        run(prompt, lambda: "goal order=1000" in server.log() and robot._handle is not None)
+        assert prompt.status == Status.RUNNING
+        prompt.stop(Status.INVALID)                     # preempted
+        end = time.monotonic() + 60
+        while "canceled order=1000" not in server.log():
+            assert time.monotonic() < end, server.log()
+            ex.spin_once(timeout_sec=0.02)
+        assert robot.counts["cancelled"] == 1 and robot.counts["succeeded"] == 1
+        del py_trees
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+
+
+@pytest.mark.parametrize("goals, message, field", [
+    (None, "cannot read action goals", None),
+    ({"default": {"server": "/s", "type": "nope_msgs/action/Dance", "goal": {}}},
+     "cannot import action type nope_msgs/action/Dance", "default.type"),
+    ({"default": {"server": "/s", "type": "test_msgs/Fibonacci"}}, "pkg/action/Type", "default.type"),
+    ({"default": {"server": "/s", "type": FIB}, "COMMAND": {"goal": {"speed": 3}}},
+     "has no field 'speed'", "COMMAND.goal.speed"),
+    ({"default": {"server": "/s", "type": FIB, "goal": {"order": "{phrase}"}}},
+     "does not fit int32", "default.goal.order"),
+    ({"default": {"server": "/s", "type": FIB}, "DANCE": {}}, "not an action of the model", "DANCE"),
+    ({"COMMAND": {"server": "/s", "type": FIB}}, "no server for ABORT", "ABORT.server"),
+])
+def test_bad_goals_file_exits_2(ros, models, tmp_path, goals, message, field):
+    path = tmp_path / "goals.yaml"
+    if goals is not None:
+        path.write_text(yaml.safe_dump(goals))
+    r = subprocess.run([sys.executable, "-m", "tcg_bt.cli", "ros", "--model",
+                        str(models["object_naming"][0]), "--ros-args", "-p", "executor:=action",
+                        "-p", f"action_goals:={path}"], capture_output=True, text=True, cwd=ROOT,
+                       timeout=60, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert r.returncode == 2, r.stderr
+    last = r.stderr.strip().splitlines()[-1]
+    assert str(path) in last and message in last and "Traceback" not in r.stderr, r.stderr
+    if field:
+        assert f"field {field!r}" in last, last
