@@ -102,7 +102,7 @@ class NodeProcess:
     """
 
     def __init__(self, model_path: str | Path, params: dict[str, Any] | None = None,
-                 tree: str = "tcg", name: str = "tcg_bench") -> None:
+                 tree: str = "tcg", name: str = "tcg_bench", log_dir: str | Path | None = None) -> None:
         try:
             import rclpy
             import rclpy.executors
@@ -124,7 +124,7 @@ class NodeProcess:
         for k, v in (params or {}).items():
             args += ["-p", f"{k}:={str(v).lower() if isinstance(v, bool) else v}"]
         self.log_file = tempfile.NamedTemporaryFile("w+", prefix="tcg_node_", suffix=".log",
-                                                    delete=False)
+                                                    delete=False, dir=log_dir)
         env = {k: v for k, v in os.environ.items() if k not in self.env}
         env.update({k: v for k, v in self.env.items() if v is not None})
         env.update(PYTHONPATH=os.pathsep.join(
@@ -160,6 +160,23 @@ class NodeProcess:
         sub(String, f"{self.base}/tree", lambda m: self.trees.append(m.data),
             QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                        reliability=ReliabilityPolicy.RELIABLE))
+        self.health: dict[str, str] = {}      # the node's latest /diagnostics values
+        try:
+            from diagnostic_msgs.msg import DiagnosticArray
+            sub(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
+        except ImportError:
+            pass
+
+    def _on_diagnostics(self, msg) -> None:
+        for status in msg.status:
+            if status.name.endswith(self.base):
+                self.health = {kv.key: kv.value for kv in status.values}
+
+    @property
+    def processed(self) -> int | None:
+        """Observation messages the node has taken, as of its latest /diagnostics."""
+        v = self.health.get("observation_messages")
+        return int(v) if v is not None and v.isdigit() else None
 
     # --- time and events ----------------------------------------------------------------------
     def stamp(self) -> float:

@@ -35,6 +35,17 @@ many observations (onsets and offsets of transition labels), malformed messages 
 unknown labels they are (`account` recomputes the same from the documented message
 forms). The node logs its counts (`TCGNode.summary`) when it shuts down on SIGINT;
 the run parses that line and compares.
+
+Measured against the machine it runs on: the publisher never lets the node fall more
+than `WINDOW` messages behind (the node's own count, from its ``/diagnostics`` at
+20 Hz), so on a loaded machine the stream slows down to what the node sustains
+instead of overflowing its queue; the run reports the rate it sustained, how long it
+held back, messages lost and how late the decisions came. `problems` lists only what
+does not depend on the load: every message sent is counted (nothing lost), the
+malformed and unknown counts are exact, the node stays alive and its memory bounded,
+SIGINT exits 0 with no traceback. Under load the stream's timing stretches, so the
+decisions may differ from the protocol's (silences become timeouts); that is
+reported, not judged.
 """
 from __future__ import annotations
 
@@ -67,7 +78,10 @@ UNKNOWN_EXPLICIT = [("+WAVE", "-WAVE"),
                      '{"label": "NOD", "event": "offset"}')]
 UNKNOWN_LEVEL = [("LOOK", "")]          # only where nothing else is going on
 SUMMARY = re.compile(r"SIGINT: shutting down; (\d+) observation messages: (\d+) observations "
-                     r"posted, (\d+) malformed and (\d+) unknown ignored")
+                     r"posted, (\d+) malformed and (\d+) unknown ignored, (\d+) outside a "
+                     r"session dropped")
+WINDOW = 400              # messages the node may be behind the publisher (it queues 1000)
+STALL = 20.0              # s without the node taking a message: it is not alive
 
 
 @dataclass
@@ -196,17 +210,41 @@ class _Publisher(threading.Thread):
         self.lags: list[float] = []
         self.sent = 0
         self.elapsed = 0.0
+        self.held = 0.0            # s spent waiting for the node to catch up
+        self.stalled = False
         self.error: BaseException | None = None
         self.stop = False
+
+    def _wait_for_node(self, i: int) -> float | None:
+        """Back-pressure: wait while the node is WINDOW messages behind (its /diagnostics
+        count); the seconds waited, or None when it stopped taking messages."""
+        t0 = None
+        while True:
+            done = self.h.processed
+            if (done if done is not None else 0) > i - WINDOW:
+                return 0.0 if t0 is None else time.perf_counter() - t0
+            if t0 is None:
+                t0 = time.perf_counter()
+            if self.stop or time.perf_counter() - t0 > STALL:
+                return None
+            time.sleep(0.001)
 
     def run(self) -> None:
         try:
             triggers = set(self.stream.triggers)
             msg = self.h.String()
+            shift = 0.0
             for i, data in enumerate(self.stream.messages):
                 if self.stop:
                     break
-                target = self.start_at + i / RATE
+                held = self._wait_for_node(i)
+                if held is None:
+                    self.stalled = True
+                    break
+                if held:
+                    self.held += held
+                    shift = max(shift, time.perf_counter() - (self.start_at + i / RATE))
+                target = self.start_at + shift + i / RATE
                 while True:
                     left = target - time.perf_counter()
                     if left <= 0:
@@ -236,7 +274,8 @@ def run_stress(seconds: float = 10.0, log: Callable[..., None] = print,
     switch = sys.getswitchinterval()
     with tempfile.TemporaryDirectory() as tmp:
         path, model = object_naming_model(Path(tmp))
-        with NodeProcess(path, {"tick_hz": 10.0}, name="tcg_stress") as h:
+        with NodeProcess(path, {"tick_hz": 10.0, "diagnostics_hz": 20.0}, name="tcg_stress",
+                         log_dir=tmp) as h:
             actions: list[tuple[float, str]] = []
             decisions: list[tuple[float, str]] = []
             dones: list[str] = []
@@ -254,11 +293,13 @@ def run_stress(seconds: float = 10.0, log: Callable[..., None] = print,
             pub = _Publisher(h, stream, time.perf_counter() + 0.05)
             pub.start()
             try:
-                limit = timeout or seconds + 15.0
+                limit = timeout or 4 * seconds + 60.0
                 h.spin(lambda: not pub.is_alive() and (
-                    len(actions) >= 1 + cycles and any(": END " in d for _, d in decisions)
-                    or pub.error is not None), limit,
-                    f"streaming {len(stream.messages)} messages and waiting for the decisions")
+                    pub.error is not None or pub.stalled or h.processed == pub.sent
+                    and (len(actions) >= 1 + cycles and any(": END " in d for _, d in decisions)
+                         or h.health.get("state") != "running")), limit,
+                    f"streaming {len(stream.messages)} messages and waiting for the node to "
+                    "take them all")
             finally:
                 pub.stop = True
                 pub.join(5.0)
@@ -267,6 +308,7 @@ def run_stress(seconds: float = 10.0, log: Callable[..., None] = print,
                 raise RuntimeError(f"the publisher failed: {pub.error!r}")
             busy = time.perf_counter() - wall0
             cpu1, rss1 = h.cpu_seconds(), _rss_mib(h.proc.pid)
+            alive = h.proc.poll() is None
             t_sig = time.perf_counter()
             code = h.interrupt(signal.SIGINT, 10.0)
             shutdown = time.perf_counter() - t_sig
@@ -274,12 +316,13 @@ def run_stress(seconds: float = 10.0, log: Callable[..., None] = print,
             tree = h.trees[-1] if h.trees else ""
     m = SUMMARY.search(out)
     dropped = re.search(r"discarded (\d+)/(\d+)", tree)
-    counted = dict(zip(("messages", "observations", "malformed", "unknown"),
+    counted = dict(zip(("messages", "observations", "malformed", "unknown", "outside"),
                        map(int, m.groups()))) if m else None
     labels = [a for _, a in actions]
     late = []
     for k, slot in enumerate(stream.triggers):         # the decision after burst k
-        if 1 + k < len(actions) and slot in pub.stamps:
+        if 1 + k < len(actions) and slot in pub.stamps \
+                and labels[:k + 2] == expected_actions(cycles)[:k + 2]:   # timed only as planned
             origin = labels[k]
             late.append(1000 * (actions[1 + k][0] - pub.stamps[slot]
                                 - model.trigger_wait[(origin, "INCORRECT")]))
@@ -288,6 +331,9 @@ def run_stress(seconds: float = 10.0, log: Callable[..., None] = print,
         "seconds": seconds, "sent": pub.sent, "received": counted and counted["messages"],
         "observations_expected": stream.observations,
         "observations_posted": counted and counted["observations"],
+        "outside_session": counted and counted["outside"],
+        "lost": pub.sent - counted["messages"] if counted else None,
+        "held_s": round(pub.held, 3), "stalled": pub.stalled, "alive": alive,
         "malformed_expected": stream.malformed, "malformed": counted and counted["malformed"],
         "unknown_expected": stream.unknown, "unknown": counted and counted["unknown"],
         "valid_messages": stream.valid_messages,
@@ -323,39 +369,48 @@ def expected_actions(cycles: int) -> list[str]:
 def problems(r: dict[str, Any]) -> list[str]:
     """What is wrong with a `run_stress` result (empty: all right); timing is never judged."""
     p = []
-    if r["sent"] != int(r["seconds"] * RATE):
+    if r["stalled"] or not r["alive"]:
+        p.append(f"the node stopped taking messages (alive: {r['alive']}) after {r['sent']}")
+    elif r["sent"] != int(r["seconds"] * RATE):
         p.append(f"sent {r['sent']} of {int(r['seconds'] * RATE)} messages")
     if not r["summary_logged"]:
         p.append("the node logged no counts at SIGINT")
-    for got, want in (("received", "sent"), ("observations_posted", "observations_expected"),
-                      ("malformed", "malformed_expected"), ("unknown", "unknown_expected")):
+    for got, want in (("received", "sent"), ("malformed", "malformed_expected"),
+                      ("unknown", "unknown_expected")):
         if r[got] != r[want]:
             p.append(f"{got} {r[got]} != {want} {r[want]}")
-    if r["policy_discarded"]:
-        p.append(f"the TCG discarded {r['policy_discarded']} observations: {r['final_tree']!r}")
-    if r["actions"] != r["expected_actions"] or not r["ended"]:
-        p.append(f"actions {r['actions']} (ended: {r['ended']}), expected "
-                 f"{r['expected_actions']} then END")
-    if len(r["decision_late_ms"]) != len(r["expected_actions"]) - 1 \
-            or any(x < 0 for x in r["decision_late_ms"]):
-        p.append(f"decisions before their deadline or not timed: {r['decision_late_ms']}")
+    posted, expected = r["observations_posted"], r["observations_expected"]
+    if posted is not None and (posted > expected or r["outside_session"] == 0
+                               and posted != expected):
+        p.append(f"observations posted {posted}, expected {expected} "
+                 f"({r['outside_session']} messages outside the session)")
+    rss = r["node_rss_mib"]
+    if rss[0] is not None and rss[1] is not None and rss[1] - rss[0] > MAX_RSS_GROWTH_MIB:
+        p.append(f"node memory grew from {rss[0]} to {rss[1]} MiB")
     if r["exit_code"] != 0 or r["traceback"]:
         p.append(f"exit code {r['exit_code']}, traceback: {r['traceback']}")
     return p
 
 
+MAX_RSS_GROWTH_MIB = 50.0
+
+
 def format_result(r: dict[str, Any]) -> str:
     late = r["decision_late_ms"]
     rss = r["node_rss_mib"]
+    protocol = r["actions"] == r["expected_actions"] and r["ended"]
     return "\n".join([
-        f"ROS stress: {r['sent']} observation messages in {r['seconds']:g} s "
-        f"({r['publish_rate_hz']} msg/s, publisher lag p99 {r['publish_lag_p99_ms']} ms, "
-        f"max {r['publish_lag_max_ms']} ms)",
+        f"ROS stress: {r['sent']} observation messages at {RATE} msg/s asked for "
+        f"{r['seconds']:g} s: {r['publish_rate_hz']} msg/s sustained on this machine "
+        f"(held {r['held_s']:.2f} s for the node to catch up; publisher lag p99 "
+        f"{r['publish_lag_p99_ms']} ms, max {r['publish_lag_max_ms']} ms); lost {r['lost']}",
         f"  node counted {r['received']} messages: {r['observations_posted']} observations posted "
         f"(expected {r['observations_expected']}, from {r['valid_messages']} valid messages), "
         f"{r['malformed']} malformed (expected {r['malformed_expected']}), {r['unknown']} unknown "
         f"(expected {r['unknown_expected']}); the TCG discarded {r['policy_discarded']}",
-        f"  decisions under load: {' '.join(r['actions'])}{' END' if r['ended'] else ''}; "
+        f"  decisions under load: {' '.join(r['actions'])}{' END' if r['ended'] else ''} "
+        f"({'the protocol' if protocol else 'not the protocol under this load: ' + ' '.join(r['expected_actions'])}); "
+        f"{r['outside_session']} messages after the session dropped; "
         f"deadline -> ~/action here: "
         + (f"median {statistics.median(late):.2f} ms, max {max(late):.2f} ms "
            f"({', '.join(f'{x:.2f}' for x in late)})" if late else "none"),

@@ -26,7 +26,8 @@ Topics (relative to the node: ``~/x`` is ``/<namespace>/<node name>/x``):
   TCG status line whenever a status changes.
 - ``~/outcome`` (pub, reliable, transient local, depth 10): one JSON object per
   session end: ``{"session", "outcome", "reason", "actions"}``.
-- ``/diagnostics`` (pub, `diagnostic_msgs/DiagnosticArray`, 1 Hz of steady time).
+- ``/diagnostics`` (pub, `diagnostic_msgs/DiagnosticArray`, ``diagnostics_hz``, 1 Hz by
+  default, of steady time, so it reports even while ``/clock`` is silent).
 - ``~/start``, ``~/stop`` (services, `std_srvs/Trigger`): start a session, stop the
   running one (its action is stopped or its goal canceled).
 - the robot: ``command_topic`` / ``done_topic`` (`tcg_bt.ros.executor`) or action
@@ -122,7 +123,7 @@ class TCGNodeMixin:
         self.create_service(Trigger, "~/stop", self._on_stop)
         self.sub = self.create_subscription(String, "~/observation", self._on_observation,
                                             OBSERVATION_QOS)
-        self.health_timer = self.create_timer(1.0, self._on_health,
+        self.health_timer = self.create_timer(1.0 / self.p["diagnostics_hz"], self._on_health,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._jump = self.get_clock().create_jump_callback(
             JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-1_000_000),

@@ -51,12 +51,13 @@ PARAMETERS: dict[str, tuple[object, str]] = {
     "observations_key": ("", "blackboard list the observations are posted to; empty: "
                              "/tcg/observations, or a key of its own for a second node in "
                              "the same process"),
+    "diagnostics_hz": (1.0, "rate of /diagnostics, in Hz of steady (wall) time"),
     "silence_warning": (60.0, "s without any observation message during a session before "
                               "/diagnostics warns that perception is silent; 0: never"),
 }
 
 _FLOATS = ("tick_hz", "tolerance", "action_timeout", "time_scale", "server_timeout",
-           "silence_warning")
+           "silence_warning", "diagnostics_hz")
 _BOOLS = ("wait_for_driver", "exit_when_done", "autostart")
 
 
@@ -81,6 +82,8 @@ def check(p: dict[str, Any]) -> dict[str, Any]:
     if p["time_scale"] <= 0 or p["action_timeout"] < 0 or p["sessions"] < 0:
         raise InputError("time_scale must be > 0, action_timeout and sessions >= 0",
                          field="time_scale/action_timeout/sessions")
+    if not 0 < p["diagnostics_hz"] <= 100:
+        raise InputError(f"must be in (0, 100], got {p['diagnostics_hz']}", field="diagnostics_hz")
     if p["server_timeout"] < 0 or p["silence_warning"] < 0:
         raise InputError("server_timeout and silence_warning must be >= 0",
                          field="server_timeout/silence_warning")
