@@ -572,8 +572,12 @@ class TCGNode(TCGNodeMixin, rclpy.node.Node):
     def __init__(self, node_name: str = "tcg", overrides: dict | None = None, **kwargs: Any):
         super().__init__(node_name, parameter_overrides=[
             Parameter(k, value=v) for k, v in (overrides or {}).items()], **kwargs)
-        self._tcg_init()
-        self.configure()
+        try:
+            self._tcg_init()
+            self.configure()
+        except BaseException:
+            self.destroy_node()
+            raise
         self.activate()
 
 
