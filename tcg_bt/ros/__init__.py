@@ -1,13 +1,16 @@
 """ROS 2 (Jazzy, rclpy) for tcg-bt: run a learned TCG tree as a node, learn from rosbag2 recordings.
 
-- `tcg_bt.ros.node`: the node (``tcg-bt ros`` or ``python -m tcg_bt.ros``);
+- `tcg_bt.ros.node`: the node classes `TCGNode` and `TCGLifecycleNode` (needs rclpy);
+- `tcg_bt.ros.main`: the program (``tcg-bt ros`` or ``python -m tcg_bt.ros``);
+- `tcg_bt.ros.parameters`: the parameters, their checks and the command line (no rclpy);
 - `tcg_bt.ros.executor`: robot actions over a command and a done topic, the ROS clock;
+- `tcg_bt.ros.actions`: robot actions as ROS 2 action goals (action servers);
 - `tcg_bt.ros.bags`: demonstrations from rosbag2 recordings (``tcg-bt learn --bag``);
 - `tcg_bt.ros.levels`: the message forms of the action topics, shared by both;
-- `tcg_bt.ros.topic`: `ros2 topic echo/pub` for String topics with rclpy only.
+- `tcg_bt.ros.topic`, `tcg_bt.ros.stress`: shims of the programs in `tcg_bt.programs`.
 
-README.md here is the README's robot section (commands, parameters, topics).
+The README's robot section documents commands, parameters, topics and services.
 
 Importing this package needs neither rclpy nor rosbags; the modules that use
-them import them when called.
+them import them when called (`tcg_bt.ros.node` imports rclpy).
 """
