@@ -50,7 +50,7 @@ def main(name):
             if stop.is_set():
                 handle.abort()
                 return Fibonacci.Result(sequence=seq)
-            seq.append(seq[-1] + seq[-2])
+            seq = (seq + [(seq[-1] + seq[-2]) % 1000])[-20:]   # int32, and short
             handle.publish_feedback(Fibonacci.Feedback(sequence=seq))
             if order == 100:
                 handle.abort()

@@ -144,6 +144,20 @@ def test_stop_and_shutdown_cancel_the_goal(harness, server, tmp_path):
 SPEED_SLOW = 2.0
 
 
+def test_action_timeout_cancels_the_goal(harness, server, tmp_path):
+    path = goals_file(tmp_path, {"default": {"server": server.name, "type": FIB,
+                                             "goal": {"order": 1000}}})
+    h = harness("object_naming", speed=SPEED_SLOW,
+                params=action_params(path, exit_when_done=True, action_timeout=4.0))
+    h.start(driver=False)
+    assert h.wait_exit(90) == 0, h.output()
+    h.spin(lambda: h.outcomes and "canceled order=1000" in server.log(), 30)
+    o = h.outcomes[0]
+    assert o["outcome"] == "failed" and "goal canceled" in o["reason"], o
+    assert h.sequence == ["COMMAND"]
+
+
+@pytest.mark.realtime
 def test_python_tree_preemption_cancels(ros, server):
     """The executor from a Python tree in this process: a leaf's goal succeeds; a preempted
     leaf (stopped by its parent) cancels its goal on the server."""
