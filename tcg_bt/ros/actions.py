@@ -284,6 +284,12 @@ class ActionExecutor:
                    for s, ok in self.servers().items()},
                 **{f"actions_{k}": str(v) for k, v in self.counts.items()}}
 
+    def destroy(self) -> None:
+        """Release the action clients (a lifecycle cleanup)."""
+        for client in self.clients.values():
+            client.destroy()
+        self.clients.clear()
+
     # --- the executor protocol ---------------------------------------------------------------
     def start(self, command, now: float) -> None:
         spec = self.goals.get(command.action)

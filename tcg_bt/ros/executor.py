@@ -121,6 +121,11 @@ class TopicExecutor:
                 "command_topic": self.publisher.topic_name,
                 **{f"actions_{k}": str(v) for k, v in self.counts.items()}}
 
+    def destroy(self) -> None:
+        """Release the two topics (a lifecycle cleanup)."""
+        self.node.destroy_publisher(self.publisher)
+        self.node.destroy_subscription(self.subscription)
+
     # --- the executor protocol ---------------------------------------------------------------
     def start(self, command, now: float) -> None:
         self.label, self.started_at, self.ended_at, self.result = command.action, now, None, None

@@ -453,7 +453,7 @@ class TCGNodeMixin:
             return False
         self.tree.root.stop(Status.INVALID)
         self._publish_decisions()
-        self._publish_tree()
+        self._publish_tree(force=True)
         self._end_session(outcome, reason, count)
         return True
 
