@@ -320,7 +320,7 @@ def ros_latency(log: Callable[..., None] = print, quick: bool = False) -> dict[s
     with tempfile.TemporaryDirectory() as tmp:
         path, model = object_naming_model(Path(tmp))
         with NodeProcess(path, {"tick_hz": 10.0, "sessions": len(plan), "exit_when_done": True},
-                         name="tcg_latency") as h:
+                         name="tcg_latency", log_dir=tmp) as h:
             samples: dict[str, list[float]] = {"observation": [], "timeout": []}
             end_samples: list[float] = []
             state: dict[str, Any] = {"session": -1, "step": 0, "prompts": 0, "expect": None,
