@@ -38,12 +38,14 @@ def test_object_naming_over_topics(harness, models, script):
 
 
 def test_packaging_over_topics(harness, models):
-    """Inspections ending before, during and after a PICK; the driver gets JSON commands."""
+    """Inspections ending before, during and after a PICK; the driver gets JSON commands.
+    (At 10 simulated s a wall second: the relations decide here, so a stall on a loaded
+    machine must not move an inspection's end across a PICK's.)"""
     script = [(0.3, 1.5), (0.3, 5.0), (0.3, 1.5), (0.3, 12.0)]
     expected = protocol("packaging", models["packaging"][1], script)
     assert {"P_DQA", "P_SQA", "P_BOX"} <= set(expected)
     h = harness("packaging", tree="packaging", human=Inspector.scripted(script),
-                params={"exit_when_done": True, "command_format": "json"}, speed=20.0)
+                params={"exit_when_done": True, "command_format": "json"}, speed=SPEED)
     run_session(h)
     assert h.sequence == expected
     commands = [json.loads(c) for _, c in h.commands]
