@@ -226,3 +226,22 @@ def test_bad_goals_file_exits_2(ros, models, tmp_path, goals, message, field):
     assert str(path) in last and message in last and "Traceback" not in r.stderr, r.stderr
     if field:
         assert f"field {field!r}" in last, last
+
+
+def test_diagnostics_warn_when_a_server_is_gone(harness, server, tmp_path):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    path = goals_file(tmp_path, {"default": {"server": server.name, "type": FIB,
+                                             "goal": {"order": 1000}}})
+    h = harness("object_naming", speed=SPEED_SLOW, params=action_params(path))
+    got = []
+    h.node.create_subscription(DiagnosticArray, f"{h.ns}/diagnostics",
+                               lambda m: got.extend(m.status), 10)
+    h.start(driver=False)
+
+    def values():
+        return {kv.key: kv.value for kv in got[-1].values} if got else {}
+    h.spin(lambda: values().get(f"server {server.name}") == "available", 60)
+    server.close()
+    h.spin(lambda: got and got[-1].level == DiagnosticStatus.WARN
+           and f"action server {server.name} is gone" in got[-1].message, 60)
+    assert values()[f"server {server.name}"] == "not available"
