@@ -8,7 +8,9 @@ one process (each gets a blackboard observation list of its own).
 The tree is a `py_trees.trees.BehaviourTree` ticked on a ROS timer with the ROS
 clock, so ``use_sim_time`` with a ``/clock`` publisher works; its
 `py_trees.visitors.SnapshotVisitor` says when a status changed, and only then is
-the tree published. Between two periodic ticks the node also ticks when the TCG's
+the tree published. The tree's `setup` gets ``node=`` (the rclpy node, as in
+py_trees_ros), so leaves of your own can make their publishers or clients there.
+Between two periodic ticks the node also ticks when the TCG's
 deadline (or the running action's timeout) falls, with a one-shot timer, and when
 the driver or action server reports an action done, so neither a decision nor an
 action's end waits for the next periodic tick.
@@ -192,6 +194,10 @@ class TCGNodeMixin:
             self.tree.add_visitor(self.snapshot)
             self.tree.setup(node=self)
         except BaseException:
+            destroy = getattr(self.robot, "destroy", None)
+            if destroy is not None:
+                destroy()
+            self.robot = None
             self._release()
             raise
         self.bb = py_trees.blackboard.Client(name=f"ros_observations {self.get_fully_qualified_name()}")
