@@ -9,7 +9,8 @@ nodes talk to skills) and never blocks the tick:
 - a server that is not available within `server_timeout` s when the goal is due
   fails the action with a reason naming the server (sessions never wait for
   servers to start);
-- no result within the action timeout cancels the goal and fails the action;
+- no result within the action timeout (counted from the goal's sending) cancels the
+  goal and fails the action;
 - a preempted, halted or shut-down action (`cancel`) cancels its goal;
 - feedback is logged (at most twice a second per action) and kept in
   `last_feedback`.
@@ -253,7 +254,7 @@ class ActionExecutor:
         self._handle = None
         self._sent = False
         self._started_at = 0.0
-        self._server_deadline = self._deadline = 0.0
+        self._server_deadline = self._deadline = self._timeout = 0.0
         self.counts = {"started": 0, "succeeded": 0, "failed": 0, "rejected": 0, "aborted": 0,
                        "canceled": 0, "no_server": 0, "timeouts": 0, "cancelled": 0}
 
@@ -263,7 +264,7 @@ class ActionExecutor:
         """When the running action times out (server or result), for the node's scheduling."""
         if self.label is None or self.result is not None:
             return None
-        return self._deadline if self._sent else min(self._server_deadline, self._deadline)
+        return self._deadline if self._sent else self._server_deadline
 
     def servers(self) -> dict[str, bool]:
         """Each server: whether it is available now."""
@@ -309,7 +310,7 @@ class ActionExecutor:
             self._finish(Status.FAILURE, f"cannot build the goal of {command.action}: {exc}", now)
             return
         self._server_deadline = now + self.server_timeout
-        self._deadline = now + float(self.timeout_for(command))
+        self._timeout = float(self.timeout_for(command))
         self._try_send(now)
 
     def poll(self, now: float) -> Status:
@@ -322,13 +323,13 @@ class ActionExecutor:
                 self.counts["no_server"] += 1
                 self._finish(Status.FAILURE, f"action server {self._spec.server} not available "
                                              f"within {self.server_timeout:g} s", now)
-            elif now >= self._deadline:
+            elif self._sent and now >= self._deadline:
                 self.counts["timeouts"] += 1
                 self._cancel_goal()
                 self._token += 1      # a goal accepted from now on is canceled at once
                 self._finish(Status.FAILURE, f"no result from {self._spec.server} for "
-                                             f"{self.label} within {self._deadline - self._started_at:.2f}"
-                                             f" s: goal canceled", now)
+                                             f"{self.label} within {self._timeout:.2f} s: goal "
+                                             "canceled", now)
         return self.result or Status.RUNNING
 
     def cancel(self, now: float) -> None:
@@ -348,6 +349,7 @@ class ActionExecutor:
         if not client.server_is_ready():
             return
         self._sent = True
+        self._deadline = now + self._timeout
         token, label = self._token, self.label
         future = client.send_goal_async(
             self._goal, feedback_callback=lambda fb: self._on_feedback(token, label, fb))
