@@ -215,7 +215,7 @@ def test_start_and_stop_services(harness):
     told to stop); ~/start again runs another; SIGINT during a session: stopped too."""
     from std_srvs.srv import Trigger
     h = harness("object_naming", speed=SPEED, durations={"COMMAND": 600.0},
-                params={"autostart": False, "sessions": 0})
+                params={"autostart": False, "sessions": 0, "action_timeout": 1200.0})
     h.start()
     t = h.now()
     h.spin(lambda: h.now() > t + 2.0, 20)
@@ -260,9 +260,11 @@ def test_diagnostics(harness):
 def test_clock_going_backwards_starts_a_fresh_session(harness):
     """/clock jumps back 500 s during the first session: a warning, the running action is
     stopped, outcome cut, and a fresh session runs to its end (it replaces the cut one)."""
-    h = harness("object_naming", speed=20.0, params={"exit_when_done": True})
+    h = harness("object_naming", speed=20.0, durations={"PROMPT": 600.0},
+                params={"exit_when_done": True, "action_timeout": 1200.0})
     h.start()
     h.spin(lambda: len(h.actions) >= 2, 30)                 # COMMAND done, PROMPT running
+    h.durations.clear()                                     # from now on the model's durations
     h.t0 -= 500.0
     assert h.wait_exit(60) == 0, h.output()
     out = h.output()
@@ -283,8 +285,8 @@ def test_waiting_for_clock_is_logged(harness):
 def test_lifecycle_transitions(harness):
     from lifecycle_msgs.msg import State, Transition
     from lifecycle_msgs.srv import ChangeState, GetState
-    h = harness("object_naming", speed=20.0, extra=["--lifecycle"],
-                params={"executor": "sim", "sessions": 0})
+    h = harness("object_naming", speed=20.0, extra=["--lifecycle"],       # COMMAND lasts 280 s
+                params={"executor": "sim", "sessions": 0, "time_scale": 100.0})
     h.clock_start()
 
     def change(transition):
@@ -301,7 +303,7 @@ def test_lifecycle_transitions(harness):
     h.spin(lambda: h.now() > t + 2.0, 20)
     assert h.actions == []                                   # configured, not ticking
     assert change(Transition.TRANSITION_ACTIVATE)
-    h.spin(lambda: len(h.actions) >= 2, 30)
+    h.spin(lambda: len(h.actions) >= 1, 30)
     assert change(Transition.TRANSITION_DEACTIVATE)
     h.spin(lambda: h.outcomes, 20)
     assert h.outcomes[0]["outcome"] == "stopped" and h.outcomes[0]["reason"] == "deactivated"
