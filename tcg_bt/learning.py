@@ -26,6 +26,7 @@ from .errors import InputError
 from .intervals import COMPARISONS, signs
 from .model import Edge, Group, Node, Table, TCGModel, allowed_destinations
 from .statistics import Statistics, count
+from .perception import learn_perception
 
 MAX_CONTEXT = 4
 # Between contexts that predict the training set equally well, of one size: the one whose
@@ -74,7 +75,9 @@ def learn(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance:
         if check:
             warn(findings(demos, transitions, tolerance))
         stats = count(demos, transitions, tolerance, relations, sources)
-        return fit(stats, features, fallback, keep_statistics)
+        model = fit(stats, features, fallback, keep_statistics)
+        model.perception = learn_perception(demos, transitions, tolerance)   # tcg_bt.perception
+        return model
     finally:
         if enabled:
             gc.enable()

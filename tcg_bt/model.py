@@ -95,6 +95,7 @@ class TCGModel:
     max_wait: float = 10.0                    # longest wait for a response that never ends
     summary: dict[str, Any] = field(default_factory=dict)
     statistics: dict[str, Any] | None = None  # what it was counted from (`tcg_bt.statistics`), if kept
+    perception: Any = None                    # tcg_bt.perception.PerceptionModel, or None (older files)
 
     # --- derived look-ups (not stored) ---------------------------------------------------
     def __post_init__(self) -> None:
@@ -196,6 +197,8 @@ class TCGModel:
                 lines.append(f"    chosen by leave-one-out: {sel.get('score')} "
                              f"(runner-up {sel.get('runner_up')}: {sel.get('runner_up_score')}, "
                              f"{sel.get('candidates')} candidates)")
+        if self.perception is not None:    # the perception model (tcg_bt.perception)
+            lines += ["", self.perception.describe()]
         return "\n".join(lines)
 
     def to_dot(self) -> str:
@@ -287,7 +290,25 @@ def to_dict(model: TCGModel) -> dict[str, Any]:
         } for g in model.groups],
         "summary": model.summary,
         **({"statistics": model.statistics} if model.statistics is not None else {}),
+        **_perception_to_dict(model),
     }
+
+
+# --- the optional perception model (tcg_bt.perception); files without it still load ---------
+
+def _perception_to_dict(model: TCGModel) -> dict[str, Any]:
+    return {} if model.perception is None else {"perception": model.perception.to_dict()}
+
+
+def _perception_from_dict(d: dict) -> Any:
+    if d.get("perception") is None:
+        return None
+    from .perception import PerceptionModel
+    try:
+        return PerceptionModel.from_dict(d["perception"])
+    except ValueError as exc:
+        where, reason = exc.args
+        raise ModelError(reason, field=where) from None
 
 
 def save(model: TCGModel, path: str | Path) -> None:
@@ -410,7 +431,8 @@ def _from_dict(d: Any) -> TCGModel:
                     tolerance=_need(d, "tolerance", float, ""),
                     relations=_need(d, "relations", str, ""), fallback=fallback,
                     max_wait=_need(d, "max_wait", float, ""), summary=dict(d.get("summary") or {}),
-                    statistics=_statistics(d.get("statistics")))
+                    statistics=_statistics(d.get("statistics")),
+                    perception=_perception_from_dict(d))
 
 
 def _factor_maps(d: dict, where: str) -> dict[str, dict[str, str]]:

@@ -16,6 +16,7 @@ from typing import Any
 from .context import END, TIMEOUT, Span, context, step_token, trigger_of
 from .intervals import nearest, signs
 from .model import TCGModel
+from .perception import PerceptionFilter
 
 HISTORY = 64   # observations kept: contexts only need the latest few
 
@@ -208,6 +209,7 @@ class _Obs:
     start: float
     end: float | None
     valid: bool
+    ident: Any = None      # Observation.id: an offset closes only the onset of the same id
 
 
 class PolicySelector:
@@ -215,11 +217,13 @@ class PolicySelector:
 
     fallback: "auto" (the model's fallback, by default its ABORT node, else end
     the session as failed), an action label, or None (end as failed).
+    perception: use the model's perception model (`tcg_bt.perception`: merge pieces,
+    gate short detections, hold a decision for a young one) when it has one.
     """
 
     def __init__(self, model: TCGModel, fallback: str | None = "auto",
                  max_wait: float | None = None, min_confidence: float = 0.0,
-                 tolerance: float | None = None):
+                 tolerance: float | None = None, perception: bool = True):
         self.model = model
         self.tol = model.tolerance if tolerance is None else tolerance
         self.fallback = model.fallback if fallback == "auto" else fallback
@@ -228,6 +232,9 @@ class PolicySelector:
                              f"(actions: {', '.join(model.actions)})")
         self.max_wait = model.max_wait if max_wait is None else max_wait
         self.min_confidence = min_confidence
+        self.use_perception = perception
+        self.perception = PerceptionFilter(model.perception, self.tol) \
+            if perception and getattr(model, "perception", None) is not None else None
         longest = int(model.summary.get("longest", 25))
         self.max_actions = 2 * longest + 2
         self.reset()
@@ -242,7 +249,11 @@ class PolicySelector:
         self.outcome: str | None = None         # "success" | "fallback" | "failed"
         self.fallback_used = False
         self.counts = {"observations": 0, "discarded": 0, "unknown": 0, "invalid": 0,
-                       "malformed": 0, "low_confidence": 0, "duplicates": 0, "late_reports": 0}
+                       "malformed": 0, "low_confidence": 0, "duplicates": 0, "late_reports": 0,
+                       "spurious": 0}
+        if self.perception is not None:
+            self.perception.reset()
+        self._held: tuple[float, float] | None = None   # (deadline, held until) of a hold
         self._deadline_cache: float | None = None
         self._dirty = True
         self.started = False
@@ -324,8 +335,12 @@ class PolicySelector:
             return self._discard("unknown")
         if end is not None and math.isinf(end):
             end = None
+        ident = getattr(obs, "id", None)
+        if self.perception is not None:
+            return self._perceive(label, start, end, None if conf is None else float(conf), ident)
         for o in reversed(self.observations):
-            if o.label == label and abs(o.start - start) <= self.tol:
+            if o.label == label and (o.ident == ident if ident is not None
+                                     else abs(o.start - start) <= self.tol):
                 if o.end is None and end is not None:
                     o.end = max(end, o.start)
                     self._dirty = True
@@ -337,11 +352,53 @@ class PolicySelector:
         if not valid:
             self.counts["invalid"] += 1
             self.counts["discarded"] += 1
-        self.observations.append(_Obs(label, start, end, valid))
+        self.observations.append(_Obs(label, start, end, valid, ident))
         if len(self.observations) > HISTORY:
             del self.observations[0]
         self._dirty = True
         return valid
+
+    # --- the perception model (tcg_bt.perception) ------------------------------------------
+    def _perceive(self, label: str, start: float, end: float | None, conf: float | None,
+                  ident: Any) -> bool:
+        """An observation through the perception filter: only responses it accepted (merged,
+        long enough) reach `self.observations`, the list decisions are computed from."""
+        current = self.current
+        valid = current is not None and label in self.model.triggers.get(current, ())
+        what, r = self.perception.report(label, start, end, conf, ident, valid)
+        if what == "duplicate":
+            self.counts["duplicates"] += 1
+            return False
+        if what == "new" and not valid:
+            self.counts["invalid"] += 1
+            self.counts["discarded"] += 1
+        self._sync_perception()
+        return r.valid
+
+    def _sync_perception(self) -> None:
+        for r in self.perception.responses:
+            if r.state == "accepted" and not r.listed:
+                r.listed = True
+                self.observations.append(r)
+                if len(self.observations) > HISTORY:
+                    del self.observations[0]
+        self.counts["spurious"] = self.perception.spurious
+        self._dirty = True
+
+    def _matters(self, r: Any) -> bool:
+        """Whether the decision due now would differ if the young detection `r` counted."""
+        label, start, end = self.actions[-1]
+        node = Span(label, start, end)
+        g = self.model.nodes[label].group
+        valid = self.model.triggers.get(label, ()).__contains__
+        spans = self._spans()
+        found = []
+        for extra in ([], [Span(r.label, r.start)]):
+            ctx = context(node, self.occurrence.get(g, 1), self.previous, spans + extra,
+                          math.inf, self.tol, self.model.relations, valid=valid)
+            d = predict(self.model, ctx)
+            found.append(None if d is None else d.label)
+        return found[0] != found[1] or found[0] is None
 
     def _discard(self, why: str) -> bool:
         self.counts[why] += 1
@@ -376,16 +433,44 @@ class PolicySelector:
                 else:
                     wait = self.model.trigger_wait.get((label, trig.label), node.timeout)
                     deadline = min(cap, max(end, trig.end + wait))
+        self._held = None
+        if self.perception is not None:    # a detection too young to judge: wait a little
+            hold = self.perception.hold_until(deadline, self._matters)
+            if hold is not None and hold > deadline:
+                self._held, deadline = (deadline, hold), hold
         self._deadline_cache = deadline
         self._dirty = False
         return deadline
 
     def step(self, t: float) -> Decision | None:
         """Decide if the deadline has passed: returns the decision, else None."""
+        if self.perception is not None and self.outcome is None and _finite(t):
+            if self.perception.advance(t) or self.perception.spurious != self.counts["spurious"]:
+                self._sync_perception()
         deadline = self.deadline
         if deadline is None or t < deadline or not _finite(t):
             return None
-        return self._decide(t)
+        held = self._held
+        d = self._decide(t)
+        if self.perception is not None:
+            self._explain_perception(d, held)
+        return d
+
+    def _explain_perception(self, d: Decision, held: tuple[float, float] | None) -> None:
+        """Add what the perception filter did before this decision to its reason."""
+        if self.ended:
+            self.perception.finish()
+            self._sync_perception()
+        notes = self.perception.take_notes()
+        if held is not None:
+            self.counts["held"] = self.counts.get("held", 0) + 1
+            notes.append(f"held {held[1] - held[0]:.2f} s for a detection too young to judge")
+        young = [r for r in self.perception.pending() if r.end is None and r.start <= d.time]
+        if young:
+            notes.append("ignored " + ", ".join(f"{r.label} from {r.start:.2f} (too young)"
+                                                for r in young))
+        if notes:
+            d.reason = (d.reason + "; " if d.reason else "") + "perception: " + "; ".join(notes)
 
     def _spans(self) -> list[Span]:
         return [Span(o.label, o.start, math.inf if o.end is None else o.end) for o in self.observations]

@@ -137,7 +137,8 @@ def replay_one(model: TCGModel, demo: Demonstration, selector: PolicySelector | 
     """Replay one demonstration closed-loop through a `PolicySelector`.
 
     `perception`, if given, maps the list of observations of each robot action
-    to what perception reports (the noise stage of the experiments).
+    to what perception reports (the noise stage of the experiments): (label, start,
+    end) tuples, each optionally with a dict {"confidence": c, "complete": bool}.
     """
     sel = selector or PolicySelector(model)
     robot = demo.robot_actions
@@ -164,9 +165,14 @@ def replay_one(model: TCGModel, demo: Demonstration, selector: PolicySelector | 
         responses = [(lab, t + s, t + e) for lab, s, e in anchored.get(k, ())]
         if perception is not None:
             responses = perception(responses, (label, t, t + duration))
-        for lab, s, e in responses:
-            push(max(s, t), "onset", (lab, max(s, t)))
-            push(max(e, s, t), "offset", (lab, max(s, t), max(e, s, t)))
+        for i, (lab, s, e, *info) in enumerate(responses):
+            # each response has an identity; perception may add {"confidence": c,
+            # "complete": True} (reported once, at its end, as a speech recogniser does)
+            info = info[0] if info else {}
+            s, conf, ident = max(s, t), info.get("confidence"), (k, i)
+            if not info.get("complete"):
+                push(s, "onset", (lab, s, None, conf, ident))
+            push(max(e, s), "offset", (lab, s, max(e, s), conf, ident))
 
     first = sel.start(t0)
     begin(first.action, t0)
@@ -193,12 +199,8 @@ def replay_one(model: TCGModel, demo: Demonstration, selector: PolicySelector | 
             break
         if kind == "end":
             sel.action_ended(payload, t)
-        elif kind == "onset":
-            lab, s = payload
-            sel.observe(Observation(lab, s))
-        else:
-            lab, s, e = payload
-            sel.observe(Observation(lab, s, e))
+        else:   # an onset (end None) or an offset
+            sel.observe(Observation(*payload))
     outcome = sel.outcome or "cut"
     match = produced == recorded and outcome == "success"
     if not reason:

@@ -1,0 +1,328 @@
+"""The perception model: what real responses look like in training, and a run-time filter.
+
+Speech recognisers and vision detectors do not report a human action as one clean
+interval: they split it into pieces, add short fragments that were never there,
+and report late. Short spurious detections are the main avoidable loss of the
+TCG under noise (a fragment during a PICK reads as an inspection and changes the
+placement; a fragment during a PROMPT reads as an answer). Learning therefore
+also stores, per transition label, how perception looked in the demonstrations
+(`learn_perception`):
+
+- the distribution of response durations (quantiles) and a *margin*: how far
+  below the shortest training duration a real response may still fall (the
+  larger of twice the tolerance, the spread of the lowest decile, and the
+  expected distance from the sample minimum to the true lower bound, range/(n+1));
+- the shortest gap between two distinct responses (same label, else any label).
+
+At run time `PerceptionFilter` (inside `PolicySelector`, on by default when the
+model has these statistics):
+
+- merges same-label pieces separated by less than half the learned gap into one
+  response (a merge only ever extends a response);
+- counts a detection as a response only once it has lasted the *gate*, the
+  learned minimum less the margin (a confidence c, where perception gives one,
+  moves the gate: minimum - 2·c·margin, so c = 0.5 is the plain gate); a finished
+  detection shorter than that is dropped and counted as ``spurious`` once no
+  continuation can merge with it any more;
+- holds a decision that falls due while a detection that would change it is still
+  too young to judge, until it is old enough or for at most the label's margin;
+- tells pieces apart by their observation identity (`Observation.id`), so a
+  fragment that begins near a real onset is a piece of its own and never closes
+  (shortens) the real response.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable
+
+QUANTILES = (0.0, 0.1, 0.25, 0.5, 0.75, 0.9, 1.0)
+MERGE_FRACTION = 0.5   # pieces closer than this fraction of the learned gap are one response
+
+
+@dataclass(frozen=True)
+class LabelPerception:
+    """Perception statistics of one transition label (durations in seconds)."""
+
+    count: int                          # responses seen in training
+    durations: tuple[float, ...]        # duration quantiles at QUANTILES (min ... max)
+    margin: float                       # how far below the minimum a real response may fall
+    gap: float | None = None            # shortest gap between two distinct responses
+
+    @property
+    def minimum(self) -> float:
+        return self.durations[0]
+
+    @property
+    def gate(self) -> float:
+        """A detection counts as a response once it has lasted this long."""
+        return max(0.0, self.minimum - self.margin)
+
+    def required(self, confidence: float | None = None) -> float:
+        """The gate, moved by a confidence in [0, 1] when perception gives one."""
+        if confidence is None or not math.isfinite(confidence):
+            return self.gate
+        c = min(1.0, max(0.0, confidence))
+        return max(0.0, self.minimum - 2.0 * c * self.margin)
+
+    @property
+    def merge(self) -> float:
+        """Same-label pieces closer than this are pieces of one response."""
+        return 0.0 if self.gap is None else MERGE_FRACTION * self.gap
+
+
+@dataclass(frozen=True)
+class PerceptionModel:
+    labels: dict[str, LabelPerception] = field(default_factory=dict)
+
+    def get(self, label: str) -> LabelPerception | None:
+        return self.labels.get(label)
+
+    def describe(self) -> str:
+        lines = ["perception (per transition label, from training):"]
+        for label, p in sorted(self.labels.items()):
+            q = p.durations
+            gap = "-" if p.gap is None else f"{p.gap:.2f} s"
+            lines.append(f"  {label:<10} seen {p.count:>5}  duration min {q[0]:.2f} / median "
+                         f"{q[3]:.2f} / max {q[-1]:.2f} s  margin {p.margin:.2f} s  gate "
+                         f"{p.gate:.2f} s  shortest gap {gap}  merge below {p.merge:.2f} s")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {label: {"count": p.count, "durations": [round(x, 6) for x in p.durations],
+                        "margin": round(p.margin, 6),
+                        "gap": None if p.gap is None else round(p.gap, 6)}
+                for label, p in sorted(self.labels.items())}
+
+    @classmethod
+    def from_dict(cls, d: Any, where: str = "perception") -> "PerceptionModel":
+        """Raises ValueError(field, reason) on anything malformed (model.py names the file)."""
+        if not isinstance(d, dict):
+            raise ValueError(where, "expected a mapping")
+        labels = {}
+        for label, p in d.items():
+            w = f"{where}.{label}"
+            if not isinstance(p, dict):
+                raise ValueError(w, "expected a mapping")
+            count = p.get("count")
+            if not isinstance(count, int) or isinstance(count, bool) or count < 1:
+                raise ValueError(f"{w}.count", "expected an integer >= 1")
+            durs = p.get("durations")
+            if not isinstance(durs, list) or len(durs) != len(QUANTILES) \
+                    or not all(_number(x) and x >= 0 for x in durs) \
+                    or any(a > b for a, b in zip(durs, durs[1:])):
+                raise ValueError(f"{w}.durations",
+                                 f"expected {len(QUANTILES)} increasing numbers >= 0")
+            margin = p.get("margin")
+            if not _number(margin) or margin < 0:
+                raise ValueError(f"{w}.margin", "expected a number >= 0")
+            gap = p.get("gap")
+            if gap is not None and (not _number(gap) or gap < 0):
+                raise ValueError(f"{w}.gap", "expected a number >= 0 or null")
+            labels[str(label)] = LabelPerception(count, tuple(float(x) for x in durs),
+                                                 float(margin), None if gap is None else float(gap))
+        return cls(labels)
+
+
+def _number(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _quantile(xs: list[float], q: float) -> float:
+    """Nearest-rank quantile of a sorted list (deterministic, no interpolation)."""
+    return xs[min(len(xs) - 1, max(0, math.ceil(q * len(xs)) - 1))] if q > 0 else xs[0]
+
+
+def learn_perception(demos: Iterable[Any], transitions: Iterable[str], tolerance: float = 0.05
+                     ) -> PerceptionModel:
+    """Per transition label: durations, margin and shortest gap (see the module docstring).
+
+    Every statistic is computed from sorted values, so the result does not depend
+    on the order of the files (nor of the actions within them).
+    """
+    labels = set(transitions)
+    durations: dict[str, list[float]] = {}
+    same_gap: dict[str, float] = {}
+    any_gap = math.inf
+    for d in demos:
+        obs = sorted(((a.start, a.end, a.label) for a in d.actions if a.label in labels))
+        last_end: dict[str, float] = {}
+        prev_end = -math.inf
+        for s, e, label in obs:
+            durations.setdefault(label, []).append(e - s)
+            if label in last_end and s >= last_end[label]:
+                same_gap[label] = min(same_gap.get(label, math.inf), s - last_end[label])
+            if s >= prev_end:
+                any_gap = min(any_gap, s - prev_end)
+            prev_end = max(prev_end, e)
+            last_end[label] = max(e, last_end.get(label, -math.inf))
+    out = {}
+    for label, ds in durations.items():
+        ds.sort()
+        n = len(ds)
+        q = tuple(_quantile(ds, x) for x in QUANTILES)
+        margin = max(2.0 * tolerance, q[1] - q[0], (q[-1] - q[0]) / (n + 1))
+        gap = same_gap.get(label, any_gap)
+        out[label] = LabelPerception(n, q, round(margin, 6),
+                                     None if not math.isfinite(gap) else round(gap, 6))
+    return PerceptionModel(out)
+
+
+# --- run time ------------------------------------------------------------------------------
+
+@dataclass(eq=False)
+class Response:
+    """One response as the filter sees it: one or more merged pieces of one label.
+
+    Looks like the selector's own observations (label, start, end, valid).
+    """
+
+    label: str
+    start: float
+    end: float | None
+    valid: bool
+    confidence: float | None = None
+    state: str = "pending"              # pending | accepted | dropped
+    pieces: dict = field(default_factory=dict)   # identity -> [start, end | None]
+    listed: bool = False                # handed to the selector's observations
+
+    def refresh(self) -> None:
+        self.start = min(p[0] for p in self.pieces.values())
+        ends = [p[1] for p in self.pieces.values()]
+        self.end = None if any(e is None for e in ends) else max(ends)
+
+
+class PerceptionFilter:
+    """Merges, gates and holds detections for one `PolicySelector` session at a time."""
+
+    def __init__(self, model: PerceptionModel, tolerance: float = 0.05):
+        self.model, self.tol = model, tolerance
+        self.reset()
+
+    def reset(self) -> None:
+        self.responses: list[Response] = []
+        self.spurious = 0
+        self.merged = 0
+        self.notes: list[str] = []        # what the filter did since the last decision
+        self._auto = 0
+
+    # --- reports ------------------------------------------------------------------------
+    def report(self, label: str, start: float, end: float | None, confidence: float | None,
+               ident: Any, valid: bool) -> tuple[str, Response | None]:
+        """One detection report. Returns (what happened, the response it belongs to):
+        ``new``, ``updated``, ``merged`` or ``duplicate``."""
+        stats = self.model.get(label)
+        merge = stats.merge if stats else 0.0
+        if ident is not None:
+            for r in reversed(self.responses):
+                piece = r.pieces.get(ident)
+                if piece is not None and r.label == label:
+                    return self._update(r, ident, piece, end, confidence)
+        else:
+            for r in reversed(self.responses):
+                if r.label != label:
+                    continue
+                for key, piece in r.pieces.items():
+                    if abs(piece[0] - start) <= self.tol:
+                        return self._update(r, key, piece, end, confidence)
+            self._auto += 1
+            ident = ("auto", self._auto)
+        for r in reversed(self.responses):
+            if r.label == label and start >= r.start - self.tol \
+                    and (r.end is None or start <= r.end + merge):
+                r.pieces[ident] = [start, end]
+                r.refresh()
+                if confidence is not None:
+                    r.confidence = max(confidence, r.confidence or 0.0)
+                if r.state == "dropped":
+                    r.state = "pending"
+                    self.spurious -= 1
+                self.merged += 1
+                self._judge(r)
+                return "merged", r
+        r = Response(label, start, end, valid, confidence, pieces={ident: [start, end]})
+        self.responses.append(r)
+        if len(self.responses) > 64:
+            del self.responses[0]
+        self._judge(r)
+        return "new", r
+
+    def _update(self, r: Response, key: Any, piece: list, end: float | None,
+                confidence: float | None) -> tuple[str, Response]:
+        if piece[1] is not None or end is None:
+            return "duplicate", r
+        piece[1] = max(end, piece[0])
+        r.refresh()
+        if confidence is not None:
+            r.confidence = max(confidence, r.confidence or 0.0)
+        self._judge(r)
+        return "updated", r
+
+    def _required(self, r: Response) -> float:
+        stats = self.model.get(r.label)
+        return 0.0 if stats is None else stats.required(r.confidence)
+
+    def _judge(self, r: Response) -> None:
+        if r.state == "pending" and r.end is not None and r.end - r.start >= self._required(r):
+            r.state = "accepted"
+
+    # --- time -----------------------------------------------------------------------------
+    def advance(self, t: float) -> list[Response]:
+        """Time is now t: accept open detections old enough, drop finished short ones whose
+        merge window has passed. Returns the responses accepted now."""
+        accepted = []
+        for r in self.responses:
+            if r.state != "pending":
+                continue
+            if r.end is None:
+                if t >= r.start + self._required(r):
+                    r.state = "accepted"
+                    accepted.append(r)
+            else:
+                stats = self.model.get(r.label)
+                if t >= r.end + (stats.merge if stats else 0.0):
+                    r.state = "dropped"
+                    self.spurious += 1
+                    self.notes.append(f"dropped {r.label} {r.start:.2f}-{r.end:.2f} "
+                                      f"({r.end - r.start:.2f} s < {self._required(r):.2f} s)")
+        return accepted
+
+    def finish(self) -> None:
+        """The session ended: finished detections still waiting to be judged are spurious."""
+        for r in self.responses:
+            if r.state == "pending" and r.end is not None:
+                r.state = "dropped"
+                self.spurious += 1
+
+    def hold_until(self, deadline: float, matters: Callable[[Response], bool] | None = None
+                   ) -> float | None:
+        """How long a decision due at `deadline` waits for a detection too young to judge
+        (at most its label's margin past the deadline); None when it need not wait."""
+        best = None
+        for r in self.responses:
+            if r.state != "pending" or r.end is not None or r.start > deadline:
+                continue
+            ready = r.start + self._required(r)
+            if ready <= deadline:
+                continue        # accepted by the time the decision is due
+            stats = self.model.get(r.label)
+            until = min(ready, deadline + (stats.margin if stats else 0.0))
+            if until > deadline and (matters is None or matters(r)):
+                best = until if best is None else max(best, until)
+        return best
+
+    def pending(self) -> list[Response]:
+        return [r for r in self.responses if r.state == "pending"]
+
+    def take_notes(self) -> list[str]:
+        notes, self.notes = self.notes, []
+        return notes
+
+
+def filter_spans(model: PerceptionModel, spans: Iterable[Any], tolerance: float = 0.05) -> list:
+    """Offline: the complete detections `spans` (label, start, end[, confidence]) as the
+    filter keeps them (merged, short ones dropped), as (label, start, end) tuples by start."""
+    f = PerceptionFilter(model, tolerance)
+    for i, s in enumerate(sorted(spans, key=lambda s: (s[1], s[2], s[0]))):
+        f.report(s[0], s[1], s[2], s[3] if len(s) > 3 else None, ("span", i), True)
+    return sorted((r.label, r.start, r.end) for r in f.responses if r.state == "accepted")
