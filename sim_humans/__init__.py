@@ -8,7 +8,8 @@ over; see `sim_humans.receiver`). Populations (`sim_humans.population`): the fix
 ``default`` one of the shipped sets, and ``varied`` with a personality per session.
 """
 from .inspector import Inspector, InspectorConfig
-from .noise import NoisyPerception
+from .noise import (KINDS, PROFILES, Detection, NoiseProfile, NoisyPerception, PerceptionNoise,
+                    corrupt_demonstration, profile)
 from .operator import (DEFAULT_DURATIONS, HANDOVER_ROBOT, PLACEMENTS, ROBOT_LABELS, TASK_SPECS,
                        TASKS, TRANSITIONS, OperatorConfig, TaskSpec, default_human, demonstrate,
                        generate, generate_heldout, handover_rule, object_naming_patterns, pattern,
@@ -24,4 +25,6 @@ __all__ = [
     "default_human", "demonstrate", "generate", "generate_heldout", "handover_rule",
     "object_naming_patterns", "parse_script", "pattern", "placement_for", "task_of",
     "varied_session", "write_set",
+    "Detection", "KINDS", "NoiseProfile", "PROFILES", "PerceptionNoise", "corrupt_demonstration",
+    "profile",
 ]

@@ -33,6 +33,7 @@ from .context import Span
 from .demonstrations import Action, Demonstration
 from .learning import learn
 from .model import TCGModel
+from .policy import PolicySelector
 
 from .replay import anchored_responses, decision_log, replay_one
 
@@ -41,7 +42,8 @@ MODEL_OPTIONS = {"tcg": {}, "point": {"relations": "point"}, "fsm": {"features":
 NOISE_LEVELS = (0.0, 0.05, 0.10, 0.20)
 PLACEMENTS = ("P_DQA", "P_SQA", "P_BOX")
 COLUMNS = ("task", "set", "model", "noise", "sessions", "reproduced", "rate", "not_ended",
-           "decisions", "decisions_correct", "placements", "placements_correct")
+           "decisions", "decisions_correct", "placements", "placements_correct",
+           "recoverable", "reproduced_recoverable", "of_recoverable", "kind")
 
 
 @dataclass(frozen=True)
@@ -55,7 +57,11 @@ class Config:
     packaging_train: int = 30
     heldout: int = 40
     noise_levels: tuple[float, ...] = NOISE_LEVELS
-    noise_repeats: int = 5   # each noisy validation session is run this many times, new noise each
+    noise_repeats: int = 25  # each noisy validation session is run this many times, new noise each
+    noise: str = "legacy"    # "legacy" (NoisyPerception) or a NoiseProfile name scaled by the level
+    kinds: bool = False      # also one tcg row per noise kind alone, at every noise level
+    perception: bool = True  # the selector's perception model (`tcg_bt.perception`)
+    profiles: tuple[str, ...] = ()  # rows with these profiles on training and validation alike
     variants: bool = True
     handover: bool = True    # rows of the third task
     handover_demos: int = 50
@@ -106,6 +112,13 @@ class Row:
     items: int
     repeats: int
     failures: list[dict] = field(default_factory=list)
+    recoverable: int = 0              # sessions with no real response missed nor relabelled
+    reproduced_recoverable: int = 0
+    kind: str = ""                    # the noise kind alone ("" = every kind), or the profile
+
+    @property
+    def of_recoverable(self) -> float:
+        return self.reproduced_recoverable / self.recoverable if self.recoverable else 0.0
 
     @property
     def rate(self) -> float:
@@ -114,6 +127,7 @@ class Row:
     def to_dict(self) -> dict:
         d = asdict(self)
         d["rate"] = self.rate
+        d["of_recoverable"] = self.of_recoverable
         return d
 
 
@@ -155,18 +169,30 @@ class SessionNoise:
     """The noise of one session: robot action k gets its own `NoisyPerception` seeded by
     (key, k), so every model sees the same corruption of the same responses."""
 
-    def __init__(self, rate: float, key: str, labels: Sequence[str]):
+    def __init__(self, rate: float, key: str, labels: Sequence[str], kinds: Sequence[str] | None = None):
         self.rate, self.key, self.labels = rate, key, tuple(labels)
+        self.kinds = kinds
+        self.report: dict[str, int] = {}     # what the last `corrupt` did
+        self.damage: dict[str, int] = {}     # what `recorded` did to the whole recording
 
     def corrupt(self, k: int, responses: Sequence[tuple[str, float, float]],
                 robot: tuple[str, float, float]) -> list[tuple[str, float, float]]:
         from sim_humans import NoisyPerception
         if self.rate == 0:
+            self.report = {}
             return list(responses)
-        noisy = NoisyPerception(self.rate, random.Random(f"{self.key}:{k}"), labels=self.labels)
+        noisy = NoisyPerception(self.rate, random.Random(f"{self.key}:{k}"), labels=self.labels,
+                                kinds=self.kinds)
         obs = [Action(lab, s, e, True) for lab, s, e in responses]
         out = noisy.apply(obs, [Action(robot[0], robot[1], robot[2])])
+        self.report = noisy.report
         return [(a.label, a.start, a.end) for a in out]
+
+    @property
+    def recoverable(self) -> bool:
+        """No real response of the recording was missed or relabelled (after `recorded`)."""
+        from sim_humans.noise import UNRECOVERABLE
+        return not any(self.damage.get(k, 0) for k in UNRECOVERABLE)
 
     def closed_loop(self) -> Callable:
         """A `replay_one` perception callback: the k-th call is the k-th robot action."""
@@ -183,41 +209,73 @@ class SessionNoise:
         robot = demo.robot_actions
         anchored = anchored_responses(demo, model.tolerance)
         out = []
+        self.damage = {}
         for k, a in enumerate(robot):
             per = [(label, a.start + s, a.start + e) for label, s, e in anchored.get(k, ())]
-            out += [Span(*r) for r in self.corrupt(k, per, (a.label, a.start, a.end))]
+            out += [Span(*r[:3]) for r in self.corrupt(k, per, (a.label, a.start, a.end))]
+            for key, n in self.report.items():
+                self.damage[key] = self.damage.get(key, 0) + n
         return out
+
+
+class ProfileNoise(SessionNoise):
+    """`SessionNoise` with a `sim_humans.NoiseProfile`: each kind on its own rate, one
+    per-session rate multiplier (drawn from the session's key), confidences, and
+    detections reported only once they ended where the profile says so."""
+
+    def __init__(self, profile, key: str, labels: Sequence[str]):
+        from sim_humans import PerceptionNoise
+        super().__init__(1.0, key, labels)
+        self.profile = profile
+        self.session_rate = PerceptionNoise.draw_session_rate(profile, random.Random(f"{key}:session"))
+
+    def corrupt(self, k, responses, robot):
+        from sim_humans import PerceptionNoise
+        noisy = PerceptionNoise(self.profile, random.Random(f"{self.key}:{k}"), self.labels,
+                                session_rate=self.session_rate)
+        out = noisy.apply([Action(lab, s, e, True) for lab, s, e in responses],
+                          [Action(robot[0], robot[1], robot[2])])
+        self.report = noisy.report
+        return [(d.label, d.start, d.end, {"confidence": d.confidence, "complete": d.complete})
+                for d in out]
 
 
 # --- running ------------------------------------------------------------------------------
 
 def evaluate(model: TCGModel, demos: Sequence[Demonstration], noise: float = 0.0,
              repeats: int = 1, key: str = "", labels: Sequence[str] = (), span: float | None = None,
-             tree_hz: float | None = None) -> tuple[dict, list]:
+             tree_hz: float | None = None, make_noise: Callable | None = None,
+             perception: bool = True) -> tuple[dict, list]:
     """Counts for one row and the per-session `ReplayResult`s (noise-free when noise is 0).
 
     Every session may run for twice `span` (default: the longest recording in `demos`)
-    before it counts as not ended.
+    before it counts as not ended. `make_noise(noise, key, labels)` builds each session's
+    noise (default `SessionNoise`); `perception` switches the selector's perception model.
     """
     counts = dict(sessions=0, reproduced=0, not_ended=0, decisions=0, decisions_correct=0,
-                  placements=0, placements_correct=0)
+                  placements=0, placements_correct=0, recoverable=0, reproduced_recoverable=0)
+    make_noise = make_noise or SessionNoise
     results = []
     span = max((d.end - d.start for d in demos), default=0.0) if span is None else span
     for rep in range(repeats if noise > 0 else 1):
         for i, demo in enumerate(demos):
-            noisy = SessionNoise(noise, f"{key}:{noise}:{rep}:{i}", labels) if noise > 0 else None
+            noisy = make_noise(noise, f"{key}:{noise}:{rep}:{i}", labels) if noise > 0 else None
             # under noise a model may rightly run longer than the recording (a missed
             # CORRECT leads to prompts and an ABORT): the horizon is the longest recording's
             if tree_hz and noisy is None:      # through a TCGSelector tree ticked at tree_hz
                 from .bt.run import replay_tree
                 r = replay_tree(model, demo, hz=tree_hz)
             else:
-                r = replay_one(model, demo, perception=noisy.closed_loop() if noisy else None,
+                r = replay_one(model, demo, selector=PolicySelector(model, perception=perception),
+                               perception=noisy.closed_loop() if noisy else None,
                                horizon=2 * max(span, demo.end - demo.start, 1.0))
             if rep:
                 r.name = f"{r.name}#{rep}"
             results.append(r)
-            log = decision_log(model, demo, noisy.recorded(model, demo) if noisy else None)
+            log = decision_log(model, demo, perceived(model, noisy, demo, perception))
+            recoverable = noisy is None or noisy.recoverable
+            counts["recoverable"] += recoverable
+            counts["reproduced_recoverable"] += recoverable and r.match
             counts["sessions"] += 1
             counts["reproduced"] += r.match
             counts["not_ended"] += r.outcome != "success"
@@ -226,6 +284,20 @@ def evaluate(model: TCGModel, demos: Sequence[Demonstration], noise: float = 0.0
             counts["placements"] += sum(t in PLACEMENTS for t, _ in log)
             counts["placements_correct"] += sum(t in PLACEMENTS and t == p for t, p in log)
     return counts, results
+
+
+def perceived(model: TCGModel, noisy: SessionNoise | None, demo: Demonstration,
+              perception: bool = True) -> list[Span] | None:
+    """The recording's observations as the selector keeps them (teacher forcing): the noisy
+    ones, merged and gated by the model's perception model when it is on; None when
+    noise-free (the recording itself)."""
+    if noisy is None:
+        return None
+    spans = noisy.recorded(model, demo)
+    if perception and model.perception is not None:
+        from .perception import filter_spans
+        spans = [Span(*x) for x in filter_spans(model.perception, spans, model.tolerance)]
+    return spans
 
 
 def plan(config: Config, tasks: Sequence[TaskData]) -> list[tuple[TaskData, str, str, float]]:
@@ -258,15 +330,95 @@ def run(config: Config = Config(), progress: Callable[[int, int, str], None] | N
         counts, results = evaluate(model, data.sets[set_name], noise, repeats,
                                    key=f"{config.seed}:{data.name}:{set_name}",
                                    labels=TRANSITIONS[data.task], span=data.longest,
-                                   tree_hz=config.tree_hz if config.tree else None)
+                                   tree_hz=config.tree_hz if config.tree else None,
+                                   make_noise=noise_maker(config), perception=config.perception)
         rows.append(Row(task=data.name, set=set_name, model=model_name, noise=noise,
                         train=len(data.train), max_prompts=data.max_prompts, items=data.items,
                         repeats=repeats,
                         failures=[{"name": r.name, "reason": r.reason} for r in results if not r.match],
                         **counts))
+    rows += perception_rows(config, tasks, models, progress)
     if progress:
         progress(len(jobs), len(jobs), "done")
     return rows
+
+
+# --- noise kinds and perception profiles (issue 12) ----------------------------------------
+
+def noise_maker(config: Config, kind: str | None = None) -> Callable:
+    """`make_noise(level, key, labels)` for `evaluate`: the legacy one-rate stage, or the
+    config's profile at that level; `kind` alone when given."""
+    if config.noise == "legacy":
+        def make(level, key, labels):
+            return SessionNoise(level, key, labels, kinds=None if kind is None else (kind,))
+        return make
+    from sim_humans import profile
+    base = profile(config.noise)
+
+    def make(level, key, labels):
+        p = base.at(level)
+        return ProfileNoise(p if kind is None else p.only(kind), key, labels)
+    return make
+
+
+def noise_kinds(config: Config) -> tuple[str, ...]:
+    from sim_humans.noise import KINDS, LEGACY_KINDS
+    return LEGACY_KINDS if config.noise == "legacy" else KINDS
+
+
+def perception_rows(config: Config, tasks: Sequence[TaskData], models: dict,
+                    progress: Callable | None = None) -> list[Row]:
+    """With `config.kinds`: one tcg row per noise kind alone and noise level; with
+    `config.profiles`: per profile, the TCG and baselines learned from training sets
+    recorded through that perception and replayed through it (`kind` names the profile)."""
+    from sim_humans import TRANSITIONS
+    rows = []
+    for data in tasks:
+        if not data.noisy:
+            continue
+        common = dict(key=f"{config.seed}:{data.name}:validation", labels=TRANSITIONS[data.task],
+                      span=data.longest, perception=config.perception)
+        if config.kinds:
+            model = models.get((data.name, "tcg")) or learn_model(data, "tcg")
+            for kind in noise_kinds(config):
+                for noise in config.noise_levels:
+                    if noise == 0:
+                        continue
+                    if progress:
+                        progress(0, 1, f"{data.name} {kind} alone noise {noise:.2f}")
+                    counts, results = evaluate(model, data.sets["validation"], noise,
+                                               config.noise_repeats,
+                                               make_noise=noise_maker(config, kind), **common)
+                    rows.append(_row(data, "validation", "tcg", noise, config.noise_repeats,
+                                     counts, results, kind))
+        for name in config.profiles:
+            from sim_humans import PerceptionNoise, corrupt_demonstration, profile
+            prof = profile(name)
+            rng = random.Random(f"{config.seed}:{data.name}:{name}:train")
+            noise = PerceptionNoise(prof, rng, TRANSITIONS[data.task])
+            train = [corrupt_demonstration(d, noise)[0] for d in data.train]
+            noisy_data = TaskData(data.name, data.task, data.max_prompts, data.items, train,
+                                  data.sets, data.noisy)
+            for model_name in MODELS:
+                if progress:
+                    progress(0, 1, f"{data.name} {model_name} profile {name}")
+                model = learn_model(noisy_data, model_name)
+
+                def make(_level, key, labels, prof=prof):
+                    return ProfileNoise(prof, key, labels)
+                counts, results = evaluate(model, data.sets["validation"], 1.0, config.noise_repeats,
+                                           make_noise=make, **common)
+                rows.append(_row(data, "validation", model_name, 1.0, config.noise_repeats,
+                                 counts, results, name))
+    return rows
+
+
+def _row(data: TaskData, set_name: str, model: str, noise: float, repeats: int, counts: dict,
+         results: list, kind: str) -> Row:
+    return Row(task=data.name, set=set_name, model=model, noise=noise, train=len(data.train),
+               max_prompts=data.max_prompts, items=data.items, repeats=repeats, kind=kind,
+               failures=[{"name": r.name, "reason": r.reason} for r in results if not r.match],
+               **counts)
 
 
 # --- output -------------------------------------------------------------------------------
@@ -275,10 +427,19 @@ def _cell(row: Row, col: str) -> str:
     if col == "rate":
         return f"{100 * row.rate:.1f}%"
     if col == "noise":
-        return f"{row.noise:.2f}"
+        return f"{row.noise:.2f}" if row.kind not in _profile_names() else "-"
+    if col == "of_recoverable":
+        return f"{100 * row.of_recoverable:.1f}%" if row.recoverable else "-"
+    if col == "kind":
+        return row.kind or "all"
     if col in ("placements", "placements_correct") and row.placements == 0:
         return "-"
     return str(getattr(row, col))
+
+
+def _profile_names() -> tuple[str, ...]:
+    from sim_humans import PROFILES
+    return tuple(PROFILES)
 
 
 def format_table(rows: Sequence[Row]) -> str:
