@@ -77,7 +77,8 @@ def _cmd_replay(args) -> int:
     from .replay import replay
     model = load(args.model)
     demos, _ = read_demonstrations(args.demos, model.transitions)
-    report = replay(model, demos)
+    from .policy import PolicySelector
+    report = replay(model, demos, selector=PolicySelector(model, perception=not args.no_perception_model))
     if args.json:
         print(json.dumps(report.to_dict(), indent=2))
     else:
@@ -109,6 +110,8 @@ def _cmd_demos(args) -> int:
     demos = generate(args.task, args.n, args.seed, max_prompts=args.max_prompts, items=args.items,
                      population=args.population, **extra)
     trans = TRANSITIONS[args.task]
+    if args.perception:
+        demos = _perceived_demos(demos, args.perception, args.seed, trans)
     if args.split is None:
         write_set(demos, args.out, fmt=args.format, transitions=trans)
     else:
@@ -116,6 +119,26 @@ def _cmd_demos(args) -> int:
         write_set(demos[args.split:], Path(args.out) / "validation", fmt=args.format, transitions=trans)
     print(f"wrote {len(demos)} {args.task} demonstrations to {args.out}", file=sys.stderr)
     return 0
+
+
+def _perceived_demos(demos, name: str, seed: int, transitions):
+    """`tcg-bt demos --perception PROFILE`: the demonstrations as recorded through that
+    recogniser or detector (sim_humans.noise; seeded by --seed)."""
+    import random
+    from sim_humans.noise import PerceptionNoise, corrupt_demonstration, profile
+    try:
+        noise = PerceptionNoise(profile(name), random.Random(f"{seed}:perception:{name}"), transitions)
+    except ValueError as exc:
+        raise InputError(str(exc), field="--perception") from None
+    out, total = [], {}
+    for d in demos:
+        d, report = corrupt_demonstration(d, noise)
+        out.append(d)
+        for k, n in report.items():
+            total[k] = total.get(k, 0) + n
+    print(f"perception {name}: " + ", ".join(f"{k} {n}" for k, n in sorted(total.items())),
+          file=sys.stderr)
+    return out
 
 
 def _cmd_experiments(args) -> int:
@@ -129,9 +152,10 @@ def _cmd_experiments(args) -> int:
     if args.curve:
         return _curve(args)
     config = Config.quick(args.seed) if args.quick else Config(seed=args.seed)
+    import dataclasses
     if args.tree:
-        import dataclasses
         config = dataclasses.replace(config, tree=True)
+    config = _perception_config(config, args)
     show = not args.no_progress and sys.stderr.isatty()
     t0 = time.perf_counter()
     rows = run(config, progress=terminal_progress() if show else None)
@@ -165,6 +189,22 @@ def _curve(args) -> int:
     print(f"curve: {len(rows)} rows in {time.perf_counter() - t0:.1f} s"
           + (f", plot -> {args.plot}" if args.plot else ""), file=sys.stderr)
     return 0
+
+
+def _perception_config(config, args):
+    """--no-perception-model, --kinds, --noise, --profiles, --repeats of `tcg-bt experiments`."""
+    import dataclasses
+    from sim_humans.noise import PROFILES
+    profiles = tuple(p.strip() for p in (args.profiles or "").split(",") if p.strip())
+    for name in profiles + (() if args.noise == "legacy" else (args.noise,)):
+        if name not in PROFILES:
+            raise InputError(f"unknown perception profile {name!r}, expected one of "
+                             f"{', '.join(sorted(PROFILES))}", field="--profiles")
+    if args.repeats is not None and args.repeats < 1:
+        raise InputError(f"--repeats must be at least 1, got {args.repeats}", field="--repeats")
+    return dataclasses.replace(config, perception=not args.no_perception_model, kinds=args.kinds,
+                               noise=args.noise, profiles=profiles,
+                               noise_repeats=args.repeats or config.noise_repeats)
 
 
 def _cmd_bench(args) -> int:
@@ -238,6 +278,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("model")
     s.add_argument("demos", nargs="+", metavar="DEMOS")
     s.add_argument("--json", action="store_true")
+    s.add_argument("--no-perception-model", action="store_true",
+                   help="take every detection as it comes (no merge, gate or hold)")
     s.set_defaults(func=_cmd_replay)
 
     s = sub.add_parser("demos", help="write a simulated demonstration set")
@@ -255,6 +297,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="default: the shipped sets' people; varied: a personality per session")
     s.add_argument("--format", choices=["text", "yaml"], default="text")
     s.add_argument("--split", type=int, help="write the first K to OUT/train, the rest to OUT/validation")
+    s.add_argument("--perception", metavar="PROFILE",
+                   help="record the demonstrations through a simulated recogniser: speech or vision")
     s.set_defaults(func=_cmd_demos)
 
     s = sub.add_parser("experiments", help="section VI on simulated data: TCG vs baselines, with noise")
@@ -268,6 +312,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--curve", action="store_true",
                    help="the learning curve instead: 3..all demonstrations, 10 draws, three tasks, "
                         "reproduced among learnable held-out sessions (varied population)")
+    s.add_argument("--no-perception-model", action="store_true",
+                   help="the selector takes every detection as it comes (no merge, gate or hold)")
+    s.add_argument("--kinds", action="store_true",
+                   help="also one TCG row per noise kind alone, at every noise level")
+    s.add_argument("--noise", default="legacy",
+                   help="noise of the noisy rows: legacy (one rate for every kind, default), or "
+                        "a profile (speech, vision) with every kind at the row's level")
+    s.add_argument("--profiles", metavar="P,Q",
+                   help="rows with these profiles (speech, vision) on training and validation alike")
+    s.add_argument("--repeats", type=int, help="noise draws per session (default 25, --quick 1)")
     s.set_defaults(func=_cmd_experiments)
     s = sub.add_parser("soak", help="many random simulated sessions: exceptions, hangs, memory")
     s.add_argument("--n", type=int, default=10_000)
@@ -295,6 +349,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--ascii", action="store_true", help="draw the trees in ASCII instead of unicode")
     s.add_argument("--quiet", action="store_true", help="print only the robot actions at the end")
     s.add_argument("--json", action="store_true", help="print the run as JSON (no trees)")
+    s.add_argument("--no-perception-model", action="store_true",
+                   help="the selector takes every detection as it comes (no merge, gate or hold)")
     s.set_defaults(func=_cmd_run)
 
     from .ros.node import PARAMETERS, add_arguments

@@ -17,8 +17,12 @@ also stores, per transition label, how perception looked in the demonstrations
 At run time `PerceptionFilter` (inside `PolicySelector`, on by default when the
 model has these statistics):
 
-- merges same-label pieces separated by less than half the learned gap into one
-  response (a merge only ever extends a response);
+- merges same-label pieces separated by less than half the learned gap, and never
+  by more than `max_dropout` (0.5 s by default: a detector's dropout of a few frames,
+  a recogniser's pause inside an utterance), into one response; a merge only ever
+  extends a response. The task bounds the merge (it must never join two distinct
+  responses), perception bounds it too: a wider merge would join a spurious
+  fragment that follows a real response and move the real response's end;
 - counts a detection as a response only once it has lasted the *gate*, the
   learned minimum less the margin (a confidence c, where perception gives one,
   moves the gate: minimum - 2·c·margin, so c = 0.5 is the plain gate); a finished
@@ -38,6 +42,7 @@ from typing import Any, Callable, Iterable
 
 QUANTILES = (0.0, 0.1, 0.25, 0.5, 0.75, 0.9, 1.0)
 MERGE_FRACTION = 0.5   # pieces closer than this fraction of the learned gap are one response
+MAX_DROPOUT = 0.5      # ... and never further apart than this (s)
 
 
 @dataclass(frozen=True)
@@ -65,42 +70,54 @@ class LabelPerception:
         c = min(1.0, max(0.0, confidence))
         return max(0.0, self.minimum - 2.0 * c * self.margin)
 
-    @property
-    def merge(self) -> float:
+    def merge_below(self, max_dropout: float = MAX_DROPOUT) -> float:
         """Same-label pieces closer than this are pieces of one response."""
-        return 0.0 if self.gap is None else MERGE_FRACTION * self.gap
+        return min(max_dropout, 0.0 if self.gap is None else MERGE_FRACTION * self.gap)
 
 
 @dataclass(frozen=True)
 class PerceptionModel:
     labels: dict[str, LabelPerception] = field(default_factory=dict)
+    max_dropout: float = MAX_DROPOUT    # longest dropout inside one response (s)
 
     def get(self, label: str) -> LabelPerception | None:
         return self.labels.get(label)
 
+    def merge(self, label: str) -> float:
+        stats = self.labels.get(label)
+        return 0.0 if stats is None else stats.merge_below(self.max_dropout)
+
     def describe(self) -> str:
-        lines = ["perception (per transition label, from training):"]
+        lines = [f"perception (per transition label, from training; dropouts up to "
+                 f"{self.max_dropout:.2f} s):"]
         for label, p in sorted(self.labels.items()):
             q = p.durations
             gap = "-" if p.gap is None else f"{p.gap:.2f} s"
             lines.append(f"  {label:<10} seen {p.count:>5}  duration min {q[0]:.2f} / median "
                          f"{q[3]:.2f} / max {q[-1]:.2f} s  margin {p.margin:.2f} s  gate "
-                         f"{p.gate:.2f} s  shortest gap {gap}  merge below {p.merge:.2f} s")
+                         f"{p.gate:.2f} s  shortest gap {gap}  merge below "
+                         f"{p.merge_below(self.max_dropout):.2f} s")
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
-        return {label: {"count": p.count, "durations": [round(x, 6) for x in p.durations],
-                        "margin": round(p.margin, 6),
-                        "gap": None if p.gap is None else round(p.gap, 6)}
-                for label, p in sorted(self.labels.items())}
+        return {"max_dropout": self.max_dropout, "labels": {
+            label: {"count": p.count, "durations": [round(x, 6) for x in p.durations],
+                    "margin": round(p.margin, 6), "gap": None if p.gap is None else round(p.gap, 6)}
+            for label, p in sorted(self.labels.items())}}
 
     @classmethod
     def from_dict(cls, d: Any, where: str = "perception") -> "PerceptionModel":
         """Raises ValueError(field, reason) on anything malformed (model.py names the file)."""
         if not isinstance(d, dict):
             raise ValueError(where, "expected a mapping")
+        dropout = d.get("max_dropout", MAX_DROPOUT)
+        if not _number(dropout) or dropout < 0:
+            raise ValueError(f"{where}.max_dropout", "expected a number >= 0")
+        raw = d.get("labels")
+        if not isinstance(raw, dict):
+            raise ValueError(f"{where}.labels", "expected a mapping")
         labels = {}
-        for label, p in d.items():
+        for label, p in raw.items():
             w = f"{where}.{label}"
             if not isinstance(p, dict):
                 raise ValueError(w, "expected a mapping")
@@ -121,7 +138,7 @@ class PerceptionModel:
                 raise ValueError(f"{w}.gap", "expected a number >= 0 or null")
             labels[str(label)] = LabelPerception(count, tuple(float(x) for x in durs),
                                                  float(margin), None if gap is None else float(gap))
-        return cls(labels)
+        return cls(labels, float(dropout))
 
 
 def _number(x: Any) -> bool:
@@ -133,8 +150,8 @@ def _quantile(xs: list[float], q: float) -> float:
     return xs[min(len(xs) - 1, max(0, math.ceil(q * len(xs)) - 1))] if q > 0 else xs[0]
 
 
-def learn_perception(demos: Iterable[Any], transitions: Iterable[str], tolerance: float = 0.05
-                     ) -> PerceptionModel:
+def learn_perception(demos: Iterable[Any], transitions: Iterable[str], tolerance: float = 0.05,
+                     max_dropout: float = MAX_DROPOUT) -> PerceptionModel:
     """Per transition label: durations, margin and shortest gap (see the module docstring).
 
     Every statistic is computed from sorted values, so the result does not depend
@@ -165,7 +182,7 @@ def learn_perception(demos: Iterable[Any], transitions: Iterable[str], tolerance
         gap = same_gap.get(label, any_gap)
         out[label] = LabelPerception(n, q, round(margin, 6),
                                      None if not math.isfinite(gap) else round(gap, 6))
-    return PerceptionModel(out)
+    return PerceptionModel(out, max_dropout)
 
 
 # --- run time ------------------------------------------------------------------------------
@@ -211,8 +228,7 @@ class PerceptionFilter:
                ident: Any, valid: bool) -> tuple[str, Response | None]:
         """One detection report. Returns (what happened, the response it belongs to):
         ``new``, ``updated``, ``merged`` or ``duplicate``."""
-        stats = self.model.get(label)
-        merge = stats.merge if stats else 0.0
+        merge = self.model.merge(label)
         if ident is not None:
             for r in reversed(self.responses):
                 piece = r.pieces.get(ident)
@@ -279,8 +295,7 @@ class PerceptionFilter:
                     r.state = "accepted"
                     accepted.append(r)
             else:
-                stats = self.model.get(r.label)
-                if t >= r.end + (stats.merge if stats else 0.0):
+                if t >= r.end + self.model.merge(r.label):
                     r.state = "dropped"
                     self.spurious += 1
                     self.notes.append(f"dropped {r.label} {r.start:.2f}-{r.end:.2f} "

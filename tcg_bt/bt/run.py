@@ -276,6 +276,8 @@ def run_command(args) -> int:
         raise InputError(str(exc), field="--human") from None
     clock = SimClock(0.0)
     tree = load_tree(args.tree, model, clock, human=human, seed=args.seed)
+    if getattr(args, "no_perception_model", False):
+        find_selector(tree).configure(perception=False)
     show = None
     if not args.json and not args.quiet:
         draw = py_trees.display.ascii_tree if args.ascii else py_trees.display.unicode_tree

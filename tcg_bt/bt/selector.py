@@ -92,7 +92,7 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
                  actions: dict | None = None, clock: Any = None, fallback: str | None = "auto",
                  max_wait: float | None = None, min_confidence: float = 0.0,
                  on_failure: str = "fail", tolerance: float | None = None,
-                 observations_key: str = OBSERVATIONS,
+                 perception: bool = True, observations_key: str = OBSERVATIONS,
                  action_key: str = ACTION, children: list | None = None,
                  behaviour_class_name: str | None = None):
         if model is None or clock is None:
@@ -116,7 +116,8 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
         self.actions = None if actions is None else dict(actions)
         # not `self.policy`: py_trees' display reads a composite's .policy as a Parallel's
         self.policy_selector = PolicySelector(model, fallback=fallback, max_wait=max_wait,
-                                              min_confidence=min_confidence, tolerance=tolerance)
+                                              min_confidence=min_confidence, tolerance=tolerance,
+                                              perception=perception)
         self.observations_key, self.action_key = observations_key, action_key
         self.bb = self.attach_blackboard_client(name=f"{name}/tcg")
         self.bb.register_key(observations_key, access=Access.WRITE)
@@ -129,11 +130,13 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
         self._reset()
 
     def configure(self, **policy_options: Any) -> None:
-        """Change the policy's options (fallback, max_wait, min_confidence, tolerance) between
-        sessions, e.g. from ROS parameters; the tree is built first, then configured."""
+        """Change the policy's options (fallback, max_wait, min_confidence, tolerance,
+        perception) between sessions, e.g. from ROS parameters; the tree is built first, then
+        configured."""
         old = self.policy_selector
         options = {"fallback": old.fallback, "max_wait": old.max_wait,
-                   "min_confidence": old.min_confidence, "tolerance": old.tol, **policy_options}
+                   "min_confidence": old.min_confidence, "tolerance": old.tol,
+                   "perception": old.use_perception, **policy_options}
         self.policy_selector = PolicySelector(self.model, **options)
 
     def _reset(self) -> None:
@@ -292,7 +295,7 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
         try:
             if isinstance(obs, dict):
                 obs = Observation(obs.get("label"), obs.get("start"), obs.get("end"),
-                                  obs.get("confidence"))
+                                  obs.get("confidence"), obs.get("id"))
             elif isinstance(obs, (tuple, list)) and 2 <= len(obs) <= 3:
                 obs = Observation(*obs)
             self.policy_selector.observe(obs)
