@@ -76,3 +76,16 @@ summary:
   demonstrations: 123
   longest: 6
   sources: [tcg_bt/data/object_naming/train]
+perception:
+  max_dropout: 0.5
+  labels:
+    CORRECT:
+      count: 90
+      durations: [0.502, 0.572, 0.714, 0.881, 1.041, 1.134, 1.193]
+      margin: 0.1
+      gap: 0.997
+    INCORRECT:
+      count: 158
+      durations: [0.502, 0.583, 0.703, 0.868, 1.057, 1.146, 1.197]
+      margin: 0.1
+      gap: 0.997

@@ -61,3 +61,11 @@ summary:
   demonstrations: 30
   longest: 12
   sources: [tcg_bt/data/packaging/train]
+perception:
+  max_dropout: 0.5
+  labels:
+    INS:
+      count: 84
+      durations: [1.525, 3.057, 4.04, 5.499, 8.986, 11.563, 13.917]
+      margin: 0.756
+      gap: 3.342

@@ -470,8 +470,9 @@ def plot(rows: Sequence[Row], path) -> None:
     import matplotlib.pyplot as plt
     curves: dict[str, dict[str, list[tuple[float, float]]]] = {}
     for r in rows:
-        if r.set == "validation":
+        if r.set == "validation" and not r.kind:
             curves.setdefault(r.task, {}).setdefault(r.model, []).append((r.noise, r.rate))
+    ceilings = ceiling_curves(rows)
     tasks = [t for t, by_model in curves.items() if any(len(v) > 1 for v in by_model.values())]
     tasks = tasks or list(curves)
     fig, axes = plt.subplots(1, max(len(tasks), 1), figsize=(5 * max(len(tasks), 1), 3.8),
@@ -485,15 +486,39 @@ def plot(rows: Sequence[Row], path) -> None:
             if pts:
                 ax.plot([100 * x for x, _ in pts], [100 * y for _, y in pts], label=model,
                         **style[model])
+        plot_ceiling(ax, ceilings.get(task, []))
         ax.set_title(f"{task} (validation)")
         ax.set_xlabel("perception noise (%)")
         ax.set_ylabel("sessions reproduced (%)")
         ax.set_ylim(-5, 105)
         ax.grid(alpha=0.3)
-        ax.legend()
+        ax.legend(fontsize="small", loc="lower left")
     fig.tight_layout()
     fig.savefig(path, format="png", dpi=100)
     plt.close(fig)
+
+
+def ceiling_curves(rows: Sequence[Row]) -> dict[str, list[tuple[float, float, float]]]:
+    """Per task: (noise, recoverable share, tcg share of the recoverable) of the tcg rows."""
+    out: dict[str, list[tuple[float, float, float]]] = {}
+    for r in rows:
+        if r.set == "validation" and r.model == "tcg" and not r.kind and r.sessions:
+            out.setdefault(r.task, []).append((r.noise, r.recoverable / r.sessions, r.of_recoverable))
+    return {t: sorted(v) for t, v in out.items()}
+
+
+def plot_ceiling(ax, points: Sequence[tuple[float, float, float]]) -> None:
+    """The ceiling beside the curves: the share of sessions in which no real response was
+    missed or relabelled (a policy acting on perception can still act as the teacher did;
+    some of the others still come out right by luck, a missed INCORRECT reads as silence),
+    and the share of those the TCG reproduced."""
+    if len(points) < 2:
+        return
+    xs = [100 * x for x, _, _ in points]
+    ax.plot(xs, [100 * c for _, c, _ in points], color="grey", linestyle="-.", linewidth=1.5,
+            label="recoverable sessions")
+    ax.plot(xs, [100 * f for _, _, f in points], color="tab:green", marker="d", linestyle="-",
+            linewidth=1.2, markersize=5, label="tcg, % of recoverable")
 
 
 def terminal_progress(stream=None) -> Callable[[int, int, str], None]:

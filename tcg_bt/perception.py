@@ -10,8 +10,10 @@ also stores, per transition label, how perception looked in the demonstrations
 
 - the distribution of response durations (quantiles) and a *margin*: how far
   below the shortest training duration a real response may still fall (the
-  larger of twice the tolerance, the spread of the lowest decile, and the
-  expected distance from the sample minimum to the true lower bound, range/(n+1));
+  largest of twice the tolerance, three times the mean spacing of the five
+  shortest durations, and range/(n+1), the expected distance from the sample
+  minimum to the true lower bound of a uniform spread; half the shortest duration
+  when there are fewer than five);
 - the shortest gap between two distinct responses (same label, else any label).
 
 At run time `PerceptionFilter` (inside `PolicySelector`, on by default when the
@@ -43,6 +45,7 @@ from typing import Any, Callable, Iterable
 QUANTILES = (0.0, 0.1, 0.25, 0.5, 0.75, 0.9, 1.0)
 MERGE_FRACTION = 0.5   # pieces closer than this fraction of the learned gap are one response
 MAX_DROPOUT = 0.5      # ... and never further apart than this (s)
+LOW = 5                # the lowest durations whose spacing sets the margin
 
 
 @dataclass(frozen=True)
@@ -118,7 +121,7 @@ class PerceptionModel:
             raise ValueError(f"{where}.labels", "expected a mapping")
         labels = {}
         for label, p in raw.items():
-            w = f"{where}.{label}"
+            w = f"{where}.labels.{label}"
             if not isinstance(p, dict):
                 raise ValueError(w, "expected a mapping")
             count = p.get("count")
@@ -162,7 +165,8 @@ def learn_perception(demos: Iterable[Any], transitions: Iterable[str], tolerance
     same_gap: dict[str, float] = {}
     any_gap = math.inf
     for d in demos:
-        obs = sorted(((a.start, a.end, a.label) for a in d.actions if a.label in labels))
+        obs = _merged(sorted((a.start, a.end, a.label) for a in d.actions if a.label in labels),
+                      max_dropout)
         last_end: dict[str, float] = {}
         prev_end = -math.inf
         for s, e, label in obs:
@@ -177,12 +181,32 @@ def learn_perception(demos: Iterable[Any], transitions: Iterable[str], tolerance
     for label, ds in durations.items():
         ds.sort()
         n = len(ds)
-        q = tuple(_quantile(ds, x) for x in QUANTILES)
-        margin = max(2.0 * tolerance, q[1] - q[0], (q[-1] - q[0]) / (n + 1))
+        q = tuple(round(_quantile(ds, x), 6) for x in QUANTILES)   # as stored in the file
+        if n >= LOW:    # three spacings of the lowest values, or the range over n + 1
+            spacing = (ds[LOW - 1] - ds[0]) / (LOW - 1)
+            margin = max(2.0 * tolerance, 3.0 * spacing, (ds[-1] - ds[0]) / (n + 1))
+        else:           # too few to tell: half the shortest
+            margin = max(2.0 * tolerance, 0.5 * ds[0])
         gap = same_gap.get(label, any_gap)
         out[label] = LabelPerception(n, q, round(margin, 6),
                                      None if not math.isfinite(gap) else round(gap, 6))
     return PerceptionModel(out, max_dropout)
+
+
+def _merged(obs: list[tuple[float, float, str]], dropout: float) -> list[tuple[float, float, str]]:
+    """Same-label detections closer than `dropout` as one (what the run-time filter merges
+    at most), so that the durations learned are those the gate will be compared with."""
+    out: list[list] = []
+    last: dict[str, list] = {}
+    for s, e, label in obs:
+        prev = last.get(label)
+        if prev is not None and s - prev[1] < dropout:
+            prev[1] = max(prev[1], e)
+            continue
+        item = [s, e, label]
+        out.append(item)
+        last[label] = item
+    return sorted((s, e, label) for s, e, label in out)
 
 
 # --- run time ------------------------------------------------------------------------------

@@ -254,6 +254,7 @@ class PolicySelector:
         if self.perception is not None:
             self.perception.reset()
         self._held: tuple[float, float] | None = None   # (deadline, held until) of a hold
+        self._hold_base: float | None = None            # the deadline a hold began from
         self._deadline_cache: float | None = None
         self._dirty = True
         self.started = False
@@ -438,6 +439,8 @@ class PolicySelector:
             hold = self.perception.hold_until(deadline, self._matters)
             if hold is not None and hold > deadline:
                 self._held, deadline = (deadline, hold), hold
+                if self._hold_base is None:
+                    self._hold_base = self._held[0]
         self._deadline_cache = deadline
         self._dirty = False
         return deadline
@@ -450,21 +453,21 @@ class PolicySelector:
         deadline = self.deadline
         if deadline is None or t < deadline or not _finite(t):
             return None
-        held = self._held
+        held, self._hold_base = self._hold_base, None
         d = self._decide(t)
         if self.perception is not None:
             self._explain_perception(d, held)
         return d
 
-    def _explain_perception(self, d: Decision, held: tuple[float, float] | None) -> None:
+    def _explain_perception(self, d: Decision, held: float | None) -> None:
         """Add what the perception filter did before this decision to its reason."""
         if self.ended:
             self.perception.finish()
             self._sync_perception()
         notes = self.perception.take_notes()
-        if held is not None:
+        if held is not None and d.time > held:
             self.counts["held"] = self.counts.get("held", 0) + 1
-            notes.append(f"held {held[1] - held[0]:.2f} s for a detection too young to judge")
+            notes.append(f"held {d.time - held:.2f} s for a detection too young to judge")
         young = [r for r in self.perception.pending() if r.end is None and r.start <= d.time]
         if young:
             notes.append("ignored " + ", ".join(f"{r.label} from {r.start:.2f} (too young)"
