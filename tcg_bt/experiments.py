@@ -369,8 +369,10 @@ def noise_kinds(config: Config) -> tuple[str, ...]:
 def perception_rows(config: Config, tasks: Sequence[TaskData], models: dict,
                     progress: Callable | None = None) -> list[Row]:
     """With `config.kinds`: one tcg row per noise kind alone and noise level; with
-    `config.profiles`: per profile, the TCG and baselines learned from training sets
-    recorded through that perception and replayed through it (`kind` names the profile)."""
+    `config.profiles`: per profile, the TCG learned from clean recordings and validated
+    through the profile (`kind` PROFILE/validation), then the TCG and baselines learned
+    from training sets recorded through that perception and validated through it
+    (`kind` PROFILE)."""
     from sim_humans import TRANSITIONS
     rows = []
     for data in tasks:
@@ -394,6 +396,15 @@ def perception_rows(config: Config, tasks: Sequence[TaskData], models: dict,
         for name in config.profiles:
             from sim_humans import PerceptionNoise, corrupt_demonstration, profile
             prof = profile(name)
+
+            def make(_level, key, labels, prof=prof):
+                return ProfileNoise(prof, key, labels)
+            # the TCG learned from clean recordings, validated through the profile
+            model = models.get((data.name, "tcg")) or learn_model(data, "tcg")
+            counts, results = evaluate(model, data.sets["validation"], 1.0, config.noise_repeats,
+                                       make_noise=make, **common)
+            rows.append(_row(data, "validation", "tcg", 1.0, config.noise_repeats, counts,
+                             results, f"{name}/validation"))
             rng = random.Random(f"{config.seed}:{data.name}:{name}:train")
             noise = PerceptionNoise(prof, rng, TRANSITIONS[data.task])
             train = [corrupt_demonstration(d, noise)[0] for d in data.train]
@@ -403,9 +414,6 @@ def perception_rows(config: Config, tasks: Sequence[TaskData], models: dict,
                 if progress:
                     progress(0, 1, f"{data.name} {model_name} profile {name}")
                 model = learn_model(noisy_data, model_name)
-
-                def make(_level, key, labels, prof=prof):
-                    return ProfileNoise(prof, key, labels)
                 counts, results = evaluate(model, data.sets["validation"], 1.0, config.noise_repeats,
                                            make_noise=make, **common)
                 rows.append(_row(data, "validation", model_name, 1.0, config.noise_repeats,
@@ -427,7 +435,7 @@ def _cell(row: Row, col: str) -> str:
     if col == "rate":
         return f"{100 * row.rate:.1f}%"
     if col == "noise":
-        return f"{row.noise:.2f}" if row.kind not in _profile_names() else "-"
+        return f"{row.noise:.2f}" if row.kind.split("/")[0] not in _profile_names() else "-"
     if col == "of_recoverable":
         return f"{100 * row.of_recoverable:.1f}%" if row.recoverable else "-"
     if col == "kind":
@@ -443,13 +451,14 @@ def _profile_names() -> tuple[str, ...]:
 
 
 def format_table(rows: Sequence[Row]) -> str:
-    cells = [list(COLUMNS)] + [[_cell(r, c) for c in COLUMNS] for r in rows]
-    widths = [max(len(line[i]) for line in cells) for i in range(len(COLUMNS))]
+    columns = COLUMNS if any(r.kind for r in rows) else COLUMNS[:-1]   # `kind` when there are some
+    cells = [list(columns)] + [[_cell(r, c) for c in columns] for r in rows]
+    widths = [max(len(line[i]) for line in cells) for i in range(len(columns))]
     left = {"task", "set", "model"}
 
     def fmt(line):
         return "  ".join(v.ljust(w) if c in left else v.rjust(w)
-                         for v, w, c in zip(line, widths, COLUMNS)).rstrip()
+                         for v, w, c in zip(line, widths, columns)).rstrip()
     out = [fmt(cells[0]), fmt(["-" * w for w in widths])]
     out += [fmt(line) for line in cells[1:]]
     return "\n".join(out)

@@ -206,9 +206,9 @@ def test_same_rows_in_another_process():
     assert json.loads(out) == json.loads(json.dumps(to_json(run(Config.quick()))))
 
 
-def test_quick_is_smaller():
+def test_quick_is_smaller(rows):
     quick = {(r.task, r.set, r.model, r.noise): r.sessions for r in run(Config.quick())}
-    full = {(r.task, r.set, r.model, r.noise): r.sessions for r in run(Config())}
+    full = {(r.task, r.set, r.model, r.noise): r.sessions for r in rows}   # run(Config())
     assert quick.keys() == full.keys()
     assert sum(quick.values()) < sum(full.values())
 

@@ -272,6 +272,9 @@ def object_naming_model(folder: Path) -> tuple[Path, Any]:
     from ..model import save
     train = Path(__file__).resolve().parents[1] / "data" / "object_naming" / "train"
     model = learn(*read_demonstrations([train], ("CORRECT", "INCORRECT")))
+    # these benches send 15-40 ms pulses to time the plumbing, not what a recogniser reports:
+    # without the perception model (tcg_bt.perception) each pulse counts as it comes
+    model.perception = None
     path = folder / "object_naming.yaml"
     save(model, path)
     return path, model
