@@ -87,3 +87,16 @@ summary:
   demonstrations: 30
   longest: 7
   sources: [tcg_bt/data/handover/train]
+perception:
+  max_dropout: 0.5
+  labels:
+    Reach_Out:
+      count: 35
+      durations: [0.316, 0.46755, 0.622309, 1.002235, 1.333975, 1.467373, 1.625]
+      margin: 0.132
+      gap: 4.189
+    wave_Off:
+      count: 3
+      durations: [0.971, 1.002235, 1.002235, 1.333975, 1.435, 1.435, 1.435]
+      margin: 0.4855
+      gap: 4.189

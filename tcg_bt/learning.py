@@ -26,7 +26,6 @@ from .errors import InputError
 from .intervals import COMPARISONS, signs
 from .model import Edge, Group, Node, Table, TCGModel, allowed_destinations
 from .statistics import Statistics, count
-from .perception import learn_perception
 
 MAX_CONTEXT = 4
 # Between contexts that predict the training set equally well, of one size: the one whose
@@ -75,9 +74,7 @@ def learn(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance:
         if check:
             warn(findings(demos, transitions, tolerance))
         stats = count(demos, transitions, tolerance, relations, sources)
-        model = fit(stats, features, fallback, keep_statistics)
-        model.perception = learn_perception(demos, transitions, tolerance)   # tcg_bt.perception
-        return model
+        return fit(stats, features, fallback, keep_statistics)
     finally:
         if enabled:
             gc.enable()
@@ -197,10 +194,12 @@ def fit(stats: Statistics, features: Sequence[str] = FEATURES, fallback: str | N
     kept = None
     if keep_statistics:
         kept = {**stats.to_dict(), "options": {"features": list(features), "fallback": option}}
-    return TCGModel(nodes=nodes, edges=edges, groups=groups, transitions=transitions,
-                    tolerance=tol, relations=relations, fallback=fallback,
-                    max_wait=round(max(2.0 * stats.longest_response, 5.0), 3), summary=summary,
-                    statistics=kept)
+    model = TCGModel(nodes=nodes, edges=edges, groups=groups, transitions=transitions,
+                     tolerance=tol, relations=relations, fallback=fallback,
+                     max_wait=round(max(2.0 * stats.longest_response, 5.0), 3), summary=summary,
+                     statistics=kept)
+    model.perception = stats.perception.model(tol)   # tcg_bt.perception
+    return model
 
 
 def _project(examples: Counter, idx: Sequence[int], maps: Sequence[dict | None] = ()) -> dict:

@@ -153,44 +153,153 @@ def _quantile(xs: list[float], q: float) -> float:
     return xs[min(len(xs) - 1, max(0, math.ceil(q * len(xs)) - 1))] if q > 0 else xs[0]
 
 
-def learn_perception(demos: Iterable[Any], transitions: Iterable[str], tolerance: float = 0.05,
-                     max_dropout: float = MAX_DROPOUT) -> PerceptionModel:
-    """Per transition label: durations, margin and shortest gap (see the module docstring).
-
-    Every statistic is computed from sorted values, so the result does not depend
-    on the order of the files (nor of the actions within them).
-    """
+def learn_perception(demos: Iterable[Any], transitions: Iterable[str] = (), tolerance: float = 0.05,
+                     max_dropout: float = MAX_DROPOUT) -> "PerceptionModel | None":
+    """Per transition label: durations, margin and shortest gap (see the module docstring);
+    None when the demonstrations have no responses. Learning counts the same thing with the
+    rest of its statistics (`PerceptionCounts`, merged exactly by `tcg-bt learn --update`)."""
+    counts = PerceptionCounts(max_dropout)
     labels = set(transitions)
-    durations: dict[str, list[float]] = {}
-    same_gap: dict[str, float] = {}
-    any_gap = math.inf
     for d in demos:
-        obs = _merged(sorted((a.start, a.end, a.label) for a in d.actions if a.label in labels),
-                      max_dropout)
+        counts.add(d, labels)
+    return counts.model(tolerance)
+
+
+class PerceptionCounts:
+    """What the perception model is learned from, as counts that merge exactly in any order:
+    per label the number of responses, the five shortest durations, the longest, a
+    histogram of durations in 10 % wide bins (for the quantiles shown), the shortest gap
+    to the next response of the label; the shortest gap between any two responses.
+
+    `complete` is False for statistics kept before perception was counted: the model
+    learned from them has no perception model (better none than one from part of the data).
+    """
+
+    BASE, RATIO = 0.001, 1.1     # histogram bin k holds durations in BASE·RATIO^[k, k+1)
+
+    def __init__(self, max_dropout: float = MAX_DROPOUT, complete: bool = True):
+        self.max_dropout, self.complete = max_dropout, complete
+        self.n: dict[str, int] = {}
+        self.lowest: dict[str, list[float]] = {}
+        self.highest: dict[str, float] = {}
+        self.hist: dict[str, dict[int, int]] = {}
+        self.same_gap: dict[str, float] = {}
+        self.any_gap = math.inf
+
+    def _bin(self, d: float) -> int:
+        return -1 if d < self.BASE else int(math.floor(math.log(d / self.BASE) / math.log(self.RATIO)))
+
+    def _duration(self, label: str, d: float) -> None:
+        self.n[label] = self.n.get(label, 0) + 1
+        low = self.lowest.setdefault(label, [])
+        if len(low) < LOW or d < low[-1]:
+            low.append(d)
+            low.sort()
+            del low[LOW:]
+        self.highest[label] = max(d, self.highest.get(label, d))
+        h = self.hist.setdefault(label, {})
+        b = self._bin(d)
+        h[b] = h.get(b, 0) + 1
+
+    def add(self, demo: Any, labels: set[str] | None = None) -> None:
+        """Count one demonstration's responses (its transition actions)."""
+        obs = _merged(sorted((a.start, a.end, a.label) for a in demo.actions
+                             if a.transition and (not labels or a.label in labels)),
+                      self.max_dropout)
         last_end: dict[str, float] = {}
         prev_end = -math.inf
         for s, e, label in obs:
-            durations.setdefault(label, []).append(e - s)
+            self._duration(label, e - s)
             if label in last_end and s >= last_end[label]:
-                same_gap[label] = min(same_gap.get(label, math.inf), s - last_end[label])
+                self.same_gap[label] = min(self.same_gap.get(label, math.inf), s - last_end[label])
             if s >= prev_end:
-                any_gap = min(any_gap, s - prev_end)
+                self.any_gap = min(self.any_gap, s - prev_end)
             prev_end = max(prev_end, e)
             last_end[label] = max(e, last_end.get(label, -math.inf))
-    out = {}
-    for label, ds in durations.items():
-        ds.sort()
-        n = len(ds)
-        q = tuple(round(_quantile(ds, x), 6) for x in QUANTILES)   # as stored in the file
-        if n >= LOW:    # three spacings of the lowest values, or the range over n + 1
-            spacing = (ds[LOW - 1] - ds[0]) / (LOW - 1)
-            margin = max(2.0 * tolerance, 3.0 * spacing, (ds[-1] - ds[0]) / (n + 1))
-        else:           # too few to tell: half the shortest
-            margin = max(2.0 * tolerance, 0.5 * ds[0])
-        gap = same_gap.get(label, any_gap)
-        out[label] = LabelPerception(n, q, round(margin, 6),
-                                     None if not math.isfinite(gap) else round(gap, 6))
-    return PerceptionModel(out, max_dropout)
+
+    def merged(self, other: "PerceptionCounts") -> "PerceptionCounts":
+        out = PerceptionCounts(self.max_dropout, self.complete and other.complete
+                               and self.max_dropout == other.max_dropout)
+        for label in sorted(set(self.n) | set(other.n)):
+            out.n[label] = self.n.get(label, 0) + other.n.get(label, 0)
+            out.lowest[label] = sorted(self.lowest.get(label, []) + other.lowest.get(label, []))[:LOW]
+            out.highest[label] = max(x for x in (self.highest.get(label), other.highest.get(label))
+                                     if x is not None)
+            h = dict(self.hist.get(label, {}))
+            for b, c in other.hist.get(label, {}).items():
+                h[b] = h.get(b, 0) + c
+            out.hist[label] = h
+        for label in set(self.same_gap) | set(other.same_gap):
+            out.same_gap[label] = min(self.same_gap.get(label, math.inf),
+                                      other.same_gap.get(label, math.inf))
+        out.any_gap = min(self.any_gap, other.any_gap)
+        return out
+
+    def _quantile(self, label: str, q: float) -> float:
+        lo, hi = self.lowest[label][0], self.highest[label]
+        if q <= 0:
+            return lo
+        if q >= 1:
+            return hi
+        rank, seen = max(1, math.ceil(q * self.n[label])), 0
+        for b in sorted(self.hist[label]):
+            seen += self.hist[label][b]
+            if seen >= rank:
+                mid = 0.0 if b < 0 else self.BASE * self.RATIO ** (b + 0.5)
+                return min(hi, max(lo, mid))
+        return hi
+
+    def model(self, tolerance: float = 0.05) -> "PerceptionModel | None":
+        if not self.complete or not self.n:
+            return None
+        out = {}
+        for label in sorted(self.n):
+            n, low, hi = self.n[label], self.lowest[label], self.highest[label]
+            q = [round(self._quantile(label, x), 6) for x in QUANTILES]
+            for i in range(1, len(q)):           # monotone, whatever the bins' rounding
+                q[i] = max(q[i], q[i - 1])
+            if n >= LOW:    # three spacings of the lowest values, or the range over n + 1
+                margin = max(2.0 * tolerance, 3.0 * (low[LOW - 1] - low[0]) / (LOW - 1),
+                             (hi - low[0]) / (n + 1))
+            else:           # too few to tell: half the shortest
+                margin = max(2.0 * tolerance, 0.5 * low[0])
+            gap = self.same_gap.get(label, self.any_gap)
+            out[label] = LabelPerception(n, tuple(q), round(margin, 6),
+                                         None if not math.isfinite(gap) else round(gap, 6))
+        return PerceptionModel(out, self.max_dropout)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"max_dropout": self.max_dropout, "complete": self.complete,
+                "any_gap": None if not math.isfinite(self.any_gap) else self.any_gap,
+                "labels": {label: {"n": self.n[label], "lowest": list(self.lowest[label]),
+                                   "highest": self.highest[label],
+                                   "hist": [[b, c] for b, c in sorted(self.hist[label].items())],
+                                   "gap": self.same_gap.get(label)}
+                           for label in sorted(self.n)}}
+
+    @classmethod
+    def from_dict(cls, d: Any, where: str = "statistics.perception") -> "PerceptionCounts":
+        """Raises ValueError(field, reason); None (statistics kept before perception was
+        counted) gives counts that learn no perception model."""
+        if d is None:
+            return cls(complete=False)
+        try:
+            out = cls(float(d["max_dropout"]), bool(d["complete"]))
+            gap = d.get("any_gap")
+            out.any_gap = math.inf if gap is None else float(gap)
+            for label, ld in dict(d["labels"]).items():
+                label = str(label)
+                out.n[label] = int(ld["n"])
+                out.lowest[label] = sorted(float(x) for x in ld["lowest"])[:LOW]
+                out.highest[label] = float(ld["highest"])
+                out.hist[label] = {int(b): int(c) for b, c in ld["hist"]}
+                if ld.get("gap") is not None:
+                    out.same_gap[label] = float(ld["gap"])
+                if out.n[label] < 1 or not out.lowest[label]:
+                    raise ValueError
+        except (KeyError, TypeError, ValueError, AttributeError, OverflowError):
+            raise ValueError(where, "malformed perception statistics") from None
+        return out
 
 
 def _merged(obs: list[tuple[float, float, str]], dropout: float) -> list[tuple[float, float, str]]:

@@ -19,6 +19,7 @@ from typing import Any, Iterable
 from .context import TIMEOUT, recorded_steps
 from .demonstrations import Demonstration
 from .errors import ModelError
+from .perception import PerceptionCounts
 
 Step = tuple[str, str, str, str]      # (action, trigger T, relation R, next action or END)
 MAX_SOURCES = 20
@@ -107,6 +108,7 @@ class Statistics:
     nodes: dict[str, NodeStats] = field(default_factory=lambda: defaultdict(NodeStats))
     edges: dict[tuple[str, str, str], Total] = field(default_factory=lambda: defaultdict(Total))
     sequences: Counter = field(default_factory=Counter)   # tuple[Step, ...] -> demonstrations
+    perception: PerceptionCounts = field(default_factory=PerceptionCounts)   # tcg_bt.perception
 
     def add(self, demo: Demonstration) -> None:
         """Count one demonstration (linear in its length)."""
@@ -114,6 +116,7 @@ class Statistics:
         robot = [a for a in demo.actions if not a.transition]
         obs = [a for a in demo.actions if a.transition]
         nodes, edges = self.nodes, self.edges
+        self.perception.add(demo)
         self.demonstrations += 1
         nodes[robot[0].label].start += 1
         nodes[robot[-1].label].terminal += 1
@@ -166,6 +169,7 @@ class Statistics:
         for key in set(self.edges) | set(other.edges):
             out.edges[key] = self.edges.get(key, Total()).merged(other.edges.get(key, Total()))
         out.sequences = self.sequences + other.sequences
+        out.perception = self.perception.merged(other.perception)
         return out
 
     # --- plain data --------------------------------------------------------------------
@@ -183,6 +187,7 @@ class Statistics:
             "edges": [[o, d, t, *w.to_list()] for (o, d, t), w in sorted(self.edges.items())],
             "sequences": [[n, [list(step) for step in seq]]
                           for seq, n in sorted(self.sequences.items(), key=lambda x: (-x[1], x[0]))],
+            "perception": self.perception.to_dict(),
         }
 
     @classmethod
@@ -212,6 +217,10 @@ class Statistics:
                     raise ModelError("expected [count, [[action, trigger, relation, next], ...]]",
                                      field=f"{where}.sequences[{i}]")
                 s.sequences[steps] += int(n)
+            try:
+                s.perception = PerceptionCounts.from_dict(d.get("perception"))
+            except ValueError as exc:
+                raise ModelError(exc.args[1], field=exc.args[0]) from None
         except ModelError:
             raise
         except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as exc:
