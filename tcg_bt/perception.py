@@ -12,8 +12,9 @@ also stores, per transition label, how perception looked in the demonstrations
   below the shortest training duration a real response may still fall (the
   largest of twice the tolerance, three times the mean spacing of the five
   shortest durations, and range/(n+1), the expected distance from the sample
-  minimum to the true lower bound of a uniform spread; half the shortest duration
-  when there are fewer than five);
+  minimum to the true lower bound of a uniform spread); a label seen fewer than 20
+  times is not gated at all (a new response falls below the shortest of n with
+  probability 1/(n+1));
 - the shortest gap between two distinct responses (same label, else any label).
 
 At run time `PerceptionFilter` (inside `PolicySelector`, on by default when the
@@ -46,6 +47,8 @@ QUANTILES = (0.0, 0.1, 0.25, 0.5, 0.75, 0.9, 1.0)
 MERGE_FRACTION = 0.5   # pieces closer than this fraction of the learned gap are one response
 MAX_DROPOUT = 0.5      # ... and never further apart than this (s)
 LOW = 5                # the lowest durations whose spacing sets the margin
+MIN_GATED = 20         # fewer responses of a label than this: a new one falls below the shortest
+                       # with probability 1/(n + 1) or more, so the label is not gated
 
 
 @dataclass(frozen=True)
@@ -258,11 +261,11 @@ class PerceptionCounts:
             q = [round(self._quantile(label, x), 6) for x in QUANTILES]
             for i in range(1, len(q)):           # monotone, whatever the bins' rounding
                 q[i] = max(q[i], q[i - 1])
-            if n >= LOW:    # three spacings of the lowest values, or the range over n + 1
+            if n >= MIN_GATED:    # three spacings of the lowest values, or the range / (n + 1)
                 margin = max(2.0 * tolerance, 3.0 * (low[LOW - 1] - low[0]) / (LOW - 1),
                              (hi - low[0]) / (n + 1))
-            else:           # too few to tell: half the shortest
-                margin = max(2.0 * tolerance, 0.5 * low[0])
+            else:   # too few to tell how short a real one can be: no gate (merges still apply)
+                margin = low[0]
             gap = self.same_gap.get(label, self.any_gap)
             out[label] = LabelPerception(n, tuple(q), round(margin, 6),
                                          None if not math.isfinite(gap) else round(gap, 6))
