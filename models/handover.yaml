@@ -98,5 +98,5 @@ perception:
     wave_Off:
       count: 3
       durations: [0.971, 1.002235, 1.002235, 1.333975, 1.435, 1.435, 1.435]
-      margin: 0.4855
+      margin: 0.971
       gap: 4.189
