@@ -501,7 +501,7 @@ def plot(rows: Sequence[Row], path) -> None:
         ax.set_ylabel("sessions reproduced (%)")
         ax.set_ylim(-5, 105)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize="small", loc="lower left")
+        ax.legend(fontsize="small", loc="best")
     fig.tight_layout()
     fig.savefig(path, format="png", dpi=100)
     plt.close(fig)
@@ -526,7 +526,7 @@ def plot_ceiling(ax, points: Sequence[tuple[float, float, float]]) -> None:
     xs = [100 * x for x, _, _ in points]
     ax.plot(xs, [100 * c for _, c, _ in points], color="grey", linestyle="-.", linewidth=1.5,
             label="recoverable sessions")
-    ax.plot(xs, [100 * f for _, _, f in points], color="tab:green", marker="d", linestyle="-",
+    ax.plot(xs, [100 * f for _, _, f in points], color="tab:purple", marker="d", linestyle="-",
             linewidth=1.2, markersize=5, label="tcg, % of recoverable")
 
 
