@@ -16,6 +16,12 @@ Every set comes from `sim_humans` with fixed seeds, so a run is deterministic:
   the produced sequence is the recorded one (the protocol's answer to what the
   human really did) and the session ended by itself; sessions that did not end
   (cut at twice the recording's length, or stalled) are counted in ``not_ended``.
+  The noise stage records what it did: ``recoverable`` counts the sessions with no
+  real response missed or relabelled, ``reproduced_recoverable`` those reproduced;
+  `Config.kinds` adds one row per noise kind alone, `Config.noise` a `NoiseProfile`
+  instead of the one-rate stage, `Config.profiles` rows with a profile on training and
+  validation alike (`perception_rows`); the selector uses the model's perception
+  model unless `Config.perception` is False.
 
 Decisions are teacher-forced (each recorded decision taken with the recorded past,
 through the same perception as the closed-loop run); ``placements`` counts the
