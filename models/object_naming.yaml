@@ -76,3 +76,16 @@ summary:
   demonstrations: 123
   longest: 6
   sources: [tcg_bt/data/object_naming/train]
+perception:
+  max_dropout: 0.5
+  labels:
+    CORRECT:
+      count: 90
+      durations: [0.502, 0.565736, 0.68454, 0.911123, 1.002235, 1.102459, 1.193]
+      margin: 0.1
+      gap: 0.997
+    INCORRECT:
+      count: 158
+      durations: [0.502, 0.565736, 0.68454, 0.828294, 1.102459, 1.102459, 1.197]
+      margin: 0.1
+      gap: 0.997

@@ -61,3 +61,11 @@ summary:
   demonstrations: 30
   longest: 12
   sources: [tcg_bt/data/packaging/train]
+perception:
+  max_dropout: 0.5
+  labels:
+    INS:
+      count: 84
+      durations: [1.525, 3.145444, 4.186585, 5.572345, 8.974318, 11.944817, 13.917]
+      margin: 0.756
+      gap: 3.342

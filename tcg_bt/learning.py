@@ -202,10 +202,12 @@ def fit(stats: Statistics, features: Sequence[str] = FEATURES, fallback: str | N
     kept = None
     if keep_statistics:
         kept = {**stats.to_dict(), "options": {"features": list(features), "fallback": option}}
-    return TCGModel(nodes=nodes, edges=edges, groups=groups, transitions=transitions,
-                    tolerance=tol, relations=relations, fallback=fallback,
-                    max_wait=round(max(2.0 * stats.longest_response, 5.0), 3), summary=summary,
-                    statistics=kept)
+    model = TCGModel(nodes=nodes, edges=edges, groups=groups, transitions=transitions,
+                     tolerance=tol, relations=relations, fallback=fallback,
+                     max_wait=round(max(2.0 * stats.longest_response, 5.0), 3), summary=summary,
+                     statistics=kept)
+    model.perception = stats.perception.model(tol)   # tcg_bt.perception
+    return model
 
 
 def _project(examples: Counter, idx: Sequence[int], maps: Sequence[dict | None] = ()) -> dict:
