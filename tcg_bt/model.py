@@ -15,11 +15,12 @@ import yaml
 
 from .context import END, FEATURES
 from .intervals import COMPARISON_NAMES, COMPARISONS
-from .errors import ModelError
+from .errors import InputError, ModelError
+from .files import atomic_write, load_yaml, read_text, token
+from .schema import check_model
 
 FORMAT = "tcg-bt/1"
-# libyaml's C loader and dumper when present: same output, several times faster.
-_Loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+# libyaml's C dumper when present: same output, several times faster (loading: tcg_bt.files).
 _Dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 SEP = "|"
 
@@ -204,21 +205,22 @@ class TCGModel:
     def to_dot(self) -> str:
         """Graphviz DOT in the style of the paper's Fig. 4 and 5."""
         out = ["digraph TCG {", "  rankdir=LR;", '  node [shape=circle, fontname="Helvetica"];']
+        q = _dot_quote
         for n in sorted(self.nodes.values(), key=lambda n: n.label):
             shape = "doublecircle" if n.is_terminal else "circle"
-            out.append(f'  "{n.label}" [shape={shape}];')
+            out.append(f'  {q(n.label)} [shape={shape}];')
         starts = [n.label for n in self.nodes.values() if n.start]
         for s in sorted(starts):
-            out.append(f'  "__start_{s}" [shape=point]; "__start_{s}" -> "{s}";')
+            out.append(f'  {q("__start_" + s)} [shape=point]; {q("__start_" + s)} -> {q(s)};')
         aliased = self._aliased()
         for e in self.edges:
             label = "T/O" if e.trigger == "TIMEOUT" else e.trigger
             color = ', color=red, fontcolor=red' if (e.origin, e.trigger) in aliased else ""
-            out.append(f'  "{e.origin}" -> "{e.destination}" [label="{label}"{color}];')
+            out.append(f'  {q(e.origin)} -> {q(e.destination)} [label={q(label)}{color}];')
         notes = [f"after {', '.join(g.members)}: R decided by {', '.join(g.comparisons)}"
                  for g in self.groups if g.comparisons and "R" in g.features]
         if notes:
-            out.append('  labelloc=b; label="' + "\\n".join(notes).replace('"', "'") + '";')
+            out.append("  labelloc=b; label=" + q("\n".join(notes)) + ";")
         out.append("}")
         return "\n".join(out)
 
@@ -251,6 +253,13 @@ def allowed_destinations(label: str, trigger: str, members: tuple[str, ...], sha
             break
         out = union(labels, every)
     return out
+
+
+def _dot_quote(text: str) -> str:
+    """A DOT quoted string: labels are data, never DOT syntax (no injection of nodes or attributes)."""
+    escaped = text.replace("\\", "\\\\").replace('"', '\\"')
+    escaped = escaped.replace("\r", "\\r").replace("\n", "\\n")
+    return '"' + "".join(c if c >= " " else " " for c in escaped) + '"'
 
 
 def _key(k: tuple[str, ...]) -> str:
@@ -312,12 +321,9 @@ def _perception_from_dict(d: dict) -> Any:
 
 
 def save(model: TCGModel, path: str | Path) -> None:
-    """Write the model atomically (a half-written model file never exists)."""
-    path = Path(path)
-    text = dumps(model)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+    """Write the model atomically (`tcg_bt.files.atomic_write`): the path holds the old file or
+    the complete new one, whatever happens and however many writers; an OS error is an `InputError`."""
+    atomic_write(path, dumps(model), "model")
 
 
 def dumps(model: TCGModel) -> str:
@@ -351,7 +357,9 @@ def _from_dict(d: Any) -> TCGModel:
         raise ModelError("not a tcg-bt model (expected a mapping)")
     fmt = d.get("format")
     if fmt != FORMAT:
-        raise ModelError(f"unsupported model format {fmt!r}, expected {FORMAT!r}", field="format")
+        shown = token(fmt) if isinstance(fmt, str) else type(fmt).__name__
+        raise ModelError(f"unsupported model format {shown}, expected {FORMAT!r}", field="format")
+    check_model(d)
     nodes = {}
     raw_nodes = _need(d, "nodes", dict, "")
     if not raw_nodes:
@@ -455,24 +463,20 @@ def _statistics(d: Any) -> dict[str, Any] | None:
 
 
 def load(path: str | Path) -> TCGModel:
-    """Read a model file; a wrong version or a corrupt file gives a `ModelError` naming it."""
-    path = Path(path)
+    """Read a model file; a wrong version or a corrupt file gives a `ModelError` naming it.
+
+    Through `tcg_bt.files`: a regular UTF-8 file, YAML with limits (aliases, duplicate keys,
+    digits), then every field checked (`tcg_bt.schema`).
+    """
+    path = str(path)
     try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ModelError(f"cannot read model: {exc.strerror}", str(path)) from None
-    try:
-        data = yaml.load(text, Loader=_Loader)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        raise ModelError(f"corrupt model file: {getattr(exc, 'problem', exc)}", str(path),
-                         mark.line + 1 if mark else None) from None
-    return from_dict(data, str(path))
+        text = read_text(path, "model")
+    except ModelError:
+        raise
+    except InputError as exc:
+        raise ModelError(exc.reason, exc.path, exc.line, exc.field) from None
+    return from_dict(load_yaml(text, path, "corrupt model file", ModelError), path)
 
 
 def loads(text: str, source: str = "<string>") -> TCGModel:
-    try:
-        data = yaml.load(text, Loader=_Loader)
-    except yaml.YAMLError as exc:
-        raise ModelError(f"corrupt model: {exc}", source) from None
-    return from_dict(data, source)
+    return from_dict(load_yaml(text, source, "corrupt model", ModelError), source)

@@ -1,0 +1,358 @@
+"""One way in and one way out for every file tcg-bt reads or writes, with limits.
+
+Why a module of its own: models, demonstrations, trees and plots come from users,
+other programs and other machines, so every reader must refuse the same hostile
+inputs in the same way (an `InputError` naming the file, the line or field, and
+what is wrong; the command line turns it into exit status 2) and every writer
+must leave either the old file or the complete new one, never a torn one.
+
+Reading (`read_bytes`, `read_text`):
+- only regular files: a FIFO, a device or a socket is refused before it is
+  opened for reading (opening a FIFO would block for ever);
+- at most `MAX_FILE_BYTES`;
+- UTF-8 text, else an error giving the byte offset and the line, never the bytes.
+
+YAML (`load_yaml`, `compose_yaml`): libyaml's C parser when present (fast on
+big files; it also caps nesting at 1,000 levels), the safe constructor (no
+Python objects), at most `MAX_ALIASES` alias references and no recursive
+alias (a 3 KB "billion laughs" file is refused at once), no duplicate keys,
+integers of at most `MAX_INT_DIGITS` digits.
+
+Numbers (`number`, `integer`): finite, within bounds, not a bool.
+
+Writing (`atomic_write`): a unique temporary file in the target folder,
+fsync of the file and of the folder, then rename. The target must be a regular
+file or absent (a symlink, a folder or a device is refused), its mode is kept,
+any OS error (missing or read-only folder, disk full) is an `InputError` and
+leaves no temporary file behind. Several writers at once: the last complete
+one wins, readers see the old file or a new complete one.
+"""
+from __future__ import annotations
+
+import errno
+import math
+import os
+import stat
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .errors import InputError
+
+MAX_FILE_BYTES = 512 * 2**20        # 512 MiB: far above any model, demonstration set or tree
+MAX_ALIASES = 64                     # YAML alias references per document (tcg-bt writes none)
+MAX_INT_DIGITS = 15                  # integers below 10**15, exact as floats too
+MAX_SECONDS = 1e12                   # |time| of a demonstration (about 31,700 years)
+MAX_TOKEN = 40                       # characters of an offending token quoted in a message
+
+_Base = getattr(yaml, "CSafeLoader", None) or yaml.SafeLoader
+_MERGE = "tag:yaml.org,2002:merge"
+_INT = "tag:yaml.org,2002:int"
+
+
+def token(value: Any) -> str:
+    """`repr` of an offending token, cut to `MAX_TOKEN` characters: messages quote the
+    token that is wrong, never whole lines of someone else's file."""
+    text = value if isinstance(value, str) else str(value)
+    if len(text) > MAX_TOKEN:
+        return repr(text[:MAX_TOKEN]) + f"... ({len(text)} characters)"
+    return repr(text)
+
+
+# --- reading -----------------------------------------------------------------------------------
+def _kind(mode: int) -> str:
+    if stat.S_ISDIR(mode):
+        return "a folder"
+    if stat.S_ISFIFO(mode):
+        return "a FIFO"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
+def check_regular(path: str | os.PathLike, what: str = "file") -> os.stat_result:
+    """stat `path` (following symlinks); an `InputError` unless it is a readable regular file."""
+    p = os.fspath(path)
+    try:
+        st = os.stat(p)
+    except OSError as exc:
+        raise InputError(f"cannot read {what}: {exc.strerror or exc}", p) from None
+    if not stat.S_ISREG(st.st_mode):
+        raise InputError(f"cannot read {what}: {_kind(st.st_mode)}, expected a regular file", p)
+    if st.st_size > MAX_FILE_BYTES:
+        raise InputError(f"{what} is too large ({st.st_size} bytes, at most {MAX_FILE_BYTES})", p)
+    return st
+
+
+def read_bytes(path: str | os.PathLike, what: str = "file") -> bytes:
+    """The bytes of a regular file of at most `MAX_FILE_BYTES`."""
+    p = os.fspath(path)
+    check_regular(p, what)
+    try:
+        # O_NONBLOCK: should the path have become a FIFO since the stat, open does not hang.
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+    except OSError as exc:
+        raise InputError(f"cannot read {what}: {exc.strerror or exc}", p) from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise InputError(f"cannot read {what}: {_kind(st.st_mode)}, expected a regular file", p)
+        chunks, size = [], 0
+        while True:
+            chunk = os.read(fd, 1 << 20)
+            if not chunk:
+                break
+            size += len(chunk)
+            if size > MAX_FILE_BYTES:
+                raise InputError(f"{what} is too large (more than {MAX_FILE_BYTES} bytes)", p)
+            chunks.append(chunk)
+        return b"".join(chunks)
+    except OSError as exc:
+        raise InputError(f"cannot read {what}: {exc.strerror or exc}", p) from None
+    finally:
+        os.close(fd)
+
+
+def decode(data: bytes, path: str | None) -> str:
+    """UTF-8 text (a leading byte-order mark is dropped); else an error with offset and line."""
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise InputError(f"not UTF-8 text: byte 0x{data[exc.start]:02x} at offset {exc.start}",
+                         path, line) from None
+    return text[1:] if text.startswith("\ufeff") else text
+
+
+def read_text(path: str | os.PathLike, what: str = "file") -> str:
+    """A regular UTF-8 text file, checked as `read_bytes` and `decode` say."""
+    return decode(read_bytes(path, what), os.fspath(path))
+
+
+# --- numbers -----------------------------------------------------------------------------------
+def number(value: Any, fld: str, lo: float = -MAX_SECONDS, hi: float = MAX_SECONDS,
+           path: str | None = None, line: int | None = None, error=InputError) -> float:
+    """A finite float in [lo, hi] (ints are accepted, bools are not)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise error(f"expected float, got {type(value).__name__}", path, line, fld)
+    try:
+        v = float(value)
+    except OverflowError:
+        raise error(f"number out of range [{lo:g}, {hi:g}]", path, line, fld) from None
+    if not math.isfinite(v):
+        raise error(f"must be finite, got {v}", path, line, fld)
+    if v < lo:
+        raise error(f"must be at least {lo:g}, got {v!r}", path, line, fld)
+    if v > hi:
+        raise error(f"must be at most {hi:g}, got {v!r}", path, line, fld)
+    return v
+
+
+def integer(value: Any, fld: str, lo: int = 0, hi: int = 10**MAX_INT_DIGITS - 1,
+            path: str | None = None, line: int | None = None, error=InputError) -> int:
+    """An int (not a bool) in [lo, hi]."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise error(f"expected int, got {type(value).__name__}", path, line, fld)
+    if not lo <= value <= hi:
+        shown = value if abs(value) < 10**MAX_INT_DIGITS else f"an integer of more than {MAX_INT_DIGITS} digits"
+        raise error(f"must be at least {lo}, got {shown}" if value < lo else
+                    f"must be at most {hi}, got {shown}", path, line, fld)
+    return value
+
+
+# --- YAML --------------------------------------------------------------------------------------
+class YAMLLimitError(yaml.YAMLError):
+    """A YAML document beyond a limit (aliases, duplicate keys, digits)."""
+
+    def __init__(self, problem: str, mark=None):
+        super().__init__(problem)
+        self.problem = problem
+        self.problem_mark = mark
+
+
+class _Loader(_Base):
+    """The safe loader with duplicate keys refused and integers limited in digits."""
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            seen: dict[Any, Any] = {}
+            for key_node, _ in node.value:
+                if key_node.tag == _MERGE:
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    first = seen.setdefault(key, key_node)
+                except TypeError:
+                    raise YAMLLimitError("a mapping key must be a scalar", key_node.start_mark) from None
+                if first is not key_node:
+                    raise YAMLLimitError(f"duplicate key {token(key)} (first on line "
+                                         f"{first.start_mark.line + 1})", key_node.start_mark)
+        return super().construct_mapping(node, deep=deep)
+
+    def construct_limited_int(self, node):
+        digits = sum(c.isdigit() for c in node.value)
+        if digits > MAX_INT_DIGITS:
+            raise YAMLLimitError(f"integer of {digits} digits (at most {MAX_INT_DIGITS})",
+                                 node.start_mark)
+        return super().construct_yaml_int(node)
+
+
+_Loader.add_constructor(_INT, _Loader.construct_limited_int)
+_Loader.add_constructor("tag:yaml.org,2002:map", _Loader.construct_yaml_map)
+
+
+def _check_graph(root) -> None:
+    """Refuse more than `MAX_ALIASES` alias references and recursive aliases.
+
+    A composed YAML graph shares the node of an anchor among its aliases, so a
+    node reached twice is an alias; iterative, so any depth is fine.
+    """
+    seen: set[int] = set()
+    on_path: set[int] = set()
+    aliases = 0
+    stack: list[tuple[Any, bool]] = [(root, False)]
+    while stack:
+        node, leaving = stack.pop()
+        if leaving:
+            on_path.discard(id(node))
+            continue
+        if id(node) in on_path:
+            raise YAMLLimitError("recursive alias", node.start_mark)
+        if id(node) in seen:
+            aliases += 1
+            if aliases > MAX_ALIASES:
+                raise YAMLLimitError(f"more than {MAX_ALIASES} alias references", node.start_mark)
+            continue
+        seen.add(id(node))
+        if isinstance(node, yaml.ScalarNode):
+            continue
+        on_path.add(id(node))
+        stack.append((node, True))
+        if isinstance(node, yaml.SequenceNode):
+            stack.extend((c, False) for c in reversed(node.value))
+        else:
+            for k, v in reversed(node.value):
+                stack.append((v, False))
+                stack.append((k, False))
+
+
+def _yaml_error(exc: yaml.YAMLError, path: str | None, prefix: str, error=InputError):
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None) or str(exc).split("\n", 1)[0]
+    return error(f"{prefix}: {problem}", path, mark.line + 1 if mark is not None else None)
+
+
+def compose_yaml(text: str, path: str | None, prefix: str = "not valid YAML", error=InputError):
+    """The checked node graph of a one-document YAML text (None if empty)."""
+    loader = _Loader(text)
+    try:
+        node = loader.get_single_node()
+        if node is not None:
+            _check_graph(node)
+        return node
+    except yaml.YAMLError as exc:
+        raise _yaml_error(exc, path, prefix, error) from None
+    finally:
+        loader.dispose()
+
+
+def load_yaml(text: str, path: str | None, prefix: str = "not valid YAML", error=InputError) -> Any:
+    """The Python data of a one-document YAML text, through the limits of this module."""
+    loader = _Loader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _check_graph(node)
+        return loader.construct_document(node)
+    except yaml.YAMLError as exc:
+        raise _yaml_error(exc, path, prefix, error) from None
+    except RecursionError:      # the pure-Python parser, without libyaml's nesting cap
+        raise error(f"{prefix}: nested too deeply", path) from None
+    finally:
+        loader.dispose()
+
+
+class ScalarReader:
+    """Python values of scalar nodes (`'.nan'` is NaN, `'3'` is 3) with the integer limit."""
+
+    def __init__(self) -> None:
+        self._loader = _Loader("")
+
+    def __call__(self, node):
+        if not isinstance(node, yaml.ScalarNode):
+            return node
+        value = self._loader.construct_object(node)
+        self._loader.constructed_objects.clear()
+        return value
+
+
+# --- writing -----------------------------------------------------------------------------------
+def _fsync_dir(folder: str) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return                      # a platform or file system without folder fsync
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def atomic_write(path: str | os.PathLike, data: str | bytes, what: str = "file") -> None:
+    """Write `data` to `path` so that the path holds the old or the complete new content.
+
+    See the module docstring; any failure is an `InputError` naming `path`.
+    """
+    p = os.fspath(path)
+    payload = data.encode("utf-8") if isinstance(data, str) else data
+    folder = os.path.dirname(os.path.abspath(p))
+    mode = None
+    try:
+        st = os.lstat(p)
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        raise InputError(f"cannot write {what}: {exc.strerror or exc}", p) from None
+    if st is not None:
+        if stat.S_ISLNK(st.st_mode):
+            raise InputError(f"cannot write {what}: it is a symbolic link; refusing to replace it", p)
+        if not stat.S_ISREG(st.st_mode):
+            raise InputError(f"cannot write {what}: it is {_kind(st.st_mode)}; refusing to replace it", p)
+        mode = stat.S_IMODE(st.st_mode)
+    if not os.path.isdir(folder):
+        raise InputError(f"cannot write {what}: folder {token(os.path.dirname(p) or '.')} does not exist", p)
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(p)}.", suffix=".tmp", dir=folder)
+        try:
+            view = memoryview(payload)
+            while view:
+                n = os.write(fd, view)
+                view = view[n:]
+            if mode is None:            # a new file: the mode open() would give it (umask)
+                umask = os.umask(0)
+                os.umask(umask)
+                mode = 0o666 & ~umask
+            os.fchmod(fd, mode)
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, p)
+        tmp = None
+        _fsync_dir(folder)
+    except OSError as exc:
+        reason = "disk full" if exc.errno == errno.ENOSPC else (exc.strerror or str(exc))
+        raise InputError(f"cannot write {what}: {reason}", p) from None
+    finally:
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
