@@ -16,10 +16,28 @@ def _transitions(value: str | None) -> list[str]:
     return [t.strip() for t in value.split(",") if t.strip()] if value else []
 
 
+def _check_output(path: str, flag: str) -> None:
+    """An output path must be in an existing, writable folder and not be a folder itself."""
+    import os
+    folder = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path):
+        raise InputError("is a folder, expected a file name", path, field=flag)
+    if not os.path.isdir(folder):
+        raise InputError("the folder does not exist", path, field=flag)
+    if not os.access(folder, os.W_OK):
+        raise InputError("the folder is not writable", path, field=flag)
+
+
 def _cmd_learn(args) -> int:
     from .demonstrations import read_demonstrations
     from .learning import learn
+    from .files import MAX_SECONDS
     from .model import load, save
+    if not 0 <= args.tolerance <= MAX_SECONDS:    # also NaN; learn() says the same in the library
+        raise InputError(f"tolerance must be a finite number >= 0 and <= {MAX_SECONDS:g}, "
+                         f"got {args.tolerance}", field="--tolerance")
+    if args.output:
+        _check_output(args.output, "-o")      # before the reading and learning, not after
     base = load(args.update) if args.update else None
     if args.bag:
         from .ros.bags import read_bags
@@ -106,9 +124,17 @@ def _cmd_demos(args) -> int:
         raise InputError(f"--split must be between 1 and {args.n - 1}, got {args.split}", field="--split")
     if args.retracts < 1:
         raise InputError(f"--retracts must be at least 1, got {args.retracts}", field="--retracts")
+    for flag, value, lo, hi in (("--n", args.n, 1, 1_000_000), ("--items", args.items, 1, 1000),
+                                ("--max-prompts", args.max_prompts, 0, 100),
+                                ("--retracts", args.retracts, 1, 100)):
+        if not lo <= value <= hi:
+            raise InputError(f"{flag} must be between {lo} and {hi}, got {value}", field=flag)
     extra = {"retracts": args.retracts} if args.task == "handover" else {}
-    demos = generate(args.task, args.n, args.seed, max_prompts=args.max_prompts, items=args.items,
-                     population=args.population, **extra)
+    try:
+        demos = generate(args.task, args.n, args.seed, max_prompts=args.max_prompts, items=args.items,
+                         population=args.population, **extra)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
     trans = TRANSITIONS[args.task]
     if args.perception:
         demos = _perceived_demos(demos, args.perception, args.seed, trans)
@@ -149,6 +175,7 @@ def _cmd_experiments(args) -> int:
             import matplotlib  # noqa: F401  (checked before the run, not after it)
         except ImportError:
             raise InputError("--plot needs matplotlib: pip install 'tcg-bt[plot]'", field="--plot")
+        _check_output(args.plot, "--plot")    # before the run, not after it
     if args.curve:
         return _curve(args)
     config = Config.quick(args.seed) if args.quick else Config(seed=args.seed)
@@ -160,7 +187,11 @@ def _cmd_experiments(args) -> int:
     t0 = time.perf_counter()
     rows = run(config, progress=terminal_progress() if show else None)
     if args.plot:
-        plot(rows, args.plot)
+        try:
+            plot(rows, args.plot)
+        except OSError as exc:
+            raise InputError(f"cannot write the plot: {exc.strerror or exc}", args.plot,
+                             field="--plot") from None
     if args.json:
         print(json.dumps(to_json(rows), indent=2))
     else:

@@ -37,6 +37,7 @@ from typing import Iterable, NamedTuple, Sequence
 import yaml
 
 from .errors import InputError
+from .files import MAX_SECONDS, ScalarReader, compose_yaml, read_text, token
 
 DEMOS_FORMAT = "tcg-bt-demos/1"
 
@@ -106,7 +107,50 @@ def reindex(actions: Iterable[Action]) -> list[Action]:
 def _check_time(value: float, path: str, line: int | None, fld: str) -> float:
     if not math.isfinite(value):
         raise InputError(f"time is {value}, must be a finite number", path, line, fld)
+    if not -MAX_SECONDS <= value <= MAX_SECONDS:
+        # bounded so that whatever is learned (durations, waits) can be loaded back
+        raise InputError(f"time {value!r} is out of range [-{MAX_SECONDS:g}, {MAX_SECONDS:g}] s",
+                         path, line, fld)
     return value
+
+
+START = "START"
+RESERVED_ROBOT = ("END", START)     # the model's own markers (context.END, the history's START)
+RESERVED_TRANSITION = ("TIMEOUT",)  # the trigger of a timeout (context.TIMEOUT)
+SEP = "|"                           # joins context keys in the model file (model.SEP)
+
+
+def check_label(label: str, transition: bool, path: str | None = None, line: int | None = None,
+                fld: str | None = "label") -> None:
+    """Refuse a label the model would confuse with its own markers, or could not write back."""
+    if not label:
+        raise InputError("empty label", path, line, fld)
+    if SEP in label:
+        raise InputError(f"label {token(label)} contains {SEP!r}, which model files use to join "
+                         "context keys", path, line, fld)
+    if not transition and label in RESERVED_ROBOT:
+        raise InputError(f"robot action {label!r} has a reserved name (END and START are the model's "
+                         "own markers): rename it", path, line, fld)
+    if transition and label in RESERVED_TRANSITION:
+        raise InputError(f"transition {label!r} has a reserved name (TIMEOUT is the trigger of a "
+                         "timeout): rename it", path, line, fld)
+
+
+def check_labels(demos: Sequence[Demonstration], transitions: Iterable[str] = ()) -> None:
+    """`check_label` over demonstrations and transition labels; the error names the first file.
+
+    Called by the readers (`read_demonstrations`, `tcg_bt.ros.bags.read_bags`); learning may
+    call it too for demonstrations made in code.
+    """
+    for t in sorted(set(transitions)):
+        check_label(t, True, fld="transitions")
+    seen: set[tuple[str, bool]] = set()
+    for d in demos:
+        for a in d.actions:
+            key = (a.label, a.transition)
+            if key not in seen:
+                seen.add(key)
+                check_label(a.label, a.transition, d.source or d.name)
 
 
 def _finish(name: str, actions: list[Action], transitions: set[str], path: str,
@@ -135,18 +179,20 @@ def parse_text(text: str, path: str, transitions: Iterable[str] = (), name: str 
         if not parts:
             continue
         if len(parts) != 2:
-            raise InputError(f"expected 'LABEL_k_s TIME' or 'LABEL_k_e TIME', got {raw.strip()!r}",
-                             path, lineno)
+            # the count of fields, not the line: the file may be anything (a symlink to a secret)
+            raise InputError(f"expected 'LABEL_k_s TIME' or 'LABEL_k_e TIME', got {len(parts)} "
+                             f"field{'s' if len(parts) != 1 else ''}", path, lineno)
         key, value = parts
         pieces = key.rsplit("_", 2)
-        if len(pieces) != 3 or pieces[2] not in ("s", "e") or not pieces[1].isdigit() or not pieces[0]:
-            raise InputError(f"cannot read end point {key!r}: expected LABEL_k_s or LABEL_k_e",
+        if (len(pieces) != 3 or pieces[2] not in ("s", "e") or not pieces[0]
+                or not (pieces[1].isascii() and pieces[1].isdigit()) or len(pieces[1]) > 9):
+            raise InputError(f"cannot read end point {token(key)}: expected LABEL_k_s or LABEL_k_e",
                              path, lineno, "label")
         try:
             t = float(value)
         except ValueError:
-            raise InputError(f"cannot read time {value!r}", path, lineno, "time") from None
-        if not isfinite(t):
+            raise InputError(f"cannot read time {token(value)}", path, lineno, "time") from None
+        if not isfinite(t) or not -MAX_SECONDS <= t <= MAX_SECONDS:
             _check_time(t, path, lineno, "time")
         ident = (pieces[0], int(pieces[1]))
         table = starts if pieces[2] == "s" else ends
@@ -191,7 +237,8 @@ def _parse_text_fast(text: str, path: str, transitions: set[str], name: str | No
         for key, value in zip(tokens[0::2], tokens[1::2]):
             label, k, which = key.rsplit("_", 2)
             t = float(value)
-            if t - t != 0.0 or not label or not k.isdigit():   # NaN or inf
+            if (t - t != 0.0 or not label or not k.isascii() or not k.isdigit() or len(k) > 9
+                    or not -MAX_SECONDS <= t <= MAX_SECONDS):
                 return None
             ident = (label, int(k))
             if which == "s":
@@ -231,41 +278,53 @@ def format_text(demo: Demonstration) -> str:
     return "".join(p[2] + "\n" for p in points)
 
 
-def _scalar(node):
-    """The Python value of a YAML scalar node ('.nan' is NaN, '3' is 3)."""
-    if not isinstance(node, yaml.ScalarNode):
-        return node
-    return yaml.constructor.SafeConstructor().construct_object(node)
-
-
 def _yaml_line(node) -> int | None:
     mark = getattr(node, "start_mark", None)
     return mark.line + 1 if mark is not None else None
 
 
+def _text(node, path: str, fld: str) -> str:
+    """A scalar node's text as written (labels, names, keys): anything else is an error."""
+    if not isinstance(node, yaml.ScalarNode):
+        raise InputError(f"expected a label or name, got a {'list' if isinstance(node, yaml.SequenceNode) else 'mapping'}",
+                         path, _yaml_line(node), fld)
+    return node.value
+
+
+def _mapping(node, path: str, fld: str) -> dict:
+    """A mapping node's entries by key text; keys must be scalars and unique."""
+    out: dict[str, object] = {}
+    for k, v in node.value:
+        key = _text(k, path, f"{fld}{'.' if fld else ''}<key>")
+        if key in out:
+            raise InputError(f"duplicate key {token(key)}", path, _yaml_line(k), fld or key)
+        out[key] = v
+    return out
+
+
 def parse_yaml(text: str, path: str, transitions: Iterable[str] = ()) -> tuple[list[Demonstration], set[str]]:
-    """Parse a YAML demonstration file; returns the demonstrations and the transition labels."""
-    try:
-        root = yaml.compose(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        raise InputError(f"not valid YAML: {getattr(exc, 'problem', exc)}", path,
-                         mark.line + 1 if mark else None) from None
+    """Parse a YAML demonstration file; returns the demonstrations and the transition labels.
+
+    Through `tcg_bt.files.compose_yaml` (C parser, alias budget); keys, names and labels must
+    be scalars, times numbers within `MAX_SECONDS`.
+    """
+    root = compose_yaml(text, path)
     if root is None:
         raise InputError("empty demonstration file", path)
     if not isinstance(root, yaml.MappingNode):
         raise InputError("expected a mapping with 'demonstrations'", path, _yaml_line(root))
-    top = {k.value: v for k, v in root.value}
+    scalar = ScalarReader()
+    top = _mapping(root, path, "")
     fmt = top.get("format")
-    if fmt is not None and fmt.value != DEMOS_FORMAT:
-        raise InputError(f"unknown format {fmt.value!r}, expected {DEMOS_FORMAT!r}", path,
+    if fmt is not None and _text(fmt, path, "format") != DEMOS_FORMAT:
+        raise InputError(f"unknown format {token(fmt.value)}, expected {DEMOS_FORMAT!r}", path,
                          _yaml_line(fmt), "format")
     trans = set(transitions)
     if "transitions" in top:
         node = top["transitions"]
         if not isinstance(node, yaml.SequenceNode):
             raise InputError("must be a list of labels", path, _yaml_line(node), "transitions")
-        trans |= {str(n.value) for n in node.value}
+        trans |= {_text(n, path, f"transitions[{i}]") for i, n in enumerate(node.value)}
     if "demonstrations" not in top:
         raise InputError("missing 'demonstrations'", path, _yaml_line(root), "demonstrations")
     demos_node = top["demonstrations"]
@@ -278,10 +337,10 @@ def parse_yaml(text: str, path: str, transitions: Iterable[str] = ()) -> tuple[l
         if not isinstance(dnode, yaml.MappingNode):
             raise InputError("each demonstration must be a mapping with 'name' and 'actions'",
                              path, dline, f"demonstrations[{i}]")
-        d = {k.value: v for k, v in dnode.value}
-        name = d["name"].value if "name" in d else f"{Path(path).stem}_{i}"
+        d = _mapping(dnode, path, f"demonstrations[{i}]")
+        name = _text(d["name"], path, "name") if "name" in d else f"{Path(path).stem}_{i}"
         if name in names:
-            raise InputError(f"duplicate demonstration name {name!r}", path, dline, "name")
+            raise InputError(f"duplicate demonstration name {token(name)}", path, dline, "name")
         names.add(name)
         if "actions" not in d or not isinstance(d["actions"], yaml.SequenceNode):
             raise InputError("missing list 'actions'", path, dline, f"demonstrations[{i}].actions")
@@ -291,31 +350,38 @@ def parse_yaml(text: str, path: str, transitions: Iterable[str] = ()) -> tuple[l
             aline = _yaml_line(anode)
             fld = f"demonstrations[{i}].actions[{j}]"
             if isinstance(anode, yaml.SequenceNode) and len(anode.value) == 3:
-                label, s, e = (_scalar(n) for n in anode.value)
+                lnode, s, e = anode.value
             elif isinstance(anode, yaml.MappingNode):
-                a = {k.value: _scalar(v) for k, v in anode.value}
+                a = _mapping(anode, path, fld)
                 missing = [k for k in ("label", "start", "end") if k not in a]
                 if missing:
                     raise InputError(f"missing {', '.join(missing)}", path, aline, fld)
-                label, s, e = a["label"], a["start"], a["end"]
+                lnode, s, e = a["label"], a["start"], a["end"]
             else:
                 raise InputError("an action is [LABEL, START, END] or {label, start, end}",
                                  path, aline, fld)
+            label = _text(lnode, path, f"{fld}.label")
             times = []
-            for what, v in (("start", s), ("end", e)):
+            for what, node in (("start", s), ("end", e)):
+                try:
+                    v = scalar(node)
+                except yaml.YAMLError as exc:
+                    raise InputError(f"cannot read time: {getattr(exc, 'problem', exc)}", path,
+                                     _yaml_line(node), f"{fld}.{what}") from None
                 try:
                     if isinstance(v, (bool, yaml.Node)):
                         raise TypeError
                     t = float(v)
-                except (TypeError, ValueError):
-                    raise InputError(f"cannot read time {v!r}", path, aline, f"{fld}.{what}") from None
+                except (TypeError, ValueError, OverflowError):
+                    shown = token(v) if isinstance(v, (str, int, float)) else type(v).__name__
+                    raise InputError(f"cannot read time {shown}", path, aline, f"{fld}.{what}") from None
                 times.append(_check_time(t, path, aline, f"{fld}.{what}"))
             if times[1] < times[0]:
-                raise InputError(f"{label} ends at {times[1]} before it starts at {times[0]}",
+                raise InputError(f"{token(label)} ends at {times[1]} before it starts at {times[0]}",
                                  path, aline, f"{fld}.end")
             k = counts.get(label, 0)
             counts[label] = k + 1
-            actions.append(Action(str(label), times[0], times[1], str(label) in trans, k))
+            actions.append(Action(label, times[0], times[1], label in trans, k))
         demos.append(_finish(name, actions, trans, path, dline))
     return demos, trans
 
@@ -334,9 +400,18 @@ def format_yaml(demos: Sequence[Demonstration], transitions: Iterable[str]) -> s
 
 
 def _walk(top: str) -> list[str]:
+    """Every file under `top` except hidden ones; an unreadable folder, a symbolic link to a
+    folder (not followed: it could loop) or a special file is an error, never skipped."""
+    def fail(exc: OSError) -> None:
+        raise InputError(f"cannot read folder: {exc.strerror or exc}", exc.filename or top)
+
     out = []
-    for root, dirs, files in os.walk(top):
+    for root, dirs, files in os.walk(top, onerror=fail):
         dirs[:] = [d for d in dirs if not d.startswith(".")]
+        for d in dirs:
+            if os.path.islink(os.path.join(root, d)):
+                raise InputError("a symbolic link to a folder inside a demonstration folder: "
+                                 "give the folder itself", os.path.join(root, d))
         out.extend(os.path.join(root, f) for f in files if not f.startswith("."))
     return out
 
@@ -350,8 +425,8 @@ def _files(paths: Iterable[str | os.PathLike]) -> list[str]:
             if not found:
                 raise InputError("folder holds no demonstration files", str(p))
             out.extend(found)
-        elif os.path.isfile(p):
-            out.append(p)
+        elif os.path.lexists(p):
+            out.append(p)           # not a folder: read_text says if it is not a regular file
         else:
             raise InputError("no such file or folder", p)
     return out
@@ -382,6 +457,7 @@ def read_demonstrations(paths: Iterable[str | os.PathLike], transitions: Iterabl
     demos = [_mark(d, trans) for d in demos]
     # A declared transition that does not occur is allowed (a handful of demonstrations in
     # which nobody answered incorrectly; a single held-out file): `checks` warns at learning.
+    check_labels(demos, trans)
     for d in demos:
         if not d.robot_actions:
             raise InputError("demonstration has no non-transition (robot) action; "
@@ -395,11 +471,9 @@ def read_demonstrations(paths: Iterable[str | os.PathLike], transitions: Iterabl
 
 
 def _read(f: Path | str) -> str:
-    try:
-        with open(f, encoding="utf-8") as fh:
-            return fh.read()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read file: {exc}", str(f)) from None
+    """A regular UTF-8 file (`tcg_bt.files.read_text`): a FIFO, a device, an unreadable
+    file or bytes that are not UTF-8 are errors naming the file."""
+    return read_text(f, "file")
 
 
 def _parse_many(paths: list[str], trans: set[str]) -> list[Demonstration]:

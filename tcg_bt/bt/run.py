@@ -13,7 +13,6 @@ import importlib
 import importlib.util
 import inspect
 import json
-import math
 import os
 import sys
 import xml.etree.ElementTree as ET
@@ -32,7 +31,8 @@ from .actions import RobotAction, SimExecutor
 from .humans import ReplayHuman, SimHuman, Silent, inspector, participant, recorded_durations
 from .selector import ActionRecord, TCGSelector, status_line
 from .trees import NAMES
-from .xml_trees import load_xml
+from ..files import check_regular
+from .xml_trees import MAX_HZ, MAX_SIM_SECONDS, MAX_TICKS, call_tree_code, check_xml, load_xml
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -114,6 +114,7 @@ def task_of(tree: str) -> str | None:
         return tree
     path = Path(tree)
     if path.suffix == ".xml" and path.exists():
+        check_xml(path)
         try:
             task = ET.parse(path).getroot().attrib.get("task")
         except ET.ParseError as exc:
@@ -126,9 +127,10 @@ def task_of(tree: str) -> str | None:
 
 @functools.lru_cache(maxsize=None)
 def _module(path: Path):
+    check_regular(path, "tree")
     spec = importlib.util.spec_from_file_location(f"tcg_tree_{path.stem}", path)
     module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    call_tree_code(path, spec.loader.exec_module, module)    # trusted code; its errors are exit 2
     if not callable(getattr(module, "build", None)):
         raise InputError("a tree module must define build(model, clock, human=None, ...)",
                          path=str(path))
@@ -166,7 +168,11 @@ def _build_tree(tree: str, model: TCGModel, clock, human: Any, seed: int, execut
         params = inspect.signature(build).parameters
         kw = {k: v for k, v in (("human", human), ("seed", seed), ("executor", executor))
               if k in params or any(p.kind == p.VAR_KEYWORD for p in params.values())}
-        return build(model, clock, **kw)
+        root = call_tree_code(path, build, model, clock, **kw)
+        if not isinstance(root, py_trees.behaviour.Behaviour):
+            raise InputError(f"build() returned {type(root).__name__}, not a py_trees behaviour",
+                             str(path), field="TREE")
+        return root
     raise InputError(f"a tree is a .py or .xml file, got {path.suffix or 'no suffix'}", field="TREE")
 
 
@@ -260,8 +266,13 @@ def run_command(args) -> int:
     else:
         raise InputError("give --model for a tree that is not one of the shipped tasks",
                          field="--model")
-    if not args.hz > 0 or not math.isfinite(args.hz):
-        raise InputError(f"--hz must be a positive number, got {args.hz}", field="--hz")
+    if not 0 < args.hz <= MAX_HZ:
+        raise InputError(f"--hz must be a positive number up to {MAX_HZ:g}, got {args.hz}", field="--hz")
+    if not 0 < args.max_time <= MAX_SIM_SECONDS:
+        raise InputError(f"--max-time must be a positive number up to {MAX_SIM_SECONDS:g}, "
+                         f"got {args.max_time}", field="--max-time")
+    if args.hz * args.max_time > MAX_TICKS:
+        raise InputError(f"--hz x --max-time is more than {MAX_TICKS:,} ticks", field="--hz")
     xml = Path(args.tree).suffix == ".xml"
     try:
         if args.human is None:           # an XML tree's own script= attributes, else random

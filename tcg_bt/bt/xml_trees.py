@@ -20,18 +20,30 @@ named by their ``action`` attribute, else by their own name::
 
 Give every node a name: the parser makes up uuid names otherwise, and composites
 default to memory="true".
+
+XML trees are the format for trees from untrusted sources: `check_xml` runs
+before py_trees' parser and refuses, without building anything, a file that is
+not a regular file, an `<Include>` of a missing file, a `<SubTree>` that refers
+to itself, and trees deeper than `MAX_TREE_DEPTH` or larger than
+`MAX_TREE_NODES` once subtrees are expanded (3 KB of nested SubTrees can stand
+for 2^22 behaviours). A `.py` tree is code and runs with the user's rights: it
+must be trusted; `call_tree_code` only turns what it raises (an exception, a
+recursion, `sys.exit`) into an `InputError` with its message.
 """
 from __future__ import annotations
 
+import os
+import xml.etree.ElementTree as ET
 from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import py_trees
 from py_trees.parsers.behaviour_tree_xml import XMLParserError, parse_behaviour_tree_xml
 from py_trees.ports import get_ports_registry
 
 from ..errors import InputError
+from ..files import check_regular, read_bytes, token
 from .actions import NaoAction, RobotAction, SawyerAction
 from .humans import SimHuman, SimInspector, SimParticipant
 from .selector import TCGGuard, TCGSelector
@@ -67,6 +79,7 @@ def load_xml(path: str | Path, model, clock, human: Any = None, seed: int = 0,
     A tree that cannot be built (bad XML, an unknown tag, a TCGSelector whose
     subtrees do not match the model, a bad attribute) is an `InputError` naming the file.
     """
+    check_xml(path)
     try:
         return parse_behaviour_tree_xml(str(path), main_tree_id=main_tree_id,
                                         node_registry=registry(model, clock, human, seed, executor,
@@ -74,3 +87,102 @@ def load_xml(path: str | Path, model, clock, human: Any = None, seed: int = 0,
     except (XMLParserError, ValueError, TypeError, KeyError) as exc:
         cause = exc.__cause__ if exc.__cause__ is not None else exc
         raise InputError(f"cannot build the tree: {cause}", str(path), field="TREE") from None
+
+
+# --- limits on XML trees, errors of Python trees --------------------------------------------
+MAX_TREE_NODES = 10_000       # behaviours once every SubTree is expanded
+MAX_TREE_DEPTH = 100          # nesting, SubTrees expanded (py_trees builds trees recursively)
+MAX_INCLUDES = 100            # files pulled in by <Include>/<Import>
+MAX_HZ = 1000.0               # `tcg-bt run --hz`
+MAX_TICKS = 2_000_000         # `tcg-bt run`: --hz x --max-time (a run that never ends is cut)
+MAX_SIM_SECONDS = 86_400.0    # `tcg-bt run --max-time`: a simulated day
+
+
+def _parse(path: str) -> ET.Element:
+    try:
+        return ET.fromstring(read_bytes(path, "tree"))
+    except ET.ParseError as exc:
+        raise InputError(f"not well-formed XML: {exc}", path, field="TREE") from None
+
+
+def check_xml(path: str | Path) -> None:
+    """Refuse an XML tree beyond the limits above (see the module docstring) before it is built."""
+    top = str(path)
+    trees: dict[str, ET.Element] = {}
+    pending, seen_files = [os.path.abspath(top)], set()
+    main = None
+    while pending:                           # the file and its top-level includes, as py_trees reads them
+        current = pending.pop()
+        if current in seen_files:
+            continue
+        seen_files.add(current)
+        if len(seen_files) > MAX_INCLUDES:
+            raise InputError(f"more than {MAX_INCLUDES} included files", top, field="TREE")
+        root = _parse(current if current != os.path.abspath(top) else top)
+        if main is None:
+            main = root.attrib.get("main_tree_to_execute")
+        for child in root:
+            if not isinstance(child.tag, str):
+                continue
+            if child.tag.lower() in ("include", "import"):
+                src = child.attrib.get("src") or child.attrib.get("file")
+                if not src:
+                    raise InputError(f"<{child.tag}> needs a file= attribute", current, field="TREE")
+                target = src if os.path.isabs(src) else os.path.join(os.path.dirname(current), src)
+                if not os.path.exists(target):
+                    raise InputError(f"<{child.tag}> of a missing file {token(src)}", current, field="TREE")
+                check_regular(target, "tree")
+                pending.append(os.path.abspath(target))
+            elif child.tag == "BehaviorTree" and "ID" in child.attrib:
+                trees.setdefault(child.attrib["ID"], child)
+    # expanded size and depth of each BehaviorTree, memoised, SubTree cycles refused
+    size: dict[str, tuple[int, int]] = {}
+    active: set[str] = set()
+
+    def measure(tree_id: str) -> tuple[int, int]:
+        if tree_id in size:
+            return size[tree_id]
+        if tree_id in active:
+            raise InputError(f"SubTree {token(tree_id)} includes itself", top, field="TREE")
+        if len(active) >= MAX_TREE_DEPTH:
+            return 0, MAX_TREE_DEPTH + 1
+        active.add(tree_id)
+        total, deepest = 0, 0
+        stack = [(child, 1) for child in trees[tree_id]]
+        while stack and total <= MAX_TREE_NODES and deepest <= MAX_TREE_DEPTH:
+            elem, depth = stack.pop()
+            if elem.tag in ("SubTree", "SubTreePlus") and elem.attrib.get("ID") in trees:
+                n, d = measure(elem.attrib["ID"])       # a SubTree counts as one level
+                total, deepest = total + n, max(deepest, depth + d)
+            else:
+                total, deepest = total + 1, max(deepest, depth)
+                stack.extend((c, depth + 1) for c in elem)
+        active.discard(tree_id)
+        size[tree_id] = (total, deepest)
+        return size[tree_id]
+
+    for tree_id in ([main] if main in trees else list(trees)):
+        n, d = measure(tree_id)
+        if n > MAX_TREE_NODES:
+            raise InputError(f"the tree has more than {MAX_TREE_NODES} nodes once its SubTrees are "
+                             "expanded", top, field="TREE")
+        if d > MAX_TREE_DEPTH:
+            raise InputError(f"the tree is nested more than {MAX_TREE_DEPTH} levels deep", top,
+                             field="TREE")
+
+
+def call_tree_code(path: str | Path, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+    """Run code from a .py tree file (its import or its build()); whatever it raises or exits
+    with becomes an `InputError` with its message (the command exits 2, no traceback)."""
+    try:
+        return fn(*args, **kwargs)
+    except (InputError, KeyboardInterrupt):
+        raise
+    except RecursionError:
+        raise InputError("the tree code recursed without end (RecursionError)", str(path),
+                         field="TREE") from None
+    except SystemExit as exc:
+        raise InputError(f"the tree code called sys.exit({exc.code!r})", str(path), field="TREE") from None
+    except BaseException as exc:       # noqa: BLE001 - any error of untrusted-shape code
+        raise InputError(f"the tree code raised {type(exc).__name__}: {exc}", str(path),
+                         field="TREE") from None

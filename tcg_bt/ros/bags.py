@@ -23,7 +23,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Iterable, Sequence
 
-from ..demonstrations import Action, Demonstration
+from ..demonstrations import Action, Demonstration, check_labels
 from ..errors import InputError
 from .levels import LevelTracker, Malformed, parse
 
@@ -112,11 +112,20 @@ def _read(reader, path: Path, robot_topic: str, human_topic: str,
     # Boundaries first at equal times: a marker and the first action of the next
     # session may share a stamp.
     order = {session_topic: 0, robot_topic: 1, human_topic: 2}
-    messages = sorted(reader.messages(connections=wanted),
-                      key=lambda m: (m[1], order[m[0].topic]))
+    try:
+        messages = sorted(reader.messages(connections=wanted),
+                          key=lambda m: (m[1], order[m[0].topic]))
+    except Exception as exc:   # AnyReaderError and the storage plugins' own errors
+        raise InputError(f"cannot read the messages: {type(exc).__name__}", src) from None
     for conn, t, raw in messages:
         last = t
-        msg = reader.deserialize(raw, conn.msgtype)
+        try:
+            msg = reader.deserialize(raw, conn.msgtype)
+        except Exception as exc:   # a corrupt message: AnyReaderError, serde errors
+            raise InputError(f"corrupt message at {t / 1e9:.9f} s ({type(exc).__name__})",
+                             src, field=conn.topic) from None
+        if conn.topic != session_topic and not isinstance(getattr(msg, "data", None), str):
+            raise InputError(f"message at {t / 1e9:.9f} s has no text data", src, field=conn.topic)
         if conn.topic == session_topic:
             finish(t)
             data = getattr(msg, "data", None)
@@ -160,6 +169,7 @@ def read_bags(bags: Iterable[str | Path], robot_topic: str = "/robot/action",
         raise InputError(f"no bag has the human topic {human_topic!r}", field="--human-topic")
     given = set(transitions)
     seen_human = {a.label for d in demos for a in d.transitions}
+    check_labels(demos, given)
     for d in demos:
         for a in d.robot_actions:
             if a.label in given or a.label in seen_human:
