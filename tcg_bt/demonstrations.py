@@ -142,8 +142,6 @@ def check_labels(demos: Sequence[Demonstration], transitions: Iterable[str] = ()
     Called by the readers (`read_demonstrations`, `tcg_bt.ros.bags.read_bags`); learning may
     call it too for demonstrations made in code.
     """
-    for t in sorted(set(transitions)):
-        check_label(t, True, fld="transitions")
     seen: set[tuple[str, bool]] = set()
     for d in demos:
         for a in d.actions:
@@ -151,6 +149,8 @@ def check_labels(demos: Sequence[Demonstration], transitions: Iterable[str] = ()
             if key not in seen:
                 seen.add(key)
                 check_label(a.label, a.transition, d.source or d.name)
+    for t in sorted(set(transitions)):
+        check_label(t, True, fld="transitions")
 
 
 def _finish(name: str, actions: list[Action], transitions: set[str], path: str,

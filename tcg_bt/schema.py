@@ -72,7 +72,7 @@ def _scalar_map(m: Any, fld: str) -> None:
 def check_model(d: dict) -> None:
     """Raise `ModelError(field=...)` on the first field of `d` (a model's raw data) that is wrong."""
     _num(d, "tolerance", "", 0.0, MAX_SECONDS)
-    _num(d, "max_wait", "", 0.0, MAX_DURATION)
+    _num(d, "max_wait", "", 0.0, 2 * MAX_DURATION)   # learning: twice the longest response
     relations = _typed(d, "relations", str, "", "str")
     if relations not in RELATIONS:
         raise ModelError(f"unknown relations {token(relations)}, expected one of {', '.join(RELATIONS)}",

@@ -130,7 +130,8 @@ def check_xml(path: str | Path) -> None:
                     raise InputError(f"<{child.tag}> needs a file= attribute", current, field="TREE")
                 target = src if os.path.isabs(src) else os.path.join(os.path.dirname(current), src)
                 if not os.path.exists(target):
-                    raise InputError(f"<{child.tag}> of a missing file {token(src)}", current, field="TREE")
+                    shown = top if current == os.path.abspath(top) else current
+                    raise InputError(f"<{child.tag}> of a missing file {token(src)}", shown, field="TREE")
                 check_regular(target, "tree")
                 pending.append(os.path.abspath(target))
             elif child.tag == "BehaviorTree" and "ID" in child.attrib:

@@ -1,0 +1,4 @@
+"""A tree module that calls sys.exit while it is imported."""
+import sys
+
+sys.exit(0)

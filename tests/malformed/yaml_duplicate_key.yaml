@@ -1,0 +1,6 @@
+demonstrations:
+  - name: a
+    actions:
+      - [COMMAND, 0.0, 2.0]
+    actions:
+      - [PROMPT, 0.0, 2.0]

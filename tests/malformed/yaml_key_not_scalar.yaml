@@ -1,0 +1,5 @@
+demonstrations:
+  - ? [name]
+    : a
+    actions:
+      - [COMMAND, 0.0, 2.0]

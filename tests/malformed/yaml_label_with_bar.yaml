@@ -1,0 +1,4 @@
+demonstrations:
+  - name: a
+    actions:
+      - ['COMMAND|PROMPT', 0.0, 2.0]

@@ -1,0 +1,4 @@
+demonstrations:
+  - name: [a, b]
+    actions:
+      - [COMMAND, 0.0, 2.0]
