@@ -13,7 +13,7 @@ from typing import Any
 
 from .context import END, FEATURES, TIMEOUT
 from .errors import ModelError
-from .files import MAX_SECONDS, integer, number, token
+from .files import MAX_INT_DIGITS, MAX_SECONDS, integer, number, token
 
 RELATIONS = ("allen", "point")
 START = "START"
@@ -90,11 +90,22 @@ def check_model(d: dict) -> None:
         if not isinstance(summary, dict):
             raise ModelError(f"expected a mapping, got {type(summary).__name__}", field="summary")
         for k, v in summary.items():
-            items = v if isinstance(v, list) else [v]
-            if not isinstance(k, str) or not all(x is None or isinstance(x, (*_SCALARS, bool))
-                                                 for x in items):
-                raise ModelError("summary values must be numbers, text or lists of them",
-                                 field=f"summary.{k}")
+            if not isinstance(k, str):
+                raise ModelError(f"a summary key must be text, got {type(k).__name__}", field="summary")
+            for x in (v if isinstance(v, list) else [v]):
+                if x is None or isinstance(x, (str, bool)):
+                    continue
+                if isinstance(x, int):
+                    integer(x, f"summary.{k}", -10**MAX_INT_DIGITS + 1, error=ModelError)
+                elif isinstance(x, float):
+                    number(x, f"summary.{k}", -float("inf"), float("inf"), error=ModelError)
+                else:
+                    raise ModelError("summary values must be numbers, text or lists of them",
+                                     field=f"summary.{k}")
+        for key, lo in (("longest", 1), ("demonstrations", 0)):     # read by the policy, describe
+            if key in summary:
+                integer(summary[key], f"summary.{key}", lo, 10**6 if key == "longest" else
+                        10**MAX_INT_DIGITS - 1, error=ModelError)
     nodes = _typed(d, "nodes", dict, "", "a mapping")
     for label, nd in nodes.items():
         if not isinstance(label, str) or not label:
@@ -147,6 +158,10 @@ def check_model(d: dict) -> None:
             if not isinstance(td, dict):
                 raise ModelError(f"expected a mapping, got {type(td).__name__}", field=tw[:-1])
             _features(_typed(td, "features", list, tw, "list"), f"{tw}features")
+            own = td.get("factors") if isinstance(td.get("factors"), dict) else {}
+            for f in td["features"]:
+                if f not in factors and f not in own:
+                    raise ModelError(f"feature {f!r} has no factors", field=f"{tw}features")
             counts = _typed(td, "counts", dict, tw, "a mapping")
             for k, c in counts.items():
                 if isinstance(k, bool) or not isinstance(k, _SCALARS):

@@ -1,0 +1,284 @@
+"""Hostile inputs and faults that need more than a file in tests/malformed/ (issue 13):
+special files and unreadable folders, saving (atomic, modes, symlinks, disk full,
+concurrent writers), DOT escaping, corrupt rosbags."""
+import errno
+import os
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from sim_humans.operator import TRANSITIONS, generate, write_set
+from tcg_bt import InputError, learn, read_demonstrations
+from tcg_bt.cli import main
+from tcg_bt.demonstrations import parse_yaml
+from tcg_bt.files import atomic_write
+from tcg_bt.model import dumps, load, loads, save
+
+ROOT = Path(__file__).resolve().parents[1]
+MODEL = ROOT / "models" / "object_naming.yaml"
+T = ",".join(TRANSITIONS["object_naming"])
+
+
+def _demos(folder: Path, n: int = 3) -> Path:
+    write_set(generate("object_naming", n, seed=2), folder, fmt="text",
+              transitions=TRANSITIONS["object_naming"])
+    return folder
+
+
+def _learn(capsys, *argv) -> tuple[int, str]:
+    rc = main(["learn", *map(str, argv)])
+    return rc, capsys.readouterr().err
+
+
+# --- special files, unreadable entries: refused, never skipped, never hanging ----------------
+def test_a_fifo_in_a_demonstration_folder_is_refused_without_blocking(tmp_path, capsys):
+    folder = _demos(tmp_path / "demos")
+    os.mkfifo(folder / "pipe.txt")          # nobody ever writes to it: opening it would block
+    rc, err = _learn(capsys, folder, "--transitions", T, "-o", tmp_path / "m.yaml")
+    assert rc == 2
+    assert "pipe.txt: cannot read file: a FIFO, expected a regular file" in err
+    assert not (tmp_path / "m.yaml").exists()
+
+
+def test_a_fifo_as_model_or_tree_is_refused(tmp_path, capsys):
+    os.mkfifo(tmp_path / "m.yaml")
+    assert main(["show", str(tmp_path / "m.yaml")]) == 2
+    assert "cannot read model: a FIFO, expected a regular file" in capsys.readouterr().err
+    os.mkfifo(tmp_path / "t.xml")
+    assert main(["run", str(tmp_path / "t.xml"), "--model", str(MODEL), "--quiet"]) == 2
+    assert "t.xml: cannot read tree: a FIFO" in capsys.readouterr().err
+
+
+def test_an_unreadable_subfolder_is_an_error_not_skipped(tmp_path, capsys, monkeypatch):
+    folder = _demos(tmp_path / "demos")
+    sub = _demos(folder / "more", 2)
+    real = os.scandir
+
+    def scandir(path="."):                  # as for a folder without read permission (we may be root)
+        if os.fspath(path) == str(sub):
+            raise PermissionError(errno.EACCES, "Permission denied", str(sub))
+        return real(path)
+
+    monkeypatch.setattr(os, "scandir", scandir)
+    rc, err = _learn(capsys, folder, "--transitions", T, "-o", tmp_path / "m.yaml")
+    assert rc == 2
+    assert f"{sub}: cannot read folder: Permission denied" in err
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root reads any file")
+def test_an_unreadable_file_is_an_error(tmp_path, capsys):
+    folder = _demos(tmp_path / "demos")
+    victim = sorted(folder.iterdir())[0]
+    victim.chmod(0)
+    rc, err = _learn(capsys, folder, "--transitions", T)
+    assert rc == 2 and f"{victim}: cannot read file: Permission denied" in err
+
+
+def test_symlinks_in_a_demonstration_folder(tmp_path, capsys):
+    folder = _demos(tmp_path / "demos")
+    (folder / "loop").symlink_to(folder)
+    rc, err = _learn(capsys, folder, "--transitions", T)
+    assert rc == 2 and "a symbolic link to a folder inside a demonstration folder" in err
+    (folder / "loop").unlink()
+    (folder / "dangling.txt").symlink_to(tmp_path / "nowhere")
+    rc, err = _learn(capsys, folder, "--transitions", T)
+    assert rc == 2 and "dangling.txt: cannot read file: No such file or directory" in err
+
+
+def test_a_symlink_to_another_file_never_shows_its_content(tmp_path, capsys):
+    secret = tmp_path / "secret"
+    secret.write_text("hunter2 is the password\n")
+    (tmp_path / "demo.txt").symlink_to(secret)
+    rc, err = _learn(capsys, tmp_path / "demo.txt", "--transitions", T)
+    assert rc == 2 and "got 4 fields" in err and "hunter2" not in err and "password" not in err
+
+
+# --- saving --------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def model():
+    return load(MODEL)
+
+
+def test_save_keeps_the_mode_and_leaves_no_temporary_file(tmp_path, model):
+    out = tmp_path / "m.yaml"
+    out.write_text("old")
+    out.chmod(0o640)
+    save(model, out)
+    assert out.stat().st_mode & 0o777 == 0o640
+    assert load(out) == model
+    assert [p.name for p in tmp_path.iterdir()] == ["m.yaml"]
+
+
+def test_save_refuses_to_replace_a_symlink_or_a_folder(tmp_path, model):
+    target = tmp_path / "target.yaml"
+    target.write_text("keep me")
+    link = tmp_path / "link.yaml"
+    link.symlink_to(target)
+    with pytest.raises(InputError, match="it is a symbolic link; refusing to replace it"):
+        save(model, link)
+    assert link.is_symlink() and target.read_text() == "keep me"
+    with pytest.raises(InputError, match="it is a folder; refusing to replace it"):
+        save(model, tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link.yaml", "target.yaml"]
+
+
+@pytest.mark.parametrize("where,err", [("write", errno.ENOSPC), ("mkstemp", errno.EROFS),
+                                       ("replace", errno.EACCES), ("fsync", errno.EIO)])
+def test_an_os_error_while_saving_is_an_input_error_and_leaves_the_old_file(tmp_path, model, monkeypatch,
+                                                                          where, err):
+    out = tmp_path / "m.yaml"
+    out.write_text("old")
+
+    def fail(*a, **k):
+        raise OSError(err, os.strerror(err))
+
+    import tempfile
+    target = {"write": (os, "write"), "mkstemp": (tempfile, "mkstemp"), "replace": (os, "replace"),
+              "fsync": (os, "fsync")}[where]
+    monkeypatch.setattr(*target, fail)
+    with pytest.raises(InputError) as info:
+        save(model, out)
+    assert str(out) in str(info.value)
+    assert ("disk full" if err == errno.ENOSPC else os.strerror(err)) in str(info.value)
+    monkeypatch.undo()
+    assert out.read_text() == "old"
+    assert [p.name for p in tmp_path.iterdir()] == ["m.yaml"]
+
+
+def test_learn_into_a_full_disk_exits_2_with_no_temporary_file(tmp_path, capsys, monkeypatch):
+    demos = _demos(tmp_path / "demos")
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "write", full)
+    rc, err = _learn(capsys, demos, "--transitions", T, "-o", out_dir / "m.yaml")
+    monkeypatch.undo()
+    assert rc == 2 and "m.yaml: cannot write model: disk full" in err
+    assert list(out_dir.iterdir()) == []
+
+
+WRITER = textwrap.dedent("""
+    import sys
+    from tcg_bt.model import load, save
+    m = load(sys.argv[1])
+    m.tolerance = float(sys.argv[3])          # each writer writes a model of its own
+    for _ in range(int(sys.argv[4])):
+        save(m, sys.argv[2])
+""")
+READER = textwrap.dedent("""
+    import os, sys, time
+    from tcg_bt.model import load
+    bad = reads = 0
+    stop = sys.argv[2]
+    while not os.path.exists(stop) or reads < 20:
+        try:
+            load(sys.argv[1])
+        except Exception as exc:
+            bad += 1
+            print(type(exc).__name__, exc, file=sys.stderr)
+        reads += 1
+    print(reads, bad)
+""")
+
+
+def test_concurrent_writers_and_readers_never_see_a_torn_file(tmp_path, model):
+    out = tmp_path / "m.yaml"
+    save(model, out)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    stop = tmp_path / "stop"
+    readers = [subprocess.Popen([sys.executable, "-c", READER, str(out), str(stop)], env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+               for _ in range(2)]
+    writers = [subprocess.Popen([sys.executable, "-c", WRITER, str(MODEL), str(out), str(0.01 * (i + 1)),
+                                 "60"], env=env, stderr=subprocess.PIPE, text=True)
+               for i in range(4)]
+    for w in writers:
+        assert w.wait(timeout=600) == 0, w.stderr.read()
+    stop.touch()
+    for r in readers:
+        stdout, stderr = r.communicate(timeout=600)
+        reads, bad = map(int, stdout.split())
+        assert bad == 0, stderr
+        assert reads >= 20
+    final = load(out)                       # the last complete writer's model
+    assert final.tolerance in {0.01, 0.02, 0.03, 0.04}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.yaml", "stop"]
+
+
+def test_atomic_write_into_a_missing_folder(tmp_path):
+    with pytest.raises(InputError, match="does not exist"):
+        atomic_write(tmp_path / "no" / "f.txt", "x")
+
+
+# --- times and labels: anything learned loads back ----------------------------------------
+def test_times_at_the_bound_learn_a_model_that_loads_back():
+    text = textwrap.dedent("""
+        demonstrations:
+          - name: far
+            actions:
+              - [COMMAND, -1.0e+12, 1.0e+12]
+              - [CORRECT, 1.0e+12, 1.0e+12]
+              - [REWARD, 1.0e+12, 1.0e+12]
+    """)
+    demos, trans = parse_yaml(text, "far.yaml", ["CORRECT"])
+    m = learn(demos, trans)
+    assert loads(dumps(m)) == m
+
+
+def test_dot_output_escapes_labels(tmp_path, capsys):
+    import yaml
+    evil, slash = 'A"]; evil [shape=box]; "x', 'B\\ "q"'          # B\ "q"
+    (tmp_path / "d.yaml").write_text(yaml.safe_dump({"transitions": ["OK"], "demonstrations": [
+        {"name": "d", "actions": [[evil, 0.0, 1.0], ["OK", 1.5, 2.0], [slash, 3.0, 4.0]]}]}))
+    out = tmp_path / "m.yaml"
+    assert main(["learn", str(tmp_path / "d.yaml"), "-o", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["show", str(out), "--dot"]) == 0
+    dot = capsys.readouterr().out
+    assert '"A\\"]; evil [shape=box]; \\"x" [shape=circle];' in dot
+    assert '"B\\\\ \\"q\\"" [shape=doublecircle];' in dot
+    for line in dot.splitlines():           # every quote inside a label is escaped
+        assert line.replace('\\\\', '').replace('\\"', '').count('"') % 2 == 0, line
+
+
+# --- rosbags ---------------------------------------------------------------------------------
+def test_a_corrupt_bag_message_exits_2_naming_the_bag(tmp_path, capsys):
+    pytest.importorskip("rosbags")
+    import sqlite3
+    from tcg_bt.ros.bags import write_bag
+    bag = write_bag(tmp_path / "bag", generate("object_naming", 2, seed=1))
+    db = next(bag.glob("*.db3"))
+    with sqlite3.connect(db) as c:
+        c.execute("update messages set data = x'0001' where id = 3")
+    rc = main(["learn", "--bag", str(bag), "--session-topic", "/session", "-o", str(tmp_path / "m.yaml")])
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert f"{bag}, field '/robot/action': corrupt message at 1700000002.873999834 s (AnyReaderError)" in err
+
+
+def test_a_bag_with_a_reserved_label_is_refused(tmp_path, capsys):
+    pytest.importorskip("rosbags")
+    from tcg_bt.demonstrations import parse_text
+    from tcg_bt.ros.bags import write_bag
+    demo = parse_text("END_0_s 0.0\nEND_0_e 1.0\n", "x.txt")
+    bag = write_bag(tmp_path / "bag", [demo], session_topic=None)
+    assert main(["learn", "--bag", str(bag)]) == 2
+    assert "robot action 'END' has a reserved name" in capsys.readouterr().err
+
+
+def test_big_files_still_load_fast(tmp_path):
+    """Not a timing assertion: the C parser is used for demonstrations too (no pure-Python YAML)."""
+    import yaml
+    from tcg_bt import files
+    assert files._Base is getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+    demos = generate("object_naming", 200, seed=1)
+    write_set(demos, tmp_path / "y", fmt="yaml", transitions=TRANSITIONS["object_naming"])
+    got, _ = read_demonstrations([tmp_path / "y"], TRANSITIONS["object_naming"])
+    assert len(got) == 200
