@@ -32,6 +32,7 @@ from __future__ import annotations
 import errno
 import math
 import os
+import re
 import stat
 import tempfile
 from pathlib import Path
@@ -102,8 +103,9 @@ def read_bytes(path: str | os.PathLike, what: str = "file") -> bytes:
         if not stat.S_ISREG(st.st_mode):
             raise InputError(f"cannot read {what}: {_kind(st.st_mode)}, expected a regular file", p)
         chunks, size = [], 0
+        want = min(st.st_size, MAX_FILE_BYTES) + 1     # one read for a file that does not grow
         while True:
-            chunk = os.read(fd, 1 << 20)
+            chunk = os.read(fd, want)
             if not chunk:
                 break
             size += len(chunk)
@@ -209,35 +211,42 @@ def _check_graph(root) -> None:
     """Refuse more than `MAX_ALIASES` alias references and recursive aliases.
 
     A composed YAML graph shares the node of an anchor among its aliases, so a
-    node reached twice is an alias; iterative, so any depth is fine.
+    collection reached twice is an alias (an alias of a scalar cannot amplify and
+    is not counted); iterative, so any depth is fine.
     """
+    scalar = yaml.ScalarNode
+    seq = yaml.SequenceNode
+    if isinstance(root, scalar):
+        return
     seen: set[int] = set()
     on_path: set[int] = set()
     aliases = 0
-    stack: list[tuple[Any, bool]] = [(root, False)]
+    stack: list[Any] = [root]
     while stack:
-        node, leaving = stack.pop()
-        if leaving:
-            on_path.discard(id(node))
+        node = stack.pop()
+        if node is None:                     # the marker after a collection's children
+            on_path.discard(stack.pop())
             continue
-        if id(node) in on_path:
-            raise YAMLLimitError("recursive alias", node.start_mark)
-        if id(node) in seen:
+        key = id(node)
+        if key in seen:
+            if key in on_path:
+                raise YAMLLimitError("recursive alias", node.start_mark)
             aliases += 1
             if aliases > MAX_ALIASES:
                 raise YAMLLimitError(f"more than {MAX_ALIASES} alias references", node.start_mark)
             continue
-        seen.add(id(node))
-        if isinstance(node, yaml.ScalarNode):
-            continue
-        on_path.add(id(node))
-        stack.append((node, True))
-        if isinstance(node, yaml.SequenceNode):
-            stack.extend((c, False) for c in reversed(node.value))
+        seen.add(key)
+        on_path.add(key)
+        stack.append(key)
+        stack.append(None)
+        if node.__class__ is seq or isinstance(node, seq):
+            stack.extend(c for c in node.value if c.__class__ is not scalar)
         else:
-            for k, v in reversed(node.value):
-                stack.append((v, False))
-                stack.append((k, False))
+            for k, v in node.value:
+                if k.__class__ is not scalar:
+                    stack.append(k)
+                if v.__class__ is not scalar:
+                    stack.append(v)
 
 
 def _yaml_error(exc: yaml.YAMLError, path: str | None, prefix: str, error=InputError):
@@ -246,9 +255,25 @@ def _yaml_error(exc: yaml.YAMLError, path: str | None, prefix: str, error=InputE
     return error(f"{prefix}: {problem}", path, mark.line + 1 if mark is not None else None)
 
 
+_PLAIN = "tag:tcg-bt,2025:plain"      # a plain scalar whose type is decided when it is read
+
+
+class _PlainLoader(_Loader):
+    """Composes without resolving plain scalars (most of a big file's time): `ScalarReader`
+    resolves the ones that are read as values; labels and names are taken as written."""
+
+    def resolve(self, kind, value, implicit):
+        if kind is yaml.ScalarNode and implicit[0]:
+            return _PLAIN
+        return super().resolve(kind, value, implicit)
+
+
 def compose_yaml(text: str, path: str | None, prefix: str = "not valid YAML", error=InputError):
-    """The checked node graph of a one-document YAML text (None if empty)."""
-    loader = _Loader(text)
+    """The checked node graph of a one-document YAML text (None if empty).
+
+    Plain scalars are left unresolved (tag `_PLAIN`): read their values with `ScalarReader`.
+    """
+    loader = _PlainLoader(text)
     try:
         node = loader.get_single_node()
         if node is not None:
@@ -277,8 +302,15 @@ def load_yaml(text: str, path: str | None, prefix: str = "not valid YAML", error
         loader.dispose()
 
 
+_DECIMAL = re.compile(r"[-+]?(?:[0-9]+\.[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?\Z")
+
+
 class ScalarReader:
-    """Python values of scalar nodes (`'.nan'` is NaN, `'3'` is 3) with the integer limit."""
+    """Python values of scalar nodes (`'.nan'` is NaN, `'3'` is 3) with the integer limit.
+
+    A plain decimal such as `2.874` is read directly (the common case of times); any
+    other scalar goes through YAML's resolver and the safe constructor.
+    """
 
     def __init__(self) -> None:
         self._loader = _Loader("")
@@ -286,6 +318,11 @@ class ScalarReader:
     def __call__(self, node):
         if not isinstance(node, yaml.ScalarNode):
             return node
+        if node.tag == _PLAIN:
+            if _DECIMAL.match(node.value):
+                return float(node.value)
+            tag = yaml.resolver.Resolver.resolve(self._loader, yaml.ScalarNode, node.value, (True, False))
+            node = yaml.ScalarNode(tag, node.value, node.start_mark, node.end_mark, node.style)
         value = self._loader.construct_object(node)
         self._loader.constructed_objects.clear()
         return value

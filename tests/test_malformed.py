@@ -40,7 +40,7 @@ DEMO_CASES = [
                                     "expected a label or name, got a mapping"]),
     ("yaml_huge_int.yaml", ["line 4", "demonstrations[0].actions[0].end", "integer of 5000 digits (at most 15)"]),
     ("yaml_duplicate_key.yaml", ["line 5", "field 'demonstrations[0]'", "duplicate key 'actions'"]),
-    ("yaml_alias_bomb.yaml", ["line 8", "not valid YAML: more than 64 alias references"]),
+    ("yaml_alias_bomb.yaml", ["line 9", "not valid YAML: more than 64 alias references"]),
     ("yaml_nested_too_deep.yaml", ["line 1", "not valid YAML: exceeded maximum nesting depth"]),
     ("yaml_time_out_of_range.yaml", ["line 4", "demonstrations[0].actions[0].start",
                                      "time -1e+308 is out of range [-1e+12, 1e+12] s"]),
@@ -69,7 +69,7 @@ MODEL_CASES = [
     ("model_bad_counts.yaml", ["counts must map actions to integers"]),
     ("model_unknown_feature.yaml", ["field 'groups[0].features'", "unknown context feature 'Q'"]),
     # issue 13: hostile input
-    ("model_alias_bomb.yaml", ["line 9", "corrupt model file: more than 64 alias references"]),
+    ("model_alias_bomb.yaml", ["line 10", "corrupt model file: more than 64 alias references"]),
     ("model_recursive_alias.yaml", ["line 68", "corrupt model file: recursive alias"]),
     ("model_nested_too_deep.yaml", ["line 2", "exceeded maximum nesting depth"]),
     ("model_duplicate_key.yaml", ["line 3", "duplicate key 'tolerance' (first on line 2)"]),
