@@ -308,6 +308,16 @@ def parse_yaml(text: str, path: str, transitions: Iterable[str] = ()) -> tuple[l
     Through `tcg_bt.files.compose_yaml` (C parser, alias budget); keys, names and labels must
     be scalars, times numbers within `MAX_SECONDS`.
     """
+    enabled = gc.isenabled()
+    gc.disable()            # as in _parse_many: a big file's node graph is millions of young objects
+    try:
+        return _parse_yaml(text, path, transitions)
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def _parse_yaml(text: str, path: str, transitions: Iterable[str]) -> tuple[list[Demonstration], set[str]]:
     root = compose_yaml(text, path)
     if root is None:
         raise InputError("empty demonstration file", path)
