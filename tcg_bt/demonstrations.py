@@ -117,17 +117,13 @@ def _check_time(value: float, path: str, line: int | None, fld: str) -> float:
 START = "START"
 RESERVED_ROBOT = ("END", START)     # the model's own markers (context.END, the history's START)
 RESERVED_TRANSITION = ("TIMEOUT",)  # the trigger of a timeout (context.TIMEOUT)
-SEP = "|"                           # joins context keys in the model file (model.SEP)
 
 
 def check_label(label: str, transition: bool, path: str | None = None, line: int | None = None,
                 fld: str | None = "label") -> None:
-    """Refuse a label the model would confuse with its own markers, or could not write back."""
+    """Refuse a label the model would confuse with its own markers (or an empty one)."""
     if not label:
         raise InputError("empty label", path, line, fld)
-    if SEP in label:
-        raise InputError(f"label {token(label)} contains {SEP!r}, which model files use to join "
-                         "context keys", path, line, fld)
     if not transition and label in RESERVED_ROBOT:
         raise InputError(f"robot action {label!r} has a reserved name (END and START are the model's "
                          "own markers): rename it", path, line, fld)

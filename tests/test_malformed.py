@@ -45,7 +45,6 @@ DEMO_CASES = [
     ("yaml_time_out_of_range.yaml", ["line 4", "demonstrations[0].actions[0].start",
                                      "time -1e+308 is out of range [-1e+12, 1e+12] s"]),
     ("yaml_reserved_timeout.yaml", ["field 'label'", "transition 'TIMEOUT' has a reserved name"]),
-    ("yaml_label_with_bar.yaml", ["field 'label'", "label 'COMMAND|PROMPT' contains '|'"]),
     ("text_time_out_of_range.txt", ["line 1", "field 'time'", "time -1e+308 is out of range"]),
     ("text_huge_time.txt", ["line 2", "field 'time'", "time is inf, must be a finite number"]),
     ("text_huge_index.txt", ["line 1", "field 'label'", "cannot read end point 'COMMAND_999",

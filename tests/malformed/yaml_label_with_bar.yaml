@@ -1,4 +1,0 @@
-demonstrations:
-  - name: a
-    actions:
-      - ['COMMAND|PROMPT', 0.0, 2.0]
