@@ -68,7 +68,7 @@ MODEL_CASES = [
     ("model_bad_counts.yaml", ["counts must map actions to integers"]),
     ("model_unknown_feature.yaml", ["field 'groups[0].features'", "unknown context feature 'Q'"]),
     # issue 13: hostile input
-    ("model_alias_bomb.yaml", ["line 10", "corrupt model file: more than 64 alias references"]),
+    ("model_alias_bomb.yaml", ["line 14", "corrupt model file: more than 64 alias references"]),
     ("model_recursive_alias.yaml", ["line 68", "corrupt model file: recursive alias"]),
     ("model_nested_too_deep.yaml", ["line 2", "exceeded maximum nesting depth"]),
     ("model_duplicate_key.yaml", ["line 3", "duplicate key 'tolerance' (first on line 2)"]),
