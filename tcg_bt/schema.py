@@ -87,21 +87,7 @@ def check_model(d: dict) -> None:
                              field="transitions")
     summary = d.get("summary")
     if summary is not None:
-        if not isinstance(summary, dict):
-            raise ModelError(f"expected a mapping, got {type(summary).__name__}", field="summary")
-        for k, v in summary.items():
-            if not isinstance(k, str):
-                raise ModelError(f"a summary key must be text, got {type(k).__name__}", field="summary")
-            for x in (v if isinstance(v, list) else [v]):
-                if x is None or isinstance(x, (str, bool)):
-                    continue
-                if isinstance(x, int):
-                    integer(x, f"summary.{k}", -10**MAX_INT_DIGITS + 1, error=ModelError)
-                elif isinstance(x, float):
-                    number(x, f"summary.{k}", -float("inf"), float("inf"), error=ModelError)
-                else:
-                    raise ModelError("summary values must be numbers, text or lists of them",
-                                     field=f"summary.{k}")
+        _flat_map(summary, "summary")
         for key, lo in (("longest", 1), ("demonstrations", 0)):     # read by the policy, describe
             if key in summary:
                 integer(summary[key], f"summary.{key}", lo, 10**6 if key == "longest" else
@@ -147,6 +133,10 @@ def check_model(d: dict) -> None:
                 raise ModelError(f"unknown node {token(m)}", field=f"{w}members")
         _features(_typed(gd, "features", list, w, "list"), f"{w}features")
         _int(gd, "ambiguous", w, 0, default=0)
+        if gd.get("comparisons") is not None:
+            _labels(gd["comparisons"], f"{w}comparisons")       # from_dict checks the names
+        if gd.get("selection") is not None:
+            _flat_map(gd["selection"], f"{w}selection")
         factors = _typed(gd, "factors", dict, w, "a mapping")
         for f, m in factors.items():
             if f not in FEATURES:
@@ -158,7 +148,13 @@ def check_model(d: dict) -> None:
             if not isinstance(td, dict):
                 raise ModelError(f"expected a mapping, got {type(td).__name__}", field=tw[:-1])
             _features(_typed(td, "features", list, tw, "list"), f"{tw}features")
-            own = td.get("factors") if isinstance(td.get("factors"), dict) else {}
+            own = {}
+            if "factors" in td:                                  # a back-off table's own factors
+                own = _typed(td, "factors", dict, tw, "a mapping")
+                for f, m in own.items():
+                    if f not in FEATURES:
+                        raise ModelError(f"unknown context feature {token(f)}", field=f"{tw}factors")
+                    _scalar_map(m, f"{tw}factors.{f}")
             for f in td["features"]:
                 if f not in factors and f not in own:
                     raise ModelError(f"feature {f!r} has no factors", field=f"{tw}features")
@@ -172,6 +168,25 @@ def check_model(d: dict) -> None:
                     raise ModelError("counts must map actions to integers", field=f"{tw}counts.{k}")
                 for a, n in c.items():
                     integer(n, f"{tw}counts.{k}.{a}", 1, error=ModelError)
+
+
+def _flat_map(m: Any, fld: str) -> None:
+    """A mapping of text to numbers, text, booleans, null or flat lists of them (summary,
+    selection): printed and saved back, never nested (no deep structure reaches the dumper)."""
+    if not isinstance(m, dict):
+        raise ModelError(f"expected a mapping, got {type(m).__name__}", field=fld)
+    for k, v in m.items():
+        if not isinstance(k, str):
+            raise ModelError(f"a key must be text, got {type(k).__name__}", field=fld)
+        for x in (v if isinstance(v, list) else [v]):
+            if x is None or isinstance(x, (str, bool)):
+                continue
+            if isinstance(x, int):
+                integer(x, f"{fld}.{k}", -10**MAX_INT_DIGITS + 1, error=ModelError)
+            elif isinstance(x, float):
+                number(x, f"{fld}.{k}", -float("inf"), float("inf"), error=ModelError)
+            else:
+                raise ModelError("values must be numbers, text or lists of them", field=f"{fld}.{k}")
 
 
 def _features(v: list, fld: str) -> None:

@@ -108,7 +108,7 @@ def test_any_xml_tree_exits_0_or_2(tmp_path_factory, data):
 
 
 # --- the schema: any value in any field of a valid model --------------------------------------
-BASE = to_dict(load(ROOT / "models" / "object_naming.yaml"))
+BASES = [to_dict(load(ROOT / "models" / f"{task}.yaml")) for task in ("object_naming", "packaging")]
 values = st.one_of(st.none(), st.booleans(), st.integers(-10**20, 10**20), st.sampled_from([0, -1, 1, 10**15]),
                    st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=6),
                    st.sampled_from(["END", "START", "TIMEOUT", "ABORT", "L", "K", "0|1", "()", "point"]),
@@ -126,13 +126,14 @@ def _paths(d, prefix=()):
             yield from _paths(v, prefix + (i,))
 
 
-PATHS = [p for p in _paths(BASE) if p != ("format",)]
+PATHS = sorted({p for b in BASES for p in _paths(b) if p != ("format",)}, key=repr)
 
 
 @settings(max_examples=1000, deadline=timedelta(seconds=20), suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(st.tuples(st.sampled_from(PATHS), values, st.booleans()), min_size=1, max_size=3))
-def test_any_field_value_is_a_model_error_or_a_working_model(edits):
-    d = copy.deepcopy(BASE)
+@given(st.sampled_from(BASES), st.lists(st.tuples(st.sampled_from(PATHS), values, st.booleans()),
+                                       min_size=1, max_size=3))
+def test_any_field_value_is_a_model_error_or_a_working_model(base, edits):
+    d = copy.deepcopy(base)
     for path, value, delete in edits:
         parent = d
         try:
