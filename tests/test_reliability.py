@@ -263,6 +263,13 @@ def test_a_corrupt_bag_message_exits_2_naming_the_bag(tmp_path, capsys):
     assert f"{bag}, field '/robot/action': corrupt message at 1700000002.873999834 s (AnyReaderError)" in err
 
 
+def test_a_fifo_as_a_bag_is_refused(tmp_path, capsys):
+    pytest.importorskip("rosbags")
+    os.mkfifo(tmp_path / "bag.mcap")
+    assert main(["learn", "--bag", str(tmp_path / "bag.mcap")]) == 2
+    assert "bag.mcap: cannot read bag: a FIFO, expected a regular file" in capsys.readouterr().err
+
+
 def test_a_bag_with_a_reserved_label_is_refused(tmp_path, capsys):
     pytest.importorskip("rosbags")
     from tcg_bt.demonstrations import parse_text

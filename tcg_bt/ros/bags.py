@@ -25,6 +25,7 @@ from typing import Iterable, Sequence
 
 from ..demonstrations import Action, Demonstration, check_labels
 from ..errors import InputError
+from ..files import check_regular
 from .levels import LevelTracker, Malformed, parse
 
 STRING = "std_msgs/msg/String"
@@ -39,6 +40,8 @@ def _open(path: Path):
                          str(path)) from None
     if not path.exists():
         raise InputError("no such bag", str(path))
+    if not path.is_dir():
+        check_regular(path, "bag")            # an .mcap or .db3 file; never a FIFO or a device
     try:
         reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
         reader.open()
