@@ -22,6 +22,14 @@ from .schema import check_model
 FORMAT = "tcg-bt/1"
 # libyaml's C dumper when present: same output, several times faster (loading: tcg_bt.files).
 _Dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
+class _PlainDumper(_Dumper):
+    """Never writes anchors and aliases (shared objects are written out each time), so a model
+    that is saved always loads back within the loader's alias budget (`tcg_bt.files`)."""
+
+    def ignore_aliases(self, data) -> bool:
+        return True
 SEP = "|"
 
 
@@ -327,7 +335,7 @@ def save(model: TCGModel, path: str | Path) -> None:
 
 
 def dumps(model: TCGModel) -> str:
-    return yaml.dump(to_dict(model), Dumper=_Dumper, sort_keys=False, default_flow_style=None,
+    return yaml.dump(to_dict(model), Dumper=_PlainDumper, sort_keys=False, default_flow_style=None,
                      width=100)
 
 

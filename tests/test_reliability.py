@@ -232,6 +232,16 @@ def test_times_at_the_bound_learn_a_model_that_loads_back():
     assert loads(dumps(m)) == m
 
 
+def test_a_saved_model_has_no_aliases_even_with_shared_objects(model):
+    import copy
+    m = copy.deepcopy(model)
+    shared = ["a", "b"]
+    m.summary = {**m.summary, **{f"k{i}": shared for i in range(100)}}   # beyond the alias budget
+    text = dumps(m)
+    assert "&" not in text and "*" not in text
+    assert loads(text) == m
+
+
 def test_dot_output_escapes_labels(tmp_path, capsys):
     import yaml
     evil, slash = 'A"]; evil [shape=box]; "x', 'B\\ "q"'          # B\ "q"
