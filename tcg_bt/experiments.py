@@ -509,8 +509,12 @@ def plot(rows: Sequence[Row], path) -> None:
         ax.grid(alpha=0.3)
         ax.legend(fontsize="small", loc="best")
     fig.tight_layout()
-    fig.savefig(path, format="png", dpi=100)
+    import io
+    from .files import atomic_write
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
     plt.close(fig)
+    atomic_write(path, buf.getvalue(), "plot")     # like models: the old file or the new one
 
 
 def ceiling_curves(rows: Sequence[Row]) -> dict[str, list[tuple[float, float, float]]]:
