@@ -103,6 +103,7 @@ TREE_CASES = [
     ("tree_subtree_bomb.xml", ["field 'TREE'", "the tree has more than 10000 nodes once its SubTrees are expanded"]),
     ("tree_too_deep.xml", ["field 'TREE'", "the tree is nested more than 100 levels deep"]),
     ("tree_subtree_loop.xml", ["field 'TREE'", "SubTree 't0' includes itself"]),
+    ("tree_entity_bomb.xml", ["field 'TREE'", "not well-formed XML: limit on input amplification factor"]),
     ("tree_include_missing.xml", ["field 'TREE'", "<Include> of a missing file 'no_such_tree.xml'"]),
     ("tree_raises.py", ["field 'TREE'", "the tree code raised RuntimeError: the gripper is not calibrated"]),
     ("tree_import_fails.py", ["the tree code raised ModuleNotFoundError: No module named 'no_such_module_for_tcg_bt'"]),
