@@ -108,7 +108,7 @@ def test_any_xml_tree_exits_0_or_2(tmp_path_factory, data):
 
 
 # --- the schema: any value in any field of a valid model --------------------------------------
-BASES = [to_dict(load(ROOT / "models" / f"{task}.yaml")) for task in ("object_naming", "packaging")]
+BASES = [to_dict(load(ROOT / "models" / f"{task}.yaml")) for task in ("object_naming", "packaging", "handover")]
 values = st.one_of(st.none(), st.booleans(), st.integers(-10**20, 10**20), st.sampled_from([0, -1, 1, 10**15]),
                    st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=6),
                    st.sampled_from(["END", "START", "TIMEOUT", "ABORT", "L", "K", "0|1", "()", "point"]),
