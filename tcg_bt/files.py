@@ -103,7 +103,8 @@ def read_bytes(path: str | os.PathLike, what: str = "file") -> bytes:
         if not stat.S_ISREG(st.st_mode):
             raise InputError(f"cannot read {what}: {_kind(st.st_mode)}, expected a regular file", p)
         chunks, size = [], 0
-        want = min(st.st_size, MAX_FILE_BYTES) + 1     # one read for a file that does not grow
+        # one read for a file that does not grow; files that say size 0 (/proc) read in 64 KiB
+        want = min(st.st_size, MAX_FILE_BYTES) + 1 if st.st_size else 1 << 16
         while True:
             chunk = os.read(fd, want)
             if not chunk:
