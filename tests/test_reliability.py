@@ -299,3 +299,27 @@ def test_big_files_still_load_fast(tmp_path):
     write_set(demos, tmp_path / "y", fmt="yaml", transitions=TRANSITIONS["object_naming"])
     got, _ = read_demonstrations([tmp_path / "y"], TRANSITIONS["object_naming"])
     assert len(got) == 200
+
+
+# --- the ROS node's own input files (params file, action goals) go the same way in ------------
+BOMB = "\n".join(["a0: &a0 [x, x, x, x, x, x, x, x, x]"] + [
+    f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 9) + "]" for i in range(1, 10)]) + "\n"
+
+
+@pytest.mark.parametrize("kind", ["fifo", "bomb", "digits"])
+def test_params_and_goal_files_are_read_with_the_limits(tmp_path, kind):
+    pytest.importorskip("rclpy")
+    from tcg_bt.ros.actions import load_goals
+    from tcg_bt.ros.parameters import check_params_files
+    path = tmp_path / "f.yaml"
+    if kind == "fifo":
+        os.mkfifo(path)
+    else:
+        path.write_text(BOMB if kind == "bomb" else "tcg:\n  ros__parameters:\n    tick_hz: " + "9" * 5000 + "\n")
+    says = {"fifo": "a FIFO, expected a regular file", "bomb": "more than 64 alias references",
+            "digits": "integer of 5000 digits"}[kind]
+    for call in (lambda: check_params_files(["--params-file", str(path)]),
+                 lambda: load_goals(path, ["COMMAND"])):
+        with pytest.raises(InputError) as info:
+            call()
+        assert str(path) in str(info.value) and says in str(info.value)

@@ -159,25 +159,16 @@ def goal_message(action_type, spec: GoalSpec, command: Any):
 def load_goals(source: str | Path | Mapping, actions) -> dict[str, GoalSpec]:
     """The goal of each action in `actions` from a YAML file (or an already read mapping):
     ``default`` plus per-action overrides; `InputError` naming the file and field."""
-    import yaml
     path = None
     if isinstance(source, Mapping):
         data = source
     else:
         path = str(source)
-        try:
-            with open(path, "rb") as f:
-                raw = f.read(MAX_GOALS_FILE + 1)
-        except OSError as exc:
-            raise InputError(f"cannot read action goals: {exc.strerror or exc}", path=path) from None
-        if len(raw) > MAX_GOALS_FILE:
+        # tcg_bt.files: a regular UTF-8 file (never a FIFO), YAML with alias and digit limits
+        from ..files import check_regular, load_yaml, read_text
+        if check_regular(path, "action goals").st_size > MAX_GOALS_FILE:
             raise InputError(f"action goals file larger than {MAX_GOALS_FILE} bytes", path=path)
-        try:
-            data = yaml.safe_load(raw.decode("utf-8"))
-        except (UnicodeDecodeError, yaml.YAMLError) as exc:
-            mark = getattr(exc, "problem_mark", None)
-            raise InputError(f"not valid YAML: {getattr(exc, 'problem', None) or exc}", path=path,
-                             line=mark.line + 1 if mark is not None else None) from None
+        data = load_yaml(read_text(path, "action goals"), path)
     if not isinstance(data, Mapping):
         raise InputError("action goals map robot actions (and default) to {server, type, goal}",
                          path=path)

@@ -109,7 +109,6 @@ def check_params_files(ros_args: Sequence[str]) -> None:
     """Read every ``--params-file FILE`` of the ROS arguments as rcl will: `InputError` naming
     the file (and the line) when it is missing, unreadable, not YAML or not shaped
     ``node: {ros__parameters: {...}}``."""
-    import yaml
     args = list(ros_args)
     for i, a in enumerate(args):
         if a != "--params-file":
@@ -117,19 +116,9 @@ def check_params_files(ros_args: Sequence[str]) -> None:
         if i + 1 >= len(args):
             raise InputError("--params-file needs a file name", field="--params-file")
         path = args[i + 1]
-        try:
-            with open(path, encoding="utf-8") as f:
-                text = f.read()
-        except (OSError, UnicodeDecodeError) as exc:
-            raise InputError(f"cannot read params file: {getattr(exc, 'strerror', None) or exc}",
-                             path=path) from None
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            mark = getattr(exc, "problem_mark", None)
-            problem = getattr(exc, "problem", None) or "not valid YAML"
-            raise InputError(f"params file is not valid YAML: {problem}", path=path,
-                             line=mark.line + 1 if mark is not None else None) from None
+        # tcg_bt.files: a regular UTF-8 file (never a FIFO), YAML with alias and digit limits
+        from ..files import load_yaml, read_text
+        data = load_yaml(read_text(path, "params file"), path, "params file is not valid YAML")
         if not isinstance(data, dict):
             raise InputError("a params file maps node names to {ros__parameters: {...}}",
                              path=path)
