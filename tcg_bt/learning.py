@@ -20,7 +20,8 @@ from typing import Iterable, Iterator, Sequence
 
 from .context import BACKOFF_ORDER, END, FEATURES, TIMEOUT, step_token
 from .checks import Checker, warn
-from .demonstrations import Demonstration
+from .demonstrations import Demonstration, check_label
+from .files import MAX_SECONDS
 from .errors import InputError
 from .intervals import COMPARISONS, signs
 from .model import Edge, Group, Node, Table, TCGModel, allowed_destinations
@@ -61,12 +62,15 @@ def learn(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance:
     With `keep_statistics`, the model carries what it was counted from, so that
     `update` can add demonstrations later without the old files.
     """
-    if tolerance < 0 or not math.isfinite(tolerance):
-        raise InputError(f"tolerance must be a finite number >= 0, got {tolerance}", field="tolerance")
+    if not 0 <= tolerance <= MAX_SECONDS:
+        raise InputError(f"tolerance must be a number from 0 to {MAX_SECONDS:g} s, got {tolerance}",
+                         field="tolerance")
+    transitions = list(transitions)
+    for t in transitions:
+        check_label(t, True, fld="transitions")
     enabled = gc.isenabled()
     gc.disable()      # no cycles are made here; full collections only cost time on big sets
     try:
-        transitions = list(transitions)
         # one streaming pass: a demonstration at a time is checked and counted, so memory
         # holds the statistics, not the set (an iterator of demonstrations is never listed)
         checker = Checker(transitions, tolerance) if check else None
@@ -82,7 +86,14 @@ def learn(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance:
 
 
 def _checked(demos: Iterable[Demonstration], checker: Checker | None) -> Iterator[Demonstration]:
+    """The demonstrations as they come, refused when they name the model's own markers
+    (as the readers do, for demonstrations made in code) and fed to the checks."""
+    seen: set[tuple[str, bool]] = set()
     for d in demos:
+        for a in d.actions:
+            if (a.label, a.transition) not in seen:
+                seen.add((a.label, a.transition))
+                check_label(a.label, a.transition, d.source or d.name)
         if checker is not None:
             checker.add(d)
         yield d

@@ -18,7 +18,7 @@ from typing import Any, Iterable
 
 from .context import TIMEOUT, recorded_steps
 from .demonstrations import Demonstration
-from .errors import ModelError
+from .errors import InputError, ModelError
 from .perception import PerceptionCounts
 
 Step = tuple[str, str, str, str]      # (action, trigger T, relation R, next action or END)
@@ -115,6 +115,9 @@ class Statistics:
         tol = self.tolerance
         robot = [a for a in demo.actions if not a.transition]
         obs = [a for a in demo.actions if a.transition]
+        if not robot:
+            raise InputError("demonstration has no non-transition (robot) action",
+                             demo.source or demo.name)
         nodes, edges = self.nodes, self.edges
         self.perception.add(demo)
         self.demonstrations += 1
