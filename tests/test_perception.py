@@ -379,3 +379,18 @@ def test_cli_switches(tmp_path, capsys):
                  "--no-perception-model"]) == 0
     assert main(["experiments", "--quick", "--no-progress", "--profiles", "radar"]) == 2
     assert main(["experiments", "--quick", "--no-progress", "--repeats", "0"]) == 2
+
+
+def test_ros_parameter_switches_the_perception_model_off():
+    """`-p perception_model:=false` reaches the node's selector (built as the node builds it)."""
+    from tcg_bt import SimClock, load
+    from tcg_bt.bt.actions import SimExecutor
+    from tcg_bt.ros.parameters import PARAMETERS
+    from tcg_bt.ros.trees import build_tree, policy_of
+    from pathlib import Path
+    assert PARAMETERS["perception_model"][0] is True
+    model = load(Path(__file__).resolve().parent.parent / "models" / "object_naming.yaml")
+    clock = SimClock()
+    on = policy_of(build_tree("tcg", model, clock, SimExecutor(clock))[1])
+    off = policy_of(build_tree("tcg", model, clock, SimExecutor(clock), perception=False)[1])
+    assert on.perception is not None and off.perception is None

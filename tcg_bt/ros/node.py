@@ -169,7 +169,8 @@ class TCGNodeMixin:
         p = self.p
         fallback = None if p["fallback"] == "end" else p["fallback"]
         return build_tree(p["tree"], self.model, self.clock, self.robot, fallback=fallback,
-                          tolerance=None if p["tolerance"] < 0 else p["tolerance"])
+                          tolerance=None if p["tolerance"] < 0 else p["tolerance"],
+                          perception=p["perception_model"])
 
     def on_session_end(self, outcome: dict) -> None:
         """Called after each session's outcome is published (a hook for subclasses)."""

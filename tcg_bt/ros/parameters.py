@@ -51,6 +51,9 @@ PARAMETERS: dict[str, tuple[object, str]] = {
     "observations_key": ("", "blackboard list the observations are posted to; empty: "
                              "/tcg/observations, or a key of its own for a second node in "
                              "the same process"),
+    "perception_model": (True, "use the model's perception model (tcg_bt.perception: merge, "
+                               "gate, bounded hold) when it has one; false: every detection "
+                               "counts as it comes"),
     "diagnostics_hz": (1.0, "rate of /diagnostics, in Hz of steady (wall) time"),
     "silence_warning": (60.0, "s without any observation message during a session before "
                               "/diagnostics warns that perception is silent; 0: never"),
@@ -58,7 +61,7 @@ PARAMETERS: dict[str, tuple[object, str]] = {
 
 _FLOATS = ("tick_hz", "tolerance", "action_timeout", "time_scale", "server_timeout",
            "silence_warning", "diagnostics_hz")
-_BOOLS = ("wait_for_driver", "exit_when_done", "autostart")
+_BOOLS = ("wait_for_driver", "exit_when_done", "autostart", "perception_model")
 
 
 def check(p: dict[str, Any]) -> dict[str, Any]:

@@ -20,7 +20,7 @@ def tree_names() -> list[str]:
 
 
 def build_tree(tree: str, model, clock, executor, fallback: str | None = "auto",
-               tolerance: float | None = None):
+               tolerance: float | None = None, perception: bool = True):
     """(root, selector): the root to tick and the tree's TCGSelector."""
     from ..bt.run import find_selector, generic_tree, load_tree
     try:
@@ -35,6 +35,8 @@ def build_tree(tree: str, model, clock, executor, fallback: str | None = "auto",
     options = {} if fallback == "auto" else {"fallback": fallback}
     if tolerance is not None:
         options["tolerance"] = tolerance
+    if not perception:
+        options["perception"] = False
     if options:
         try:
             selector.configure(**options)
