@@ -239,7 +239,7 @@ def _perception_config(config, args):
 
 
 def _cmd_bench(args) -> int:
-    from . import bench
+    from .programs import bench
     result = bench.run(quick=args.quick, as_json=args.json)
     if args.json:
         print(json.dumps(result))

@@ -17,9 +17,9 @@ import tracemalloc
 from pathlib import Path
 from typing import Any, Callable
 
-from .demonstrations import read_demonstrations
-from .learning import learn
-from .model import dumps
+from ..demonstrations import read_demonstrations
+from ..learning import learn
+from ..model import dumps
 
 SIZES = (123, 1_000, 10_000, 100_000)
 QUICK_SIZES = (123, 1_000)
@@ -70,10 +70,10 @@ def bench_learning(sizes=SIZES, log=print) -> dict[str, Any]:
 def bench_decisions(log=print) -> dict[str, Any]:
     """Latency of `PolicySelector.step` when it decides, over a replay of the validation set."""
 
-    from .policy import PolicySelector
-    from .replay import replay_one
-    from .demonstrations import read_demonstrations as read
-    data = Path(__file__).parent / "data" / "object_naming"
+    from ..policy import PolicySelector
+    from ..replay import replay_one
+    from ..demonstrations import read_demonstrations as read
+    data = Path(__file__).parent.parent / "data" / "object_naming"
     model = learn(*read([data / "train"], ("CORRECT", "INCORRECT")))
     demos, _ = read([data / "validation"], model.transitions)
 
@@ -98,7 +98,7 @@ def bench_decisions(log=print) -> dict[str, Any]:
 
 
 def _shipped_model(task: str):
-    from .bt.run import default_model
+    from ..bt.run import default_model
     return default_model(task)
 
 
@@ -106,8 +106,8 @@ def bench_ticks(log=print, quick=False) -> dict[str, Any]:
     """Per-tick cost of a TCGSelector with no decision due, against a plain py_trees
     Selector over the same kind of leaves, measured alternately in the same run."""
     import py_trees
-    from .bt import NaoAction, SimExecutor, TCGSelector
-    from .clock import SimClock
+    from ..bt import NaoAction, SimExecutor, TCGSelector
+    from ..clock import SimClock
     model = _shipped_model("object_naming")
     ticks = 2_000 if quick else 20_000
 
@@ -154,9 +154,9 @@ def bench_ticks(log=print, quick=False) -> dict[str, Any]:
 def bench_sessions(log=print, quick=False) -> dict[str, Any]:
     """Whole tree plus simulated human on the simulated clock at 10 Hz, and the 42-session
     evaluation through the tree and through the event-driven replay."""
-    from .bt.run import human_for, load_tree, replay_tree, run
-    from .clock import SimClock
-    from .replay import replay
+    from ..bt.run import human_for, load_tree, replay_tree, run
+    from ..clock import SimClock
+    from ..replay import replay
     model = _shipped_model("object_naming")
     n = 20 if quick else 200
 
@@ -171,7 +171,7 @@ def bench_sessions(log=print, quick=False) -> dict[str, Any]:
         return ended
     secs, ended = _median_time(sessions, 1 if quick else 3)
     assert ended == n, f"{n - ended} simulated sessions did not end"
-    data = Path(__file__).parent / "data" / "object_naming" / "validation"
+    data = Path(__file__).parent.parent / "data" / "object_naming" / "validation"
     demos, _ = read_demonstrations([data], model.transitions)
     tree_s, tree_ok = _median_time(lambda: sum(replay_tree(model, d, hz=10.0).match for d in demos), 3)
     replay_s, rep = _median_time(lambda: replay(model, demos), 3)
@@ -184,7 +184,7 @@ def bench_sessions(log=print, quick=False) -> dict[str, Any]:
 
 
 def bench_ros(log=print, quick=False) -> dict[str, Any]:
-    from .ros.bench import ros_latency
+    from ..ros.bench import ros_latency
     return ros_latency(log=log, quick=quick)
 
 
