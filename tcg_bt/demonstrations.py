@@ -30,9 +30,10 @@ from __future__ import annotations
 import gc
 import math
 import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, NamedTuple, Sequence
+from typing import Iterable, Iterator, NamedTuple, Sequence
 
 import yaml
 
@@ -206,7 +207,7 @@ def parse_text(text: str, path: str, transitions: Iterable[str] = (), name: str 
         if e < s:
             raise InputError(f"{ident[0]}_{ident[1]} ends at {e} before it starts at {s}",
                              path, eline, "time")
-        actions.append(Action(ident[0], s, e, ident[0] in transitions, ident[1]))
+        actions.append(Action(sys.intern(ident[0]), s, e, ident[0] in transitions, ident[1]))
     for ident, (_, eline) in ends.items():
         if ident not in starts:
             raise InputError(f"end of {ident[0]}_{ident[1]} has no start", path, eline, "label")
@@ -236,7 +237,7 @@ def _parse_text_fast(text: str, path: str, transitions: set[str], name: str | No
             if (t - t != 0.0 or not label or not k.isascii() or not k.isdigit() or len(k) > 9
                     or not -MAX_SECONDS <= t <= MAX_SECONDS):
                 return None
-            ident = (label, int(k))
+            ident = (sys.intern(label), int(k))
             if which == "s":
                 if ident in open_:
                     return None
@@ -387,7 +388,7 @@ def _parse_yaml(text: str, path: str, transitions: Iterable[str]) -> tuple[list[
                                  path, aline, f"{fld}.end")
             k = counts.get(label, 0)
             counts[label] = k + 1
-            actions.append(Action(label, times[0], times[1], label in trans, k))
+            actions.append(Action(sys.intern(label), times[0], times[1], label in trans, k))
         demos.append(_finish(name, actions, trans, path, dline))
     return demos, trans
 
@@ -500,3 +501,82 @@ def _mark(demo: Demonstration, transitions: set[str]) -> Demonstration:
         return demo
     actions = [Action(a.label, a.start, a.end, a.label in transitions, a.index) for a in demo.actions]
     return Demonstration(demo.name, actions, demo.source)
+
+
+class DemonstrationStream:
+    """Demonstrations read one at a time, so that memory need not hold the whole set.
+
+    `iter_demonstrations(paths, transitions)` makes one. Building it lists the files and
+    reads the YAML files, which may declare transitions for every file: so
+    `stream.transitions` is the complete set (what `read_demonstrations` returns second)
+    before the first text file is read. Iterating then yields each demonstration exactly
+    as `read_demonstrations` would list it (same order, same transition marks, same
+    renaming of clashing names), and it raises the same `InputError`s in the same order:
+    a file's error when that file is reached, the checks on the whole set (a transition
+    that never occurs, a demonstration left without robot actions) after the last file,
+    before the iteration ends, so a consumer that runs to the end never learns from a
+    set `read_demonstrations` would refuse. A stream can be iterated more than once
+    (each pass reads the files again); labels are interned, one string per label.
+    With several YAML files their demonstrations are parsed twice (once for the
+    transitions they declare), with one they are kept from the first parse.
+    """
+
+    def __init__(self, paths: Iterable[str | os.PathLike], transitions: Iterable[str] = ()):
+        self._given = set(transitions)
+        files = _files(paths)
+        self._yaml = [f for f in files if f.endswith((".yaml", ".yml"))]
+        self._text = [f for f in files if not f.endswith((".yaml", ".yml"))]
+        self._kept: list[Demonstration] | None = None
+        trans = set(self._given)
+        for f in self._yaml:
+            ds, t = parse_yaml(_read(f), f, self._given)
+            trans |= t
+            if len(self._yaml) == 1:
+                self._kept = ds
+        if not files:
+            raise InputError("no demonstrations given")
+        self.transitions: set[str] = trans
+        self.files = len(files)
+
+    def _parsed(self) -> Iterator[Demonstration]:
+        if self._kept is not None:
+            yield from self._kept
+        else:
+            for f in self._yaml:
+                yield from parse_yaml(_read(f), f, self._given)[0]
+        trans = self.transitions
+        for p in self._text:
+            yield parse_text(_read(p), p, trans)
+
+    def __iter__(self) -> Iterator[Demonstration]:
+        trans = self.transitions
+        missing = set(trans)            # transition labels not seen yet
+        names: dict[str, str] = {}      # name -> source, to rename clashes as read_demonstrations does
+        robotless: str | None = None    # source of the first demonstration left without robot actions
+        for d in self._parsed():
+            d = _mark(d, trans)
+            if missing:
+                missing.difference_update(a.label for a in d.actions if a.transition)
+            if robotless is None and not any(not a.transition for a in d.actions):
+                robotless = d.source
+            if d.name in names and names[d.name] != d.source:
+                d.name = f"{d.name}@{d.source}"
+            names[d.name] = d.source
+            if robotless is None:       # after a refusal, read on only for the files' own errors
+                yield d
+        for label in sorted(missing):
+            raise InputError(f"transition label {label!r} never occurs in the demonstrations",
+                             field="transitions")
+        if robotless is not None:
+            raise InputError("demonstration has no non-transition (robot) action; "
+                             f"transitions are {sorted(trans)}", robotless)
+
+
+def iter_demonstrations(paths: Iterable[str | os.PathLike], transitions: Iterable[str] = ()
+                        ) -> DemonstrationStream:
+    """Read files and folders of demonstrations one at a time (see `DemonstrationStream`).
+
+    `stream = iter_demonstrations(paths, t)` then `learn(stream, stream.transitions)`
+    learns what `learn(*read_demonstrations(paths, t))` learns.
+    """
+    return DemonstrationStream(paths, transitions)

@@ -1,0 +1,129 @@
+"""`iter_demonstrations` yields what `read_demonstrations` returns, and fails where and how it fails."""
+from pathlib import Path
+
+import pytest
+
+from tcg_bt.demonstrations import iter_demonstrations, read_demonstrations
+from tcg_bt.errors import InputError
+from tcg_bt.learning import learn
+from tcg_bt.model import dumps
+
+DATA = Path(__file__).resolve().parent.parent / "tcg_bt" / "data"
+MALFORMED = Path(__file__).parent / "malformed"
+T = ("CORRECT", "INCORRECT")
+
+TEXT = "COMMAND_0_s 0\nCOMMAND_0_e 2\nCORRECT_0_s 2.5\nCORRECT_0_e 3\nREWARD_0_s 3.6\nREWARD_0_e 5\n"
+YAML_A = """\
+format: tcg-bt-demos/1
+demonstrations:
+  - name: y
+    actions:
+      - [COMMAND, 0.0, 2.0]
+      - [INCORRECT, 2.5, 3.0]
+      - [PROMPT, 3.6, 5.0]
+      - [CORRECT, 5.5, 6.0]
+      - [REWARD, 6.5, 8.0]
+"""
+YAML_B = """\
+format: tcg-bt-demos/1
+transitions: [CORRECT, INCORRECT]
+demonstrations:
+  - name: b
+    actions:
+      - [COMMAND, 0.0, 2.0]
+      - [INCORRECT, 2.5, 3.0]
+      - [PROMPT, 3.6, 5.0]
+      - [CORRECT, 5.5, 6.0]
+      - [REWARD, 6.6, 8.0]
+"""
+
+
+def _as_data(demos):
+    return [(d.name, d.source, d.actions) for d in demos]
+
+
+def _outcome(paths, transitions):
+    """What each reader gives: the demonstrations and transitions, or the error."""
+    try:
+        demos, trans = read_demonstrations(paths, transitions)
+        listed = ("ok", _as_data(demos), trans)
+    except InputError as exc:
+        listed = ("error", str(exc), (exc.path, exc.line, exc.field))
+    try:
+        stream = iter_demonstrations(paths, transitions)
+        streamed = ("ok", _as_data(stream), stream.transitions)
+    except InputError as exc:
+        streamed = ("error", str(exc), (exc.path, exc.line, exc.field))
+    return listed, streamed
+
+
+def _mixed(tmp_path):
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    (tmp_path / "a" / "s.txt").write_text(TEXT)
+    (tmp_path / "b" / "s.txt").write_text(TEXT)          # same name, another file: renamed
+    (tmp_path / "a" / "one.yaml").write_text(YAML_A)     # its transitions come from b.yaml
+    (tmp_path / "b" / "two.yaml").write_text(YAML_B)
+    return tmp_path
+
+
+def test_same_demonstrations_as_the_list_reader(tmp_path):
+    root = _mixed(tmp_path)
+    for paths, trans in [([DATA / "object_naming" / "train"], T),
+                         ([DATA / "packaging" / "train"], ("INS",)),
+                         ([root], ()),
+                         ([root / "a" / "one.yaml", root / "b"], ()),
+                         ([root / "b" / "two.yaml"], ()),                      # one YAML file
+                         ([root / "a" / "s.txt", root / "a" / "s.txt"], ("CORRECT",)),  # a file twice
+                         ([root / "a" / "s.txt", root / "a"], ("CORRECT",))]:
+        listed, streamed = _outcome(paths, trans)
+        assert listed[0] == "ok" and streamed == listed
+    names = [d.name for d in iter_demonstrations([root])]
+    assert sorted(names) == sorted(["y", "b", "s", f"s@{root / 'b' / 's.txt'}"])
+
+
+def test_a_stream_can_be_read_twice_and_interns_labels():
+    stream = iter_demonstrations([DATA / "object_naming" / "train"], T)
+    first, second = list(stream), list(stream)
+    assert _as_data(first) == _as_data(second) and len(first) == 123
+    labels = [a.label for d in first for a in d.actions if a.label == "PROMPT"]
+    assert len(labels) > 100 and all(x is labels[0] for x in labels)
+
+
+def test_learning_from_the_stream_gives_the_same_model():
+    paths = [DATA / "object_naming" / "train"]
+    stream = iter_demonstrations(paths, T)
+    assert dumps(learn(stream, stream.transitions)) == dumps(learn(*read_demonstrations(paths, T)))
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in MALFORMED.iterdir()
+                                        if p.name.startswith(("text_", "yaml_"))))
+def test_same_error_for_every_malformed_file(tmp_path, name):
+    good = tmp_path / "good"
+    good.mkdir()
+    (good / "g.txt").write_text(TEXT)
+    for paths in ([MALFORMED / name], [good, MALFORMED / name], [MALFORMED / name, good]):
+        listed, streamed = _outcome(paths, T)
+        assert listed[0] == "error" and streamed == listed
+
+
+def test_same_error_for_the_checks_on_the_whole_set(tmp_path):
+    root = _mixed(tmp_path)
+    cases = [([root / "b"], ("CORECT",)),                     # a transition that never occurs
+             ([], T),                                         # nothing given
+             ([root / "nope"], T),
+             ([tmp_path / "empty"], T)]
+    (tmp_path / "empty").mkdir()
+    for paths, trans in cases:
+        listed, streamed = _outcome(paths, trans)
+        assert listed[0] == "error" and streamed == listed, paths
+    # a YAML demonstration left without robot actions by another file's transitions
+    (tmp_path / "c.yaml").write_text(YAML_A.replace("COMMAND", "X").replace("PROMPT", "Y")
+                                     .replace("REWARD", "Z"))
+    (tmp_path / "d.yaml").write_text(YAML_B.replace("[CORRECT, INCORRECT]", "[CORRECT, INCORRECT, X, Y, Z]"))
+    listed, streamed = _outcome([tmp_path / "c.yaml", tmp_path / "d.yaml"], ())
+    assert listed[0] == "error" and "no non-transition" in listed[1] and streamed == listed
+    # ... and a file's own error still comes before that check, as in the list reader
+    (tmp_path / "z.txt").write_text("COMMAND_0_s 0\n")
+    listed, streamed = _outcome([tmp_path / "c.yaml", tmp_path / "d.yaml", tmp_path / "z.txt"], ())
+    assert listed[0] == "error" and "has no end" in listed[1] and streamed == listed
