@@ -29,3 +29,29 @@ def test_bench_json_is_one_flat_object(capsys, monkeypatch):
                 "sessions_per_s", "ros_latency_ms"):
         assert key in r
     assert r["ros_latency_ms"] is None and "ros could not run: no ROS here" in err
+
+
+def test_quick_bench_json_has_the_ratios_to_its_yardsticks(capsys, monkeypatch):
+    """The figures that travel: each is also a ratio to a yardstick measured in the same run."""
+    monkeypatch.setattr(bench, "bench_ros", lambda log, quick: {"ros_latency_ms": None})
+    assert main(["bench", "--quick", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    sizes = {str(n) for n in bench.QUICK_SIZES}
+    for key in ("learn_s", "read_s", "learn_vs_read", "model_bytes"):
+        assert set(r[key]) == sizes and all(v > 0 for v in r[key].values()), key
+    for n in sizes:     # each ratio is the quotient of the two medians, up to their rounding
+        assert abs(r["learn_vs_read"][n] - r["learn_s"][n] / r["read_s"][n]) <= 0.05 * r["learn_vs_read"][n] + 0.01
+    assert set(r["learn_peak_mib_per_size"]) == {"1000"} and r["learn_peak_mib"] > 0
+    assert r["read_stream_peak_mib_per_size"]["1000"] > 0 and r["learn_list_peak_mib_per_size"]["1000"] > 0
+    assert r["decisions_timed"] > 0 and r["plain_tick_p50_us"] > 0
+    assert abs(r["decision_vs_tick"] - r["decision_p50_us"] / r["plain_tick_p50_us"]) <= 0.01 * r["decision_vs_tick"] + 0.01
+    assert r["decision_p99_vs_tick"] > 0 and r["tick_ratio"] > 0 and r["sessions_per_s"] > 0
+    table = bench.format_table(r)
+    assert "the read-only pass" in table and "decision / plain Selector tick" in table
+
+
+def test_read_only_yardstick_reads_every_file(tmp_path):
+    (tmp_path / "a.txt").write_text("COMMAND_0_s 0\nCOMMAND_0_e 1\n")
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "b.txt").write_text("PROMPT_0_s 0\nPROMPT_0_e 1\n")
+    assert bench.read_only([tmp_path]) == 8

@@ -17,7 +17,7 @@ import tracemalloc
 from pathlib import Path
 from typing import Any, Callable
 
-from ..demonstrations import read_demonstrations
+from ..demonstrations import _files, iter_demonstrations, read_demonstrations
 from ..learning import learn
 from ..model import dumps
 
@@ -40,61 +40,148 @@ def _median_time(fn: Callable[[], Any], repeats: int) -> tuple[float, Any]:
     return statistics.median(times), result
 
 
-def bench_learning(sizes=SIZES, log=print) -> dict[str, Any]:
-    """Seconds to read text demonstration files and learn, peak memory, model size."""
+def read_only(paths) -> int:
+    """The learning yardstick: list, read and split the same files, nothing else.
+
+    Whatever the machine, the disk and the interpreter, learning cannot be cheaper than
+    this, so `learn_vs_read` is a figure that travels between machines."""
+    tokens = 0
+    for f in _files(paths):
+        with open(f, encoding="utf-8") as fh:
+            tokens += len(fh.read().split())
+    return tokens
+
+
+def _peak_mib(fn: Callable[[], Any]) -> float:
+    gc.collect()
+    tracemalloc.start()
+    try:
+        fn()
+        return tracemalloc.get_traced_memory()[1] / 2**20
+    finally:
+        tracemalloc.stop()
+
+
+def bench_learning(sizes=SIZES, log=print, memory_sizes=None) -> dict[str, Any]:
+    """Seconds to read text demonstration files and learn, against the read-only pass over
+    the same files in the same run, peak memory, model size.
+
+    Learning reads through `iter_demonstrations` (one demonstration at a time) and gives
+    the model of `learn(*read_demonstrations(...))`, which is checked. Peak memory
+    (tracemalloc, Python's heap) is measured for the sizes in `memory_sizes` (default:
+    10,000 and 100,000 when given, else the largest), for streaming and for the whole
+    list, plus the floor of streaming alone (reading with nothing kept)."""
     from sim_humans.operator import TRANSITIONS, generate, write_set
     trans = TRANSITIONS["object_naming"]
-    seconds, model_bytes, peak = {}, {}, 0.0
+    if memory_sizes is None:
+        memory_sizes = [n for n in sizes if n in (10_000, 100_000)] or [max(sizes)]
+    seconds, read_s, ratio, model_bytes = {}, {}, {}, {}
+    peaks, list_peaks, stream_peaks = {}, {}, {}
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
             folder = Path(tmp) / str(n)
             write_set(generate("object_naming", n, seed=7), folder, fmt="text", transitions=trans)
 
-            def run():
-                demos, t = read_demonstrations([folder], trans)
-                return learn(demos, t)
-            repeats = 3 if n <= 10_000 else 1
-            secs, model = _median_time(run, repeats)
-            seconds[str(n)] = round(secs, 4)
-            model_bytes[str(n)] = len(dumps(model).encode())
-            if n == sizes[-1] or n <= 10_000:
-                tracemalloc.start()
-                run()
-                peak = max(peak, tracemalloc.get_traced_memory()[1] / 2**20)
-                tracemalloc.stop()
-            log(f"  learn {n:>7} demonstrations: {secs:7.3f} s, model {model_bytes[str(n)]} bytes")
+            def stream_learn():
+                stream = iter_demonstrations([folder], trans)
+                return learn(stream, stream.transitions)
+
+            def list_learn():
+                return learn(*read_demonstrations([folder], trans))
+
+            def stream_only():
+                for _ in iter_demonstrations([folder], trans):
+                    pass
+            read_only([folder])        # the files in the page cache for both, as for a user
+            repeats = 5 if n <= 1_000 else 3 if n <= 10_000 else 1
+            learn_times, read_times, model = [], [], None
+            for _ in range(repeats):    # interleaved: a load on the machine hits both alike
+                r, _tokens = _median_time(lambda: read_only([folder]), 1)
+                t, model = _median_time(stream_learn, 1)
+                learn_times.append(t)
+                read_times.append(r)
+            key = str(n)
+            seconds[key] = round(statistics.median(learn_times), 4)
+            read_s[key] = round(statistics.median(read_times), 5)
+            ratio[key] = round(statistics.median(learn_times) / statistics.median(read_times), 2)
+            text = dumps(model)
+            model_bytes[key] = len(text.encode())
             assert model.summary["demonstrations"] == n
-    return {"learn_s": seconds, "learn_peak_mib": round(peak, 1), "model_bytes": model_bytes}
+            if n <= 10_000:
+                assert dumps(list_learn()) == text, "streamed and listed learning must give one model"
+            msg = (f"  learn {n:>7} demonstrations: {seconds[key]:7.3f} s, read-only pass "
+                   f"{read_s[key]:.3f} s -> {ratio[key]:.2f}x, model {model_bytes[key]} bytes")
+            if n in memory_sizes:
+                peaks[key] = round(_peak_mib(stream_learn), 1)
+                list_peaks[key] = round(_peak_mib(list_learn), 1)
+                stream_peaks[key] = round(_peak_mib(stream_only), 1)
+                msg += (f"; peak {peaks[key]} MiB (whole list: {list_peaks[key]} MiB, "
+                        f"reading alone: {stream_peaks[key]} MiB)")
+            log(msg)
+    return {"learn_s": seconds, "read_s": read_s, "learn_vs_read": ratio,
+            "learn_peak_mib": max(peaks.values()), "learn_peak_mib_per_size": peaks,
+            "learn_list_peak_mib_per_size": list_peaks, "read_stream_peak_mib_per_size": stream_peaks,
+            "model_bytes": model_bytes}
 
 
-def bench_decisions(log=print) -> dict[str, Any]:
-    """Latency of `PolicySelector.step` when it decides, over a replay of the validation set."""
+def _plain_selector(model, clock):
+    """The decision yardstick: a plain py_trees Selector over the same robot leaves, whose
+    first child (the start action) runs for ever, so every tick visits it and returns."""
+    import py_trees
+    from ..bt import NaoAction, SimExecutor
+    ex = SimExecutor(1e9)
+    acts = {a: NaoAction(a, clock=clock, executor=ex, model=model) for a in model.actions}
+    start = model.start_node
+    order = [acts[start]] + [b for a, b in acts.items() if a != start]
+    sel = py_trees.composites.Selector("plain", memory=False, children=order)
+    sel.setup_with_descendants()
+    return sel, acts
 
+
+def bench_decisions(log=print, rounds: int = 20) -> dict[str, Any]:
+    """Latency of `PolicySelector.step` when it decides, over replays of the validation set,
+    against a plain py_trees Selector tick timed the same way (one call at a time) in
+    between the replays: `decision_vs_tick` is the ratio of the medians."""
+    from ..clock import SimClock
     from ..policy import PolicySelector
     from ..replay import replay_one
     from ..demonstrations import read_demonstrations as read
     data = Path(__file__).parent.parent / "data" / "object_naming"
     model = learn(*read([data / "train"], ("CORRECT", "INCORRECT")))
     demos, _ = read([data / "validation"], model.transitions)
+    clock = SimClock()
+    plain, _ = _plain_selector(model, clock)
+    plain.tick_once()
+    samples: list[int] = []
+    ticks: list[int] = []
+    clock_ns = time.perf_counter_ns
 
     class Timed(PolicySelector):
-        samples: list[int] = []
-
         def step(self, t):
-            t0 = time.perf_counter_ns()
+            t0 = clock_ns()
             d = super().step(t)
             if d is not None:
-                Timed.samples.append(time.perf_counter_ns() - t0)
+                samples.append(clock_ns() - t0)
             return d
     reproduced = 0
-    for _ in range(20):
+    for _ in range(rounds):
         for demo in demos:
             reproduced += replay_one(model, demo, selector=Timed(model)).match
-    s = sorted(Timed.samples)
+        for _ in range(200):
+            clock.advance(0.01)
+            t0 = clock_ns()
+            plain.tick_once()
+            ticks.append(clock_ns() - t0)
+    assert reproduced == rounds * len(demos), "replay of the validation set must reproduce every session"
+    assert plain.status.value == "RUNNING"
+    s, k = sorted(samples), sorted(ticks)
     p50, p99 = s[len(s) // 2] / 1e3, s[int(len(s) * 0.99)] / 1e3
-    log(f"  decision latency over {len(s)} decisions: p50 {p50:.1f} us, p99 {p99:.1f} us")
-    assert reproduced == 20 * len(demos), "replay of the validation set must reproduce every session"
-    return {"decision_p50_us": round(p50, 2), "decision_p99_us": round(p99, 2), "decisions_timed": len(s)}
+    t50, t99 = k[len(k) // 2] / 1e3, k[int(len(k) * 0.99)] / 1e3
+    log(f"  decision latency over {len(s)} decisions: p50 {p50:.1f} us, p99 {p99:.1f} us; "
+        f"plain Selector tick p50 {t50:.1f} us, p99 {t99:.1f} us -> {p50 / t50:.2f}x (p99 {p99 / t99:.2f}x)")
+    return {"decision_p50_us": round(p50, 2), "decision_p99_us": round(p99, 2), "decisions_timed": len(s),
+            "plain_tick_p50_us": round(t50, 2), "plain_tick_p99_us": round(t99, 2),
+            "decision_vs_tick": round(p50 / t50, 2), "decision_p99_vs_tick": round(p99 / t99, 2)}
 
 
 def _shipped_model(task: str):
@@ -105,7 +192,6 @@ def _shipped_model(task: str):
 def bench_ticks(log=print, quick=False) -> dict[str, Any]:
     """Per-tick cost of a TCGSelector with no decision due, against a plain py_trees
     Selector over the same kind of leaves, measured alternately in the same run."""
-    import py_trees
     from ..bt import NaoAction, SimExecutor, TCGSelector
     from ..clock import SimClock
     model = _shipped_model("object_naming")
@@ -124,12 +210,7 @@ def bench_ticks(log=print, quick=False) -> dict[str, Any]:
 
     def make_plain():
         clock = SimClock()
-        acts = leaves(clock)
-        start = model.start_node
-        order = [acts[start]] + [b for a, b in acts.items() if a != start]
-        sel = py_trees.composites.Selector("plain", memory=False, children=order)
-        sel.setup_with_descendants()
-        return sel, clock
+        return _plain_selector(model, clock)[0], clock
 
     def per_tick(tree, clock) -> float:
         tree.tick_once()
@@ -191,9 +272,10 @@ def bench_ros(log=print, quick=False) -> dict[str, Any]:
 def run(quick: bool = False, as_json: bool = False) -> dict[str, Any]:
     log = (lambda *a: print(*a, file=sys.stderr)) if as_json else print
     log(f"tcg-bt bench on {machine()}{' (quick)' if quick else ''}")
-    result: dict[str, Any] = {"machine": machine(), "learn_s": None, "learn_peak_mib": None,
-                              "decision_p50_us": None, "decision_p99_us": None,
-                              "tick_ratio": None, "sessions_per_s": None, "ros_latency_ms": None}
+    result: dict[str, Any] = {"machine": machine(), "learn_s": None, "learn_vs_read": None,
+                              "learn_peak_mib": None, "decision_p50_us": None, "decision_p99_us": None,
+                              "decision_vs_tick": None, "tick_ratio": None, "sessions_per_s": None,
+                              "ros_latency_ms": None}
     parts = [("learning", lambda: bench_learning(QUICK_SIZES if quick else SIZES, log)),
              ("decisions", lambda: bench_decisions(log)),
              ("ticks", lambda: bench_ticks(log, quick)),
@@ -208,18 +290,34 @@ def run(quick: bool = False, as_json: bool = False) -> dict[str, Any]:
 
 
 def format_table(r: dict[str, Any]) -> str:
+    """Each figure beside its ratio to the yardstick measured in the same run."""
     def fmt(v, unit=""):
         return "n/a" if v is None else f"{v}{unit}"
     rows = [("machine", r["machine"], "")]
+    ratios = r.get("learn_vs_read") or {}
+    reads = r.get("read_s") or {}
     for n, s in (r.get("learn_s") or {}).items():
-        rows.append((f"learn {int(n):,} demonstrations", f"{s:.3f} s",
-                     "target: linear, 100,000 in < 10 s" if n == "100000" else ""))
-    rows += [("learn peak memory", fmt(r.get("learn_peak_mib"), " MiB"), ""),
-             ("model file size", ", ".join(f"{int(k):,}: {v} B" for k, v in
+        vs = f" = {ratios[n]}x the read-only pass ({reads[n]:.3f} s)" if n in ratios and n in reads else ""
+        rows.append((f"learn {int(n):,} demonstrations", f"{s:.3f} s{vs}",
+                     "target: <= 2x read-only, linear" if n == max(r["learn_s"], key=int) else ""))
+    peaks = r.get("learn_peak_mib_per_size") or {}
+    lists = r.get("learn_list_peak_mib_per_size") or {}
+    floors = r.get("read_stream_peak_mib_per_size") or {}
+    targets = {"10000": "target: <= 40 MiB", "100000": "target: <= 150 MiB"}
+    for n, mib in peaks.items():
+        rows.append((f"learn peak memory, {int(n):,}", f"{mib} MiB (whole list {fmt(lists.get(n))}, "
+                     f"reading alone {fmt(floors.get(n))})", targets.get(n, "")))
+    if not peaks:
+        rows.append(("learn peak memory", fmt(r.get("learn_peak_mib"), " MiB"), ""))
+    rows += [("model file size", ", ".join(f"{int(k):,}: {v} B" for k, v in
                                           (r.get("model_bytes") or {}).items()) or "n/a",
               "flat once contexts are seen"),
              ("decision latency p50 / p99", f"{fmt(r.get('decision_p50_us'))} / "
                                             f"{fmt(r.get('decision_p99_us'), ' us')}", "target: p99 < 50 us"),
+             ("decision / plain Selector tick (p50; p99)",
+              f"{fmt(r.get('decision_vs_tick'), 'x')}; {fmt(r.get('decision_p99_vs_tick'), 'x')} "
+              f"(tick {fmt(r.get('plain_tick_p50_us'))} / {fmt(r.get('plain_tick_p99_us'), ' us')})",
+              "target: <= 2x"),
              ("TCGSelector tick / plain Selector", fmt(r.get("tick_ratio"), "x"), "target: <= 1.2x"),
              ("simulated sessions per second", fmt(r.get("sessions_per_s")), "target: >= 50"),
              ("evaluation of 42 sessions (tree / replay)", f"{fmt(r.get('eval42_tree_s'))} / "
