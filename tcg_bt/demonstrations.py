@@ -528,13 +528,22 @@ class DemonstrationStream:
         self._text = [f for f in files if not f.endswith((".yaml", ".yml"))]
         self._kept: list[Demonstration] | None = None
         trans = set(self._given)
+        watch: set[str] = set()         # the names that may clash: only these are remembered
         for f in self._yaml:
             ds, t = parse_yaml(_read(f), f, self._given)
             trans |= t
+            watch.update(d.name for d in ds)
             if len(self._yaml) == 1:
                 self._kept = ds
         if not files:
             raise InputError("no demonstrations given")
+        stems: set[str] = set()
+        for f in self._text:
+            stem = _stem(f)
+            if stem in stems or "@" in stem:   # a renamed name has an '@'
+                watch.add(stem)
+            stems.add(stem)
+        self._watch = watch
         self.transitions: set[str] = trans
         self.files = len(files)
 
@@ -544,6 +553,10 @@ class DemonstrationStream:
         else:
             for f in self._yaml:
                 yield from parse_yaml(_read(f), f, self._given)[0]
+        yield from self._text_demos()
+
+    def _text_demos(self) -> Iterator[Demonstration]:
+        """The text files, in order (`tcg_bt.parallel` parses them on several processes)."""
         trans = self.transitions
         for p in self._text:
             yield parse_text(_read(p), p, trans)
@@ -551,7 +564,10 @@ class DemonstrationStream:
     def __iter__(self) -> Iterator[Demonstration]:
         trans = self.transitions
         missing = set(trans)            # transition labels not seen yet
-        names: dict[str, str] = {}      # name -> source, to rename clashes as read_demonstrations does
+        # name -> source, to rename clashes as read_demonstrations does; a name that is in no
+        # YAML file, no other file's stem and has no '@' can clash with nothing: not kept
+        names: dict[str, str] = {}
+        watch = self._watch
         robotless: str | None = None    # source of the first demonstration left without robot actions
         for d in self._parsed():
             d = _mark(d, trans)
@@ -561,7 +577,9 @@ class DemonstrationStream:
                 robotless = d.source
             if d.name in names and names[d.name] != d.source:
                 d.name = f"{d.name}@{d.source}"
-            names[d.name] = d.source
+                names[d.name] = d.source
+            elif d.name in watch:
+                names[d.name] = d.source
             if robotless is None:       # after a refusal, read on only for the files' own errors
                 yield d
         for label in sorted(missing):

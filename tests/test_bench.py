@@ -37,7 +37,7 @@ def test_quick_bench_json_has_the_ratios_to_its_yardsticks(capsys, monkeypatch):
     assert main(["bench", "--quick", "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
     sizes = {str(n) for n in bench.QUICK_SIZES}
-    for key in ("learn_s", "read_s", "learn_vs_read", "model_bytes"):
+    for key in ("learn_s", "read_s", "learn_vs_read", "parse_vs_read", "model_bytes"):
         assert set(r[key]) == sizes and all(v > 0 for v in r[key].values()), key
     for n in sizes:     # each ratio is the quotient of the two medians, up to their rounding
         assert abs(r["learn_vs_read"][n] - r["learn_s"][n] / r["read_s"][n]) <= 0.05 * r["learn_vs_read"][n] + 0.01

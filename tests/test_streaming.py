@@ -82,6 +82,22 @@ def test_same_demonstrations_as_the_list_reader(tmp_path):
     assert sorted(names) == sorted(["y", "b", "s", f"s@{root / 'b' / 's.txt'}"])
 
 
+def test_clashing_names_are_renamed_as_by_the_list_reader(tmp_path, monkeypatch):
+    """Names clash between YAML and text, between folders, and with a name already renamed."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "d").mkdir()
+    (tmp_path / "y.yaml").write_text(YAML_B.replace("name: b", "name: s"))
+    (tmp_path / "s.txt").write_text(TEXT)                   # clashes with the YAML 's'
+    (tmp_path / "d" / "s.txt").write_text(TEXT)
+    (tmp_path / "d" / "s@s.txt.txt").write_text(TEXT)       # stem 's@s.txt', the renamed name of s.txt
+    (tmp_path / "t.txt").write_text(TEXT)
+    for paths in (["y.yaml", "s.txt", "d"], ["s.txt", "d", "y.yaml", "t.txt"], ["d", "s.txt"]):
+        listed, streamed = _outcome(paths, ())
+        assert listed[0] == "ok" and streamed == listed, paths
+    names = sorted(name for name, _, _ in _outcome(["y.yaml", "s.txt", "d"], ())[1][1])
+    assert names == ["s", "s@d/s.txt", "s@s.txt", "s@s.txt@d/s@s.txt.txt"]
+
+
 def test_a_stream_can_be_read_twice_and_interns_labels():
     stream = iter_demonstrations([DATA / "object_naming" / "train"], T)
     first, second = list(stream), list(stream)

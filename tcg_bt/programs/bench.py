@@ -64,7 +64,8 @@ def _peak_mib(fn: Callable[[], Any]) -> float:
 
 def bench_learning(sizes=SIZES, log=print, memory_sizes=None) -> dict[str, Any]:
     """Seconds to read text demonstration files and learn, against the read-only pass over
-    the same files in the same run, peak memory, model size.
+    the same files in the same run, peak memory, model size. `parse_vs_read` is the share
+    of the reader: the stream of demonstrations parsed, nothing kept, nothing learned.
 
     Learning reads through `iter_demonstrations` (one demonstration at a time) and gives
     the model of `learn(*read_demonstrations(...))`, which is checked. Peak memory
@@ -75,7 +76,7 @@ def bench_learning(sizes=SIZES, log=print, memory_sizes=None) -> dict[str, Any]:
     trans = TRANSITIONS["object_naming"]
     if memory_sizes is None:
         memory_sizes = [n for n in sizes if n in (10_000, 100_000)] or [max(sizes)]
-    seconds, read_s, ratio, model_bytes = {}, {}, {}, {}
+    seconds, read_s, ratio, parse_ratio, model_bytes = {}, {}, {}, {}, {}
     peaks, list_peaks, stream_peaks = {}, {}, {}
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
@@ -94,23 +95,25 @@ def bench_learning(sizes=SIZES, log=print, memory_sizes=None) -> dict[str, Any]:
                     pass
             read_only([folder])        # the files in the page cache for both, as for a user
             repeats = 5 if n <= 1_000 else 3 if n <= 10_000 else 1
-            learn_times, read_times, model = [], [], None
-            for _ in range(repeats):    # interleaved: a load on the machine hits both alike
-                r, _tokens = _median_time(lambda: read_only([folder]), 1)
+            learn_times, read_times, parse_times, model = [], [], [], None
+            for _ in range(repeats):    # interleaved: a load on the machine hits all alike
+                read_times.append(_median_time(lambda: read_only([folder]), 1)[0])
+                parse_times.append(_median_time(stream_only, 1)[0])
                 t, model = _median_time(stream_learn, 1)
                 learn_times.append(t)
-                read_times.append(r)
             key = str(n)
             seconds[key] = round(statistics.median(learn_times), 4)
             read_s[key] = round(statistics.median(read_times), 5)
             ratio[key] = round(statistics.median(learn_times) / statistics.median(read_times), 2)
+            parse_ratio[key] = round(statistics.median(parse_times) / statistics.median(read_times), 2)
             text = dumps(model)
             model_bytes[key] = len(text.encode())
             assert model.summary["demonstrations"] == n
             if n <= 10_000:
                 assert dumps(list_learn()) == text, "streamed and listed learning must give one model"
             msg = (f"  learn {n:>7} demonstrations: {seconds[key]:7.3f} s, read-only pass "
-                   f"{read_s[key]:.3f} s -> {ratio[key]:.2f}x, model {model_bytes[key]} bytes")
+                   f"{read_s[key]:.3f} s -> {ratio[key]:.2f}x (parsing alone {parse_ratio[key]:.2f}x), "
+                   f"model {model_bytes[key]} bytes")
             if n in memory_sizes:
                 peaks[key] = round(_peak_mib(stream_learn), 1)
                 list_peaks[key] = round(_peak_mib(list_learn), 1)
@@ -118,7 +121,7 @@ def bench_learning(sizes=SIZES, log=print, memory_sizes=None) -> dict[str, Any]:
                 msg += (f"; peak {peaks[key]} MiB (whole list: {list_peaks[key]} MiB, "
                         f"reading alone: {stream_peaks[key]} MiB)")
             log(msg)
-    return {"learn_s": seconds, "read_s": read_s, "learn_vs_read": ratio,
+    return {"learn_s": seconds, "read_s": read_s, "learn_vs_read": ratio, "parse_vs_read": parse_ratio,
             "learn_peak_mib": max(peaks.values()), "learn_peak_mib_per_size": peaks,
             "learn_list_peak_mib_per_size": list_peaks, "read_stream_peak_mib_per_size": stream_peaks,
             "model_bytes": model_bytes}
@@ -298,6 +301,8 @@ def format_table(r: dict[str, Any]) -> str:
     reads = r.get("read_s") or {}
     for n, s in (r.get("learn_s") or {}).items():
         vs = f" = {ratios[n]}x the read-only pass ({reads[n]:.3f} s)" if n in ratios and n in reads else ""
+        if n in (r.get("parse_vs_read") or {}):
+            vs += f", parsing alone {r['parse_vs_read'][n]}x"
         rows.append((f"learn {int(n):,} demonstrations", f"{s:.3f} s{vs}",
                      "target: <= 2x read-only, linear" if n == max(r["learn_s"], key=int) else ""))
     peaks = r.get("learn_peak_mib_per_size") or {}
