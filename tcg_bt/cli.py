@@ -40,6 +40,8 @@ def _cmd_learn(args) -> int:
         _check_output(args.output, "-o")      # before the reading and learning, not after
     base = load(args.update) if args.update else None
     if args.bag:
+        if args.jobs != 1:
+            raise InputError("--jobs splits files and folders of demonstrations, not --bag", field="--jobs")
         from .ros.bags import read_bags
         demos, trans = read_bags(args.bag, robot_topic=args.robot_topic, human_topic=args.human_topic,
                                  transitions=_transitions(args.transitions),
@@ -51,7 +53,11 @@ def _cmd_learn(args) -> int:
         given = _transitions(args.transitions)
         if base is not None:
             given = sorted(set(given) | set(base.transitions))
-        demos, trans = read_demonstrations(args.demos, given)
+        if args.jobs != 1:          # reading and parsing on N processes, same demonstrations
+            from .parallel import read_parallel
+            demos, trans = read_parallel(args.demos, given, args.jobs)
+        else:
+            demos, trans = read_demonstrations(args.demos, given)
         demos_from = [str(p) for p in args.demos]
     import warnings
     from .checks import LearningWarning
@@ -299,6 +305,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--robot-topic", default="/robot/action")
     s.add_argument("--human-topic", default="/human/action")
     s.add_argument("--session-topic", default=None, help="topic whose messages separate sessions")
+    s.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help="read and parse the files on N processes (same model; default 1)")
     s.set_defaults(func=_cmd_learn)
 
     s = sub.add_parser("show", help="print a model's nodes and edges")

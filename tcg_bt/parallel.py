@@ -1,0 +1,99 @@
+"""Learning from a large folder on N processes (`tcg-bt learn --jobs N`).
+
+Only reading and parsing the text files is spread over worker processes: it is the
+part that grows with the corpus and needs nothing but the file and the transition
+labels. The files are listed, and the YAML files read, in this process exactly as
+`read_demonstrations` does; the text files are cut into contiguous runs in that same
+(sorted) order, each worker parses its runs, and the parsed demonstrations are merged
+back in file order, so the checks on the whole set, the renaming of clashing names and
+the errors are those of one process (they run here, on the merged stream). The
+demonstrations then go to `tcg_bt.learning.learn`, whose result does not depend on
+order anyway: the model is byte for byte the one a single process learns.
+
+Whether it pays depends on the machine: a worker's demonstrations come back pickled,
+which costs about as much as parsing them did, so on two busy cores it is no faster.
+"""
+from __future__ import annotations
+
+import gc
+import math
+import multiprocessing
+import os
+from typing import Any, Iterable, Iterator
+
+from .demonstrations import Demonstration, DemonstrationStream, _read, parse_text
+from .errors import InputError
+
+#: a worker parses files in runs of at most this many, so the first results come early
+MAX_CHUNK = 2_000
+
+
+def _parse_chunk(job: tuple[list[str], frozenset[str]]
+                 ) -> tuple[list[Demonstration], tuple[Any, ...] | None]:
+    """In a worker: parse a run of text files; stops at the first bad one and returns its
+    error as plain fields (an InputError's own pickling would lose its file and line)."""
+    paths, transitions = job
+    demos: list[Demonstration] = []
+    enabled = gc.isenabled()
+    gc.disable()        # as in the serial reader: these objects hold no cycles
+    try:
+        for p in paths:
+            demos.append(parse_text(_read(p), p, transitions))
+    except InputError as exc:
+        return demos, (exc.reason, exc.path, exc.line, exc.field)
+    finally:
+        if enabled:
+            gc.enable()
+    return demos, None
+
+
+def _context():
+    # forkserver: workers are forked from a clean server process, never from a caller that
+    # may hold threads and locks (a ROS node, a test runner); spawn where there is none.
+    method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+    return multiprocessing.get_context(method)
+
+
+class ParallelStream(DemonstrationStream):
+    """`iter_demonstrations` with the text files parsed on `jobs` processes.
+
+    Yields the same demonstrations in the same order and raises the same errors."""
+
+    def __init__(self, paths: Iterable[str | os.PathLike], transitions: Iterable[str] = (),
+                 jobs: int = 2):
+        if not isinstance(jobs, int) or jobs < 1:
+            raise InputError(f"--jobs must be a whole number >= 1, got {jobs}", field="--jobs")
+        super().__init__(paths, transitions)
+        self.jobs = jobs
+
+    def _chunks(self) -> list[list[str]]:
+        files = self._text
+        size = min(MAX_CHUNK, max(1, math.ceil(len(files) / (4 * self.jobs))))
+        return [files[i:i + size] for i in range(0, len(files), size)]
+
+    def _text_demos(self) -> Iterator[Demonstration]:
+        if self.jobs == 1 or len(self._text) < 2:
+            yield from super()._text_demos()
+            return
+        trans = frozenset(self.transitions)
+        with _context().Pool(min(self.jobs, len(self._text))) as pool:
+            for demos, error in pool.imap(_parse_chunk, [(c, trans) for c in self._chunks()]):
+                yield from demos
+                if error is not None:
+                    raise InputError(*error)
+
+
+def read_parallel(paths: Iterable[str | os.PathLike], transitions: Iterable[str] = (), jobs: int = 2
+                  ) -> tuple[list[Demonstration], set[str]]:
+    """`read_demonstrations` with the text files parsed on `jobs` processes: the same
+    demonstrations in the same order, the same transitions, the same errors."""
+    stream = ParallelStream(paths, transitions, jobs)
+    return list(stream), stream.transitions
+
+
+def learn_parallel(paths: Iterable[str | os.PathLike], transitions: Iterable[str] = (), jobs: int = 2,
+                   **options):
+    """Read on `jobs` processes, then `tcg_bt.learning.learn(demos, transitions, **options)`."""
+    from .learning import learn
+    demos, trans = read_parallel(paths, transitions, jobs)
+    return learn(demos, trans, **options)
