@@ -23,6 +23,7 @@ from ..model import dumps
 
 SIZES = (123, 1_000, 10_000, 100_000)
 QUICK_SIZES = (123, 1_000)
+JOBS = 2            # processes of the `learn --jobs` figure
 
 
 def machine() -> str:
@@ -76,7 +77,7 @@ def bench_learning(sizes=SIZES, log=print, memory_sizes=None) -> dict[str, Any]:
     trans = TRANSITIONS["object_naming"]
     if memory_sizes is None:
         memory_sizes = [n for n in sizes if n in (10_000, 100_000)] or [max(sizes)]
-    seconds, read_s, ratio, parse_ratio, model_bytes = {}, {}, {}, {}, {}
+    seconds, read_s, ratio, parse_ratio, model_bytes, jobs_s = {}, {}, {}, {}, {}, {}
     peaks, list_peaks, stream_peaks = {}, {}, {}
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
@@ -114,6 +115,12 @@ def bench_learning(sizes=SIZES, log=print, memory_sizes=None) -> dict[str, Any]:
             msg = (f"  learn {n:>7} demonstrations: {seconds[key]:7.3f} s, read-only pass "
                    f"{read_s[key]:.3f} s -> {ratio[key]:.2f}x (parsing alone {parse_ratio[key]:.2f}x), "
                    f"model {model_bytes[key]} bytes")
+            if n == max(sizes):        # reading on two processes: the same model, and how long
+                from ..parallel import learn_parallel
+                t, pmodel = _median_time(lambda: learn_parallel([folder], trans, jobs=JOBS), 1)
+                assert dumps(pmodel) == text, "--jobs must learn the model of one process"
+                jobs_s[key] = round(t, 4)
+                msg += f"; --jobs {JOBS}: {t:.3f} s"
             if n in memory_sizes:
                 peaks[key] = round(_peak_mib(stream_learn), 1)
                 list_peaks[key] = round(_peak_mib(list_learn), 1)
@@ -124,7 +131,7 @@ def bench_learning(sizes=SIZES, log=print, memory_sizes=None) -> dict[str, Any]:
     return {"learn_s": seconds, "read_s": read_s, "learn_vs_read": ratio, "parse_vs_read": parse_ratio,
             "learn_peak_mib": max(peaks.values()), "learn_peak_mib_per_size": peaks,
             "learn_list_peak_mib_per_size": list_peaks, "read_stream_peak_mib_per_size": stream_peaks,
-            "model_bytes": model_bytes}
+            "model_bytes": model_bytes, "learn_jobs": JOBS, "learn_jobs_s": jobs_s}
 
 
 def _plain_selector(model, clock):
@@ -305,6 +312,9 @@ def format_table(r: dict[str, Any]) -> str:
             vs += f", parsing alone {r['parse_vs_read'][n]}x"
         rows.append((f"learn {int(n):,} demonstrations", f"{s:.3f} s{vs}",
                      "target: <= 2x read-only, linear" if n == max(r["learn_s"], key=int) else ""))
+    for n, s in (r.get("learn_jobs_s") or {}).items():
+        rows.append((f"learn {int(n):,}, files read on {r.get('learn_jobs')} processes", f"{s:.3f} s",
+                     "same model as one process"))
     peaks = r.get("learn_peak_mib_per_size") or {}
     lists = r.get("learn_list_peak_mib_per_size") or {}
     floors = r.get("read_stream_peak_mib_per_size") or {}
