@@ -547,13 +547,14 @@ class DemonstrationStream:
         self.transitions: set[str] = trans
         self.files = len(files)
 
-    def _parsed(self) -> Iterator[Demonstration]:
-        if self._kept is not None:
-            yield from self._kept
-        else:
-            for f in self._yaml:
-                yield from parse_yaml(_read(f), f, self._given)[0]
-        yield from self._text_demos()
+    def _parsed(self) -> Iterator[tuple[Demonstration, bool]]:
+        """Each demonstration, and whether it is from a text file: those were parsed with
+        every transition label known, so their marks are right and they have a robot action."""
+        for d in self._kept if self._kept is not None else (
+                d for f in self._yaml for d in parse_yaml(_read(f), f, self._given)[0]):
+            yield d, False
+        for d in self._text_demos():
+            yield d, True
 
     def _text_demos(self) -> Iterator[Demonstration]:
         """The text files, in order (`tcg_bt.parallel` parses them on several processes)."""
@@ -569,12 +570,13 @@ class DemonstrationStream:
         names: dict[str, str] = {}
         watch = self._watch
         robotless: str | None = None    # source of the first demonstration left without robot actions
-        for d in self._parsed():
-            d = _mark(d, trans)
+        for d, from_text in self._parsed():
+            if not from_text:
+                d = _mark(d, trans)
+                if robotless is None and not any(not a.transition for a in d.actions):
+                    robotless = d.source
             if missing:
                 missing.difference_update(a.label for a in d.actions if a.transition)
-            if robotless is None and not any(not a.transition for a in d.actions):
-                robotless = d.source
             if d.name in names and names[d.name] != d.source:
                 d.name = f"{d.name}@{d.source}"
                 names[d.name] = d.source

@@ -10,41 +10,73 @@ the errors are those of one process (they run here, on the merged stream). The
 demonstrations then go to `tcg_bt.learning.learn`, whose result does not depend on
 order anyway: the model is byte for byte the one a single process learns.
 
-Whether it pays depends on the machine: a worker's demonstrations come back pickled,
-which costs about as much as parsing them did, so on two busy cores it is no faster.
+Whether it pays depends on the machine: this process still builds every demonstration
+from what the workers send back (flat lists), and the pool takes a fraction of a second
+to start, so it pays only for large folders and idle cores.
 """
 from __future__ import annotations
 
+import functools
 import gc
 import math
 import multiprocessing
 import os
+import sys
 from typing import Any, Iterable, Iterator
 
-from .demonstrations import Demonstration, DemonstrationStream, _read, parse_text
+from .demonstrations import Action, Demonstration, DemonstrationStream, _read, parse_text
 from .errors import InputError
 
 #: a worker parses files in runs of at most this many, so the first results come early
 MAX_CHUNK = 2_000
 
 
-def _parse_chunk(job: tuple[list[str], frozenset[str]]
-                 ) -> tuple[list[Demonstration], tuple[Any, ...] | None]:
+def _parse_chunk(job: tuple[list[str], frozenset[str]]) -> tuple[tuple[list, ...], tuple[Any, ...] | None]:
     """In a worker: parse a run of text files; stops at the first bad one and returns its
-    error as plain fields (an InputError's own pickling would lose its file and line)."""
+    error as plain fields (an InputError's own pickling would lose its file and line).
+
+    The demonstrations go back packed in flat lists (names, action counts, then each
+    action's fields): pickling dataclasses of named tuples cost the workers twice what
+    parsing did, flat lists of strings and floats almost nothing."""
     paths, transitions = job
-    demos: list[Demonstration] = []
+    names: list[str] = []
+    counts: list[int] = []
+    labels: list[str] = []
+    starts: list[float] = []
+    ends: list[float] = []
+    flags: list[bool] = []
+    indices: list[int] = []
+    error = None
     enabled = gc.isenabled()
     gc.disable()        # as in the serial reader: these objects hold no cycles
     try:
         for p in paths:
-            demos.append(parse_text(_read(p), p, transitions))
+            d = parse_text(_read(p), p, transitions)
+            names.append(d.name)
+            counts.append(len(d.actions))
+            for a in d.actions:
+                labels.append(a.label)
+                starts.append(a.start)
+                ends.append(a.end)
+                flags.append(a.transition)
+                indices.append(a.index)
     except InputError as exc:
-        return demos, (exc.reason, exc.path, exc.line, exc.field)
+        error = (exc.reason, exc.path, exc.line, exc.field)
     finally:
         if enabled:
             gc.enable()
-    return demos, None
+    return (names, counts, labels, starts, ends, flags, indices), error
+
+
+def _unpack(packed: tuple[list, ...], sources: list[str]) -> Iterator[Demonstration]:
+    """The worker's demonstrations again, as `parse_text` made them (labels interned here)."""
+    names, counts, labels, starts, ends, flags, indices = packed
+    make = functools.partial(tuple.__new__, Action)      # Action._make without its Python frame
+    actions = list(map(make, zip(map(sys.intern, labels), starts, ends, flags, indices)))
+    i = 0
+    for name, n, source in zip(names, counts, sources):
+        yield Demonstration(name=name, actions=actions[i:i + n], source=source)
+        i += n
 
 
 def _context():
@@ -77,8 +109,9 @@ class ParallelStream(DemonstrationStream):
             return
         trans = frozenset(self.transitions)
         with _context().Pool(min(self.jobs, len(self._text))) as pool:
-            for demos, error in pool.imap(_parse_chunk, [(c, trans) for c in self._chunks()]):
-                yield from demos
+            chunks = self._chunks()
+            for chunk, (packed, error) in zip(chunks, pool.imap(_parse_chunk, [(c, trans) for c in chunks])):
+                yield from _unpack(packed, chunk)
                 if error is not None:
                     raise InputError(*error)
 
