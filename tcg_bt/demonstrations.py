@@ -512,10 +512,10 @@ class DemonstrationStream:
     before the first text file is read. Iterating then yields each demonstration exactly
     as `read_demonstrations` would list it (same order, same transition marks, same
     renaming of clashing names), and it raises the same `InputError`s in the same order:
-    a file's error when that file is reached, the checks on the whole set (a transition
-    that never occurs, a demonstration left without robot actions) after the last file,
-    before the iteration ends, so a consumer that runs to the end never learns from a
-    set `read_demonstrations` would refuse. A stream can be iterated more than once
+    a file's error when that file is reached, the check on the whole set (a demonstration
+    left without robot actions by another file's transitions) after the last file, before
+    the iteration ends, so a consumer that runs to the end never learns from a set
+    `read_demonstrations` would refuse. A stream can be iterated more than once
     (each pass reads the files again); labels are interned, one string per label.
     With several YAML files their demonstrations are parsed twice (once for the
     transitions they declare), with one they are kept from the first parse.
@@ -564,7 +564,6 @@ class DemonstrationStream:
 
     def __iter__(self) -> Iterator[Demonstration]:
         trans = self.transitions
-        missing = set(trans)            # transition labels not seen yet
         # name -> source, to rename clashes as read_demonstrations does; a name that is in no
         # YAML file, no other file's stem and has no '@' can clash with nothing: not kept
         names: dict[str, str] = {}
@@ -575,8 +574,6 @@ class DemonstrationStream:
                 d = _mark(d, trans)
                 if robotless is None and not any(not a.transition for a in d.actions):
                     robotless = d.source
-            if missing:
-                missing.difference_update(a.label for a in d.actions if a.transition)
             if d.name in names and names[d.name] != d.source:
                 d.name = f"{d.name}@{d.source}"
                 names[d.name] = d.source
@@ -584,9 +581,6 @@ class DemonstrationStream:
                 names[d.name] = d.source
             if robotless is None:       # after a refusal, read on only for the files' own errors
                 yield d
-        for label in sorted(missing):
-            raise InputError(f"transition label {label!r} never occurs in the demonstrations",
-                             field="transitions")
         if robotless is not None:
             raise InputError("demonstration has no non-transition (robot) action; "
                              f"transitions are {sorted(trans)}", robotless)

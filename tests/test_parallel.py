@@ -77,8 +77,14 @@ def test_first_error_in_file_order_as_one_process(corpus, tmp_path, name):
 
 
 def test_a_check_on_the_whole_set_as_one_process(corpus):
-    with pytest.raises(InputError, match="'CORECT' never occurs"):
-        parallel.read_parallel([corpus], ("CORECT", "INCORRECT"), jobs=2)
+    """A YAML file's transitions leave another's demonstration without robot actions."""
+    (corpus / "c.yaml").write_text((corpus / "c.yaml").read_text().replace("[CORRECT]", "[CORRECT, REWARD]"))
+    (corpus / "d.yaml").write_text("demonstrations:\n  - name: z\n    actions:\n      - [REWARD, 0, 2]\n")
+    with pytest.raises(InputError) as one:
+        read_demonstrations([corpus], T)
+    with pytest.raises(InputError) as two:
+        parallel.read_parallel([corpus], T, jobs=2)
+    assert "no non-transition (robot) action" in str(one.value) and str(two.value) == str(one.value)
 
 
 def test_bad_jobs_exit_2_and_write_nothing(tmp_path, capsys):

@@ -75,7 +75,8 @@ def test_same_demonstrations_as_the_list_reader(tmp_path):
                          ([root / "a" / "one.yaml", root / "b"], ()),
                          ([root / "b" / "two.yaml"], ()),                      # one YAML file
                          ([root / "a" / "s.txt", root / "a" / "s.txt"], ("CORRECT",)),  # a file twice
-                         ([root / "a" / "s.txt", root / "a"], ("CORRECT",))]:
+                         ([root / "a" / "s.txt", root / "a"], ("CORRECT",)),
+                         ([root / "b"], ("CORECT",))]:                       # declared, never occurs
         listed, streamed = _outcome(paths, trans)
         assert listed[0] == "ok" and streamed == listed
     names = [d.name for d in iter_demonstrations([root])]
@@ -125,8 +126,7 @@ def test_same_error_for_every_malformed_file(tmp_path, name):
 
 def test_same_error_for_the_checks_on_the_whole_set(tmp_path):
     root = _mixed(tmp_path)
-    cases = [([root / "b"], ("CORECT",)),                     # a transition that never occurs
-             ([], T),                                         # nothing given
+    cases = [([], T),                                         # nothing given
              ([root / "nope"], T),
              ([tmp_path / "empty"], T)]
     (tmp_path / "empty").mkdir()
