@@ -78,7 +78,7 @@ def bench_learning(sizes=SIZES, log=print, memory_sizes=None) -> dict[str, Any]:
     if memory_sizes is None:
         memory_sizes = [n for n in sizes if n in (10_000, 100_000)] or [max(sizes)]
     seconds, read_s, ratio, parse_ratio, model_bytes, jobs_s = {}, {}, {}, {}, {}, {}
-    peaks, list_peaks, stream_peaks = {}, {}, {}
+    peaks, list_peaks, stream_peaks, count_peaks = {}, {}, {}, {}
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
             folder = Path(tmp) / str(n)
@@ -90,6 +90,14 @@ def bench_learning(sizes=SIZES, log=print, memory_sizes=None) -> dict[str, Any]:
 
             def list_learn():
                 return learn(*read_demonstrations([folder], trans))
+
+            def stream_count():
+                # what learn would hold if it took the stream as it comes (counting is one
+                # demonstration at a time; the learning-time checks, which hold the list, aside)
+                from ..learning import fit
+                from ..statistics import count
+                stream = iter_demonstrations([folder], trans)
+                return fit(count(stream, stream.transitions, 0.05))
 
             def stream_only():
                 for _ in iter_demonstrations([folder], trans):
@@ -125,12 +133,16 @@ def bench_learning(sizes=SIZES, log=print, memory_sizes=None) -> dict[str, Any]:
                 peaks[key] = round(_peak_mib(stream_learn), 1)
                 list_peaks[key] = round(_peak_mib(list_learn), 1)
                 stream_peaks[key] = round(_peak_mib(stream_only), 1)
-                msg += (f"; peak {peaks[key]} MiB (whole list: {list_peaks[key]} MiB, "
-                        f"reading alone: {stream_peaks[key]} MiB)")
+                count_peaks[key] = round(_peak_mib(stream_count), 1)
+                msg += (f"; peak {peaks[key]} MiB (whole list: {list_peaks[key]} MiB, streamed into "
+                        f"count+fit: {count_peaks[key]} MiB, reading alone: {stream_peaks[key]} MiB)")
+                if n <= 10_000:
+                    assert dumps(stream_count()) == text, "count+fit must give learn's model"
             log(msg)
     return {"learn_s": seconds, "read_s": read_s, "learn_vs_read": ratio, "parse_vs_read": parse_ratio,
             "learn_peak_mib": max(peaks.values()), "learn_peak_mib_per_size": peaks,
             "learn_list_peak_mib_per_size": list_peaks, "read_stream_peak_mib_per_size": stream_peaks,
+            "count_fit_stream_peak_mib_per_size": count_peaks,
             "model_bytes": model_bytes, "learn_jobs": JOBS, "learn_jobs_s": jobs_s}
 
 
@@ -318,10 +330,12 @@ def format_table(r: dict[str, Any]) -> str:
     peaks = r.get("learn_peak_mib_per_size") or {}
     lists = r.get("learn_list_peak_mib_per_size") or {}
     floors = r.get("read_stream_peak_mib_per_size") or {}
+    counted = r.get("count_fit_stream_peak_mib_per_size") or {}
     targets = {"10000": "target: <= 40 MiB", "100000": "target: <= 150 MiB"}
     for n, mib in peaks.items():
         rows.append((f"learn peak memory, {int(n):,}", f"{mib} MiB (whole list {fmt(lists.get(n))}, "
-                     f"reading alone {fmt(floors.get(n))})", targets.get(n, "")))
+                     f"streamed into count+fit {fmt(counted.get(n))}, reading alone {fmt(floors.get(n))})",
+                     targets.get(n, "")))
     if not peaks:
         rows.append(("learn peak memory", fmt(r.get("learn_peak_mib"), " MiB"), ""))
     rows += [("model file size", ", ".join(f"{int(k):,}: {v} B" for k, v in
