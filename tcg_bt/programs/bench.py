@@ -163,7 +163,8 @@ def _plain_selector(model, clock):
 def bench_decisions(log=print, rounds: int = 20) -> dict[str, Any]:
     """Latency of `PolicySelector.step` when it decides, over replays of the validation set,
     against a plain py_trees Selector tick timed the same way (one call at a time) in
-    between the replays: `decision_vs_tick` is the ratio of the medians."""
+    between the replays: `decision_vs_tick` is the median over the rounds of each round's
+    ratio of medians (a round: one replay of the validation set, then 200 ticks)."""
     from ..clock import SimClock
     from ..policy import PolicySelector
     from ..replay import replay_one
@@ -186,7 +187,9 @@ def bench_decisions(log=print, rounds: int = 20) -> dict[str, Any]:
                 samples.append(clock_ns() - t0)
             return d
     reproduced = 0
+    round_ratios = []       # per round, so that each ratio compares figures taken moments apart
     for _ in range(rounds):
+        first, first_tick = len(samples), len(ticks)
         for demo in demos:
             reproduced += replay_one(model, demo, selector=Timed(model)).match
         for _ in range(200):
@@ -194,16 +197,18 @@ def bench_decisions(log=print, rounds: int = 20) -> dict[str, Any]:
             t0 = clock_ns()
             plain.tick_once()
             ticks.append(clock_ns() - t0)
+        round_ratios.append(statistics.median(samples[first:]) / statistics.median(ticks[first_tick:]))
     assert reproduced == rounds * len(demos), "replay of the validation set must reproduce every session"
     assert plain.status.value == "RUNNING"
     s, k = sorted(samples), sorted(ticks)
     p50, p99 = s[len(s) // 2] / 1e3, s[int(len(s) * 0.99)] / 1e3
     t50, t99 = k[len(k) // 2] / 1e3, k[int(len(k) * 0.99)] / 1e3
+    ratio = statistics.median(round_ratios)
     log(f"  decision latency over {len(s)} decisions: p50 {p50:.1f} us, p99 {p99:.1f} us; "
-        f"plain Selector tick p50 {t50:.1f} us, p99 {t99:.1f} us -> {p50 / t50:.2f}x (p99 {p99 / t99:.2f}x)")
+        f"plain Selector tick p50 {t50:.1f} us, p99 {t99:.1f} us -> {ratio:.2f}x (p99 {p99 / t99:.2f}x)")
     return {"decision_p50_us": round(p50, 2), "decision_p99_us": round(p99, 2), "decisions_timed": len(s),
             "plain_tick_p50_us": round(t50, 2), "plain_tick_p99_us": round(t99, 2),
-            "decision_vs_tick": round(p50 / t50, 2), "decision_p99_vs_tick": round(p99 / t99, 2)}
+            "decision_vs_tick": round(ratio, 2), "decision_p99_vs_tick": round(p99 / t99, 2)}
 
 
 def _shipped_model(task: str):
