@@ -29,7 +29,7 @@ def _check_output(path: str, flag: str) -> None:
 
 
 def _cmd_learn(args) -> int:
-    from .demonstrations import read_demonstrations
+    from .demonstrations import iter_demonstrations
     from .learning import learn
     from .files import MAX_SECONDS
     from .model import load, save
@@ -53,11 +53,14 @@ def _cmd_learn(args) -> int:
         given = _transitions(args.transitions)
         if base is not None:
             given = sorted(set(given) | set(base.transitions))
-        if args.jobs != 1:          # reading and parsing on N processes, same demonstrations
-            from .parallel import read_parallel
-            demos, trans = read_parallel(args.demos, given, args.jobs)
+        # one demonstration at a time, into learn's one streaming pass; --jobs N parses on N
+        # processes (the same demonstrations); a bad file still stops it before anything is written
+        if args.jobs != 1:
+            from .parallel import ParallelStream
+            demos = ParallelStream(args.demos, given, args.jobs)
         else:
-            demos, trans = read_demonstrations(args.demos, given)
+            demos = iter_demonstrations(args.demos, given)
+        trans = demos.transitions
         demos_from = [str(p) for p in args.demos]
     import warnings
     from .checks import LearningWarning
@@ -80,8 +83,9 @@ def _cmd_learn(args) -> int:
         raise InputError(f"{len(found)} warning(s) with --strict: nothing written", field="--strict")
     if args.output:
         save(model, args.output)
+        n = len(demos) if isinstance(demos, list) else demos.demonstrations
         print(f"learned {len(model.nodes)} nodes, {len(model.edges)} edges from "
-              f"{len(demos)} demonstrations -> {args.output}", file=sys.stderr)
+              f"{n} demonstrations -> {args.output}", file=sys.stderr)
     else:
         from .model import dumps
         sys.stdout.write(dumps(model))

@@ -546,6 +546,7 @@ class DemonstrationStream:
         self._watch = watch
         self.transitions: set[str] = trans
         self.files = len(files)
+        self.demonstrations = 0         # how many the latest pass yielded
 
     def _parsed(self) -> Iterator[tuple[Demonstration, bool]]:
         """Each demonstration, and whether it is from a text file: those were parsed with
@@ -569,6 +570,7 @@ class DemonstrationStream:
         names: dict[str, str] = {}
         watch = self._watch
         robotless: str | None = None    # source of the first demonstration left without robot actions
+        self.demonstrations = 0
         for d, from_text in self._parsed():
             if not from_text:
                 d = _mark(d, trans)
@@ -580,6 +582,7 @@ class DemonstrationStream:
             elif d.name in watch:
                 names[d.name] = d.source
             if robotless is None:       # after a refusal, read on only for the files' own errors
+                self.demonstrations += 1
                 yield d
         if robotless is not None:
             raise InputError("demonstration has no non-transition (robot) action; "

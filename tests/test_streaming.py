@@ -143,3 +143,19 @@ def test_same_error_for_the_checks_on_the_whole_set(tmp_path):
     (tmp_path / "z.txt").write_text("COMMAND_0_s 0\n")
     listed, streamed = _outcome([tmp_path / "c.yaml", tmp_path / "d.yaml", tmp_path / "z.txt"], ())
     assert listed[0] == "error" and "has no end" in listed[1] and streamed == listed
+
+
+def test_cli_learns_from_the_stream_and_a_late_bad_file_writes_nothing(tmp_path, capsys):
+    from tcg_bt.cli import main
+    good = tmp_path / "good"
+    good.mkdir()
+    for i in range(5):
+        (good / f"g{i}.txt").write_text(TEXT)
+    out = tmp_path / "m.yaml"
+    assert main(["learn", str(good), "--transitions", "CORRECT", "-o", str(out)]) == 0
+    assert "from 5 demonstrations" in capsys.readouterr().err and out.exists()
+    out.unlink()
+    (good / "zz.txt").write_text("COMMAND_0_s 0\n")          # read after the others were counted
+    for jobs in ("1", "2"):
+        assert main(["learn", str(good), "--transitions", "CORRECT", "-o", str(out), "--jobs", jobs]) == 2
+        assert "zz.txt" in capsys.readouterr().err and not out.exists()

@@ -292,7 +292,7 @@ def bench_sessions(log=print, quick=False) -> dict[str, Any]:
 
 
 def bench_ros(log=print, quick=False) -> dict[str, Any]:
-    from ..ros.bench import ros_latency
+    from .ros_bench import ros_latency
     return ros_latency(log=log, quick=quick)
 
 
