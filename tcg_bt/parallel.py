@@ -7,8 +7,8 @@ labels. The files are listed, and the YAML files read, in this process exactly a
 (sorted) order, each worker parses its runs, and the parsed demonstrations are merged
 back in file order, so the checks on the whole set, the renaming of clashing names and
 the errors are those of one process (they run here, on the merged stream). The
-demonstrations then go to `tcg_bt.learning.learn`, whose result does not depend on
-order anyway: the model is byte for byte the one a single process learns.
+demonstrations then stream into `tcg_bt.learning.learn`, whose result does not depend
+on order anyway: the model is byte for byte the one a single process learns.
 
 Whether it pays depends on the machine: this process still builds every demonstration
 from what the workers send back (flat lists), and the pool takes a fraction of a second
@@ -126,7 +126,8 @@ def read_parallel(paths: Iterable[str | os.PathLike], transitions: Iterable[str]
 
 def learn_parallel(paths: Iterable[str | os.PathLike], transitions: Iterable[str] = (), jobs: int = 2,
                    **options):
-    """Read on `jobs` processes, then `tcg_bt.learning.learn(demos, transitions, **options)`."""
+    """Parse on `jobs` processes into `tcg_bt.learning.learn(stream, transitions, **options)`,
+    which counts one demonstration at a time as they come back."""
     from .learning import learn
-    demos, trans = read_parallel(paths, transitions, jobs)
-    return learn(demos, trans, **options)
+    stream = ParallelStream(paths, transitions, jobs)
+    return learn(stream, stream.transitions, **options)
