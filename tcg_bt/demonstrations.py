@@ -512,9 +512,9 @@ class DemonstrationStream:
     before the first text file is read. Iterating then yields each demonstration exactly
     as `read_demonstrations` would list it (same order, same transition marks, same
     renaming of clashing names), and it raises the same `InputError`s in the same order:
-    a file's error when that file is reached, the check on the whole set (a demonstration
-    left without robot actions by another file's transitions) after the last file, before
-    the iteration ends, so a consumer that runs to the end never learns from a set
+    a file's error when that file is reached, the checks on the whole set (a reserved or
+    empty label, a demonstration left without robot actions by another file's
+    transitions) after the last file, before the iteration ends, so a consumer that runs to the end never learns from a set
     `read_demonstrations` would refuse. A stream can be iterated more than once
     (each pass reads the files again); labels are interned, one string per label.
     With several YAML files their demonstrations are parsed twice (once for the
@@ -570,20 +570,31 @@ class DemonstrationStream:
         names: dict[str, str] = {}
         watch = self._watch
         robotless: str | None = None    # source of the first demonstration left without robot actions
+        labels: set[tuple[str, bool]] = set()   # (label, transition) pairs checked, as check_labels
+        refused: InputError | None = None       # the first label check_labels would refuse
         self.demonstrations = 0
         for d, from_text in self._parsed():
             if not from_text:
                 d = _mark(d, trans)
                 if robotless is None and not any(not a.transition for a in d.actions):
                     robotless = d.source
+            if refused is None and not labels.issuperset((a.label, a.transition) for a in d.actions):
+                try:
+                    check_labels([d])                   # in action order: the same first error
+                except InputError as exc:
+                    refused = exc
+                labels.update((a.label, a.transition) for a in d.actions)
             if d.name in names and names[d.name] != d.source:
                 d.name = f"{d.name}@{d.source}"
                 names[d.name] = d.source
             elif d.name in watch:
                 names[d.name] = d.source
-            if robotless is None:       # after a refusal, read on only for the files' own errors
-                self.demonstrations += 1
+            if robotless is None and refused is None:   # after a refusal, read on only for the
+                self.demonstrations += 1                # files' own errors, raised first
                 yield d
+        if refused is not None:
+            raise refused
+        check_labels([], trans)
         if robotless is not None:
             raise InputError("demonstration has no non-transition (robot) action; "
                              f"transitions are {sorted(trans)}", robotless)

@@ -126,7 +126,11 @@ def test_same_error_for_every_malformed_file(tmp_path, name):
 
 def test_same_error_for_the_checks_on_the_whole_set(tmp_path):
     root = _mixed(tmp_path)
-    cases = [([], T),                                         # nothing given
+    (tmp_path / "end.txt").write_text(TEXT.replace("REWARD", "END"))   # a reserved robot label, late
+    cases = [([root / "b"], ("CORRECT", "TIMEOUT")),              # a reserved transition label
+             ([root / "b", tmp_path / "end.txt"], ()),
+             ([tmp_path / "end.txt", root / "b" / "two.yaml"], ("TIMEOUT",)),   # the first of the two
+             ([], T),                                         # nothing given
              ([root / "nope"], T),
              ([tmp_path / "empty"], T)]
     (tmp_path / "empty").mkdir()
