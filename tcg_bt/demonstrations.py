@@ -523,6 +523,7 @@ class DemonstrationStream:
 
     def __init__(self, paths: Iterable[str | os.PathLike], transitions: Iterable[str] = ()):
         self._given = set(transitions)
+        paths = list(paths)
         files = _files(paths)
         self._yaml = [f for f in files if f.endswith((".yaml", ".yml"))]
         self._text = [f for f in files if not f.endswith((".yaml", ".yml"))]
@@ -543,6 +544,13 @@ class DemonstrationStream:
             if stem in stems or "@" in stem:   # a renamed name has an '@'
                 watch.add(stem)
             stems.add(stem)
+        try:
+            check_labels([], trans)
+        except InputError:
+            # learning refuses a reserved transition label before it reads a demonstration;
+            # the list reader names the first file that uses it: on this fatal path, ask it
+            read_demonstrations(paths, self._given)
+            raise
         self._watch = watch
         self.transitions: set[str] = trans
         self.files = len(files)
@@ -594,7 +602,6 @@ class DemonstrationStream:
                 yield d
         if refused is not None:
             raise refused
-        check_labels([], trans)
         if robotless is not None:
             raise InputError("demonstration has no non-transition (robot) action; "
                              f"transitions are {sorted(trans)}", robotless)
