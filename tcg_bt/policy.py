@@ -8,13 +8,12 @@ discarded and counted.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from .context import END, TIMEOUT, Span, context, step_token, trigger_of
-from .intervals import nearest, signs
+from .context import END, NONE, TIMEOUT, Span, context, step_token, trigger_of
+from .intervals import POINT, nearest, relation, signs
 from .model import TCGModel
 from .perception import PerceptionFilter
 
@@ -76,7 +75,11 @@ def predict(model: TCGModel, ctx: dict[str, str]) -> Decision | None:
         cache[key] = hit
     if hit is None:
         return None
-    return dataclasses.replace(hit, candidates=dict(hit.candidates), context=dict(hit.context))
+    out = object.__new__(Decision)     # a fresh copy, cheaper than dataclasses.replace
+    out.__dict__.update(hit.__dict__)
+    out.candidates = dict(hit.candidates)
+    out.context = dict(hit.context)
+    return out
 
 
 def _infer(model: TCGModel, ctx: dict[str, str]) -> Decision | None:
@@ -478,13 +481,35 @@ class PolicySelector:
     def _spans(self) -> list[Span]:
         return [Span(o.label, o.start, math.inf if o.end is None else o.end) for o in self.observations]
 
+    def _context(self, node: Span, group: int, t: float) -> dict[str, str]:
+        """`context.context` of the decision at t, read straight off the observations kept
+        (one pass, no spans built): the same features, cheaper on the hot path."""
+        tol = self.tol
+        before, lo = t - tol, node.start - tol
+        triggers = self.model.triggers.get(node.label, ())
+        trig = last = None
+        for o in self.observations:
+            s = o.start
+            if s < before:
+                if last is None or s >= last.start:
+                    last = o
+                if s >= lo and o.label in triggers and (trig is None or s >= trig.start):
+                    trig = o
+        if last is None:
+            rel = NONE
+        else:
+            rel = relation((last.start, math.inf if last.end is None else last.end),
+                           (node.start, node.end), tol)
+            if self.model.relations == "point":
+                rel = POINT[rel]
+        return {"L": node.label, "T": trig.label if trig is not None else TIMEOUT, "R": rel,
+                "K": str(self.occurrence.get(group, 1)), "H": self.previous}
+
     def _decide(self, t: float) -> Decision:
         label, start, end = self.actions[-1]
         node = Span(label, start, end)
         g = self.model.nodes[label].group
-        triggers = self.model.triggers.get(label, ())
-        ctx = context(node, self.occurrence.get(g, 1), self.previous, self._spans(),
-                      t - self.tol, self.tol, self.model.relations, valid=triggers.__contains__)
+        ctx = self._context(node, g, t)
         d = predict(self.model, ctx)
         if d is None:
             if self.fallback is not None and not self.fallback_used:
