@@ -450,11 +450,12 @@ class PolicySelector:
 
     def step(self, t: float) -> Decision | None:
         """Decide if the deadline has passed: returns the decision, else None."""
-        if self.perception is not None and self.outcome is None and _finite(t):
+        finite = _finite(t)
+        if self.perception is not None and self.outcome is None and finite:
             if self.perception.advance(t) or self.perception.spurious != self.counts["spurious"]:
                 self._sync_perception()
         deadline = self.deadline
-        if deadline is None or t < deadline or not _finite(t):
+        if deadline is None or not finite or t < deadline:
             return None
         held, self._hold_base = self._hold_base, None
         d = self._decide(t)
