@@ -1,2 +1,3 @@
-"""Programs, not library: tools that drive the library from outside (benchmarks, stress runs,
-the topic tool). Nothing in the library imports them."""
+"""Programs, not library: tools that drive the library from outside (benchmarks, soak, stress
+runs, the topic tool, `tcg-bt run`). They may use the simulated humans (`sim_humans`);
+nothing in the library imports them."""
