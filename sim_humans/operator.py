@@ -20,20 +20,16 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 from tcg_bt.demonstrations import Action, Demonstration, format_text, format_yaml, reindex
+# the tasks' vocabulary lives in tcg_bt.tasks; DEFAULT_DURATIONS: label -> (mean, sd) of a
+# normal draw, clipped to min_duration
+from tcg_bt.tasks import DEFAULT_DURATIONS, HANDOVER, OBJECT_NAMING, PACKAGING, PLACEMENTS
 
 from .inspector import Inspector, InspectorConfig
 from .participant import ANSWER_LABELS, Participant, ParticipantConfig
 from .population import check_population, varied_session
 from .receiver import OFFER, REACH, WAVE, Receiver, ReceiverConfig
 
-PLACEMENTS = ("P_DQA", "P_SQA", "P_BOX")
-HANDOVER_ROBOT = ("Offer_Item", "Retract_Arm", "Release_Grip", "Stow_Item", "say_Sorry")
-DEFAULT_DURATIONS = {  # label: (mean, sd) of a normal draw, clipped to min_duration
-    "COMMAND": (2.5, 0.2), "PROMPT": (3.0, 0.2), "REWARD": (1.5, 0.1), "ABORT": (2.0, 0.1),
-    "PICK": (4.0, 0.2), "P_DQA": (3.0, 0.15), "P_SQA": (2.5, 0.15), "P_BOX": (2.0, 0.1),
-    "Offer_Item": (3.0, 0.25), "Retract_Arm": (1.5, 0.1), "Release_Grip": (1.0, 0.1),
-    "Stow_Item": (2.0, 0.1), "say_Sorry": (2.0, 0.15),
-}
+HANDOVER_ROBOT = HANDOVER.actions
 
 
 @dataclass
@@ -262,15 +258,15 @@ def _handover_pattern(demo: Demonstration) -> tuple[str, ...]:
 
 TASK_SPECS: dict[str, TaskSpec] = {
     "object_naming": TaskSpec(
-        "object_naming", ("COMMAND", "PROMPT", "REWARD", "ABORT"), ("CORRECT", "INCORRECT"),
+        "object_naming", OBJECT_NAMING.actions, OBJECT_NAMING.transitions,
         ParticipantConfig, lambda max_prompts=4, **c: Participant(ParticipantConfig(max_prompts=max_prompts, **c)),
         _run_object_naming, _naming_pattern),
     "packaging": TaskSpec(
-        "packaging", ("PICK", "P_DQA", "P_SQA", "P_BOX"), ("INS",),
+        "packaging", PACKAGING.actions, PACKAGING.transitions,
         InspectorConfig, lambda max_prompts=4, **c: Inspector(InspectorConfig(**c)),
         _run_packaging, _packaging_pattern),
     "handover": TaskSpec(
-        "handover", HANDOVER_ROBOT, (REACH, WAVE),
+        "handover", HANDOVER.actions, HANDOVER.transitions,
         ReceiverConfig, lambda max_prompts=4, **c: Receiver(ReceiverConfig(**c)),
         _run_handover, _handover_pattern),
 }

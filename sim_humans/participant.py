@@ -14,11 +14,12 @@ from dataclasses import dataclass, field
 from typing import Iterable, Sequence
 
 from tcg_bt.demonstrations import Action
+from tcg_bt.tasks import OBJECT_NAMING
 
 ANSWERS = ("correct", "incorrect", "silent")
 TIMINGS = ("after", "overlap", "during")
 ANSWER_LABELS = {"correct": "CORRECT", "incorrect": "INCORRECT"}
-ANSWERED = ("COMMAND", "PROMPT")
+ANSWERED = OBJECT_NAMING.answered   # ("COMMAND", "PROMPT")
 
 Turn = tuple[str, "str | None"]  # (answer, timing); timing is None for silence
 

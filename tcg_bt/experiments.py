@@ -42,11 +42,11 @@ from .model import TCGModel
 from .policy import PolicySelector
 
 from .replay import anchored_responses, decision_log, replay_one
+from .tasks import PLACEMENTS, TRANSITIONS  # PLACEMENTS: P_DQA, P_SQA, P_BOX
 
 MODELS = ("tcg", "point", "fsm")
 MODEL_OPTIONS = {"tcg": {}, "point": {"relations": "point"}, "fsm": {"features": ("L", "T")}}
 NOISE_LEVELS = (0.0, 0.05, 0.10, 0.20)
-PLACEMENTS = ("P_DQA", "P_SQA", "P_BOX")
 COLUMNS = ("task", "set", "model", "noise", "sessions", "reproduced", "rate", "not_ended",
            "decisions", "decisions_correct", "placements", "placements_correct",
            "recoverable", "reproduced_recoverable", "of_recoverable", "kind")
@@ -165,7 +165,6 @@ def build_tasks(config: Config = Config()) -> list[TaskData]:
 
 
 def learn_model(data: TaskData, model: str) -> TCGModel:
-    from sim_humans import TRANSITIONS
     return learn(data.train, TRANSITIONS[data.task], **MODEL_OPTIONS[model])
 
 
@@ -321,7 +320,6 @@ def plan(config: Config, tasks: Sequence[TaskData]) -> list[tuple[TaskData, str,
 def run(config: Config = Config(), progress: Callable[[int, int, str], None] | None = None
         ) -> list[Row]:
     """Every row of the experiments table."""
-    from sim_humans import TRANSITIONS
     tasks = build_tasks(config)
     jobs = plan(config, tasks)
     models: dict[tuple[str, str], TCGModel] = {}

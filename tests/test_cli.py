@@ -35,7 +35,7 @@ def test_shipped_models_are_what_the_shipped_demos_learn(tmp_path, monkeypatch):
     for task, trans in (("object_naming", "CORRECT,INCORRECT"), ("packaging", "INS")):
         out = tmp_path / f"{task}.yaml"
         assert main(["learn", f"tcg_bt/data/{task}/train", "--transitions", trans, "-o", str(out)]) == 0
-        assert load(root / "models" / f"{task}.yaml") == load(out)
+        assert load(root / "tcg_bt" / "models" / f"{task}.yaml") == load(out)
 
 
 BAD = [
@@ -80,6 +80,6 @@ def test_bad_arguments_exit_2(capsys):
 
 
 def test_console_script_module_entry():
-    r = subprocess.run([sys.executable, "-m", "tcg_bt.cli", "show", str(DATA.parent.parent / "models" / "packaging.yaml")],
+    r = subprocess.run([sys.executable, "-m", "tcg_bt.cli", "show", str(DATA.parent / "models" / "packaging.yaml")],
                        capture_output=True, text=True)
     assert r.returncode == 0 and "P_DQA" in r.stdout

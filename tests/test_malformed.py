@@ -115,7 +115,7 @@ TREE_CASES = [
 
 @pytest.mark.parametrize("name,says", TREE_CASES, ids=[c[0] for c in TREE_CASES])
 def test_malformed_trees(capsys, name, says):
-    model = HERE.parent.parent / "models" / "object_naming.yaml"
+    model = HERE.parent.parent / "tcg_bt" / "models" / "object_naming.yaml"
     assert main(["run", str(HERE / name), "--model", str(model), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert name in err

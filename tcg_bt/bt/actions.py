@@ -23,21 +23,8 @@ from py_trees.ports import PortsMixin
 from ..model import TCGModel
 from .selector import ACTION, ActionInfo
 
-# Object naming (NAO): what the robot says and the gesture that goes with it.
-NAO_ACTIONS = {
-    "COMMAND": ("Can you show me the {object}?", "point_open_hand"),
-    "PROMPT": ("Look, this is the {object}. Where is the {object}?", "point_at_object"),
-    "REWARD": ("Great job!", "clap_hands"),
-    "ABORT": ("That's okay, let's try again later.", "wave"),
-}
-# Packaging (Sawyer): the motion behind each action.
-SAWYER_MOTIONS = {
-    "PICK": "reach_pick_item",
-    "P_DQA": "place_detailed_qa_area",
-    "P_SQA": "place_superficial_qa_area",
-    "P_BOX": "place_in_box",
-}
-DEFAULT_DURATION = 1.0   # seconds, when neither the leaf nor a model says
+# NAO_ACTIONS: label -> (phrase, gesture); SAWYER_MOTIONS: label -> motion; from the tasks
+from ..tasks import DEFAULT_DURATION, NAO_ACTIONS, SAWYER_MOTIONS
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,9 @@ import tracemalloc
 from dataclasses import asdict, dataclass, field
 from typing import Callable
 
-TASKS = ("object_naming", "packaging")
+from ..tasks import OBJECT_NAMING, PACKAGING
+
+TASKS = (OBJECT_NAMING.name, PACKAGING.name)   # the two shipped tasks, alternating
 
 
 @dataclass
@@ -47,8 +49,8 @@ def run_soak(n: int = 10_000, seed: int = 0, checkpoints: int = 10, hz: float = 
     Memory is the resident set size at each checkpoint, or with `trace` the Python
     heap as tracemalloc sees it (exact, but several times slower)."""
     import py_trees
-    from .bt.run import default_model, human_for, load_tree, run
-    from .clock import SimClock
+    from ..bt.run import default_model, human_for, load_tree, run
+    from ..clock import SimClock
     models = {t: default_model(t) for t in TASKS}
     report = SoakReport()
     every = max(1, n // checkpoints)

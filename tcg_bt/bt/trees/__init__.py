@@ -7,7 +7,7 @@ leaves), with one it runs the simulated human in parallel, for CI and `tcg-bt ru
 from pathlib import Path
 
 HERE = Path(__file__).parent
-NAMES = ("object_naming", "packaging")
+NAMES = ("object_naming", "packaging")   # tasks with a tree module here (see tcg_bt.tasks)
 
 
 def xml_path(name: str) -> Path:

@@ -2,10 +2,11 @@
 from ..actions import NaoAction
 from ..humans import SimParticipant
 from ..selector import TCGSelector
+from ...tasks import OBJECT_NAMING
 from ._common import session
 
 TASK = "object_naming"
-ACTIONS = ("COMMAND", "PROMPT", "REWARD", "ABORT")
+ACTIONS = OBJECT_NAMING.actions   # COMMAND, PROMPT, REWARD, ABORT
 
 
 def robot(model, clock, executor=None, name="tcg", **options):

@@ -2,10 +2,11 @@
 from ..actions import SawyerAction
 from ..humans import SimInspector
 from ..selector import TCGSelector
+from ...tasks import PACKAGING
 from ._common import session
 
 TASK = "packaging"
-ACTIONS = ("PICK", "P_DQA", "P_SQA", "P_BOX")
+ACTIONS = PACKAGING.actions   # PICK, P_DQA, P_SQA, P_BOX
 
 
 def robot(model, clock, executor=None, name="tcg", **options):
