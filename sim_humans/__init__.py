@@ -8,6 +8,7 @@ over; see `sim_humans.receiver`). Populations (`sim_humans.population`): the fix
 ``default`` one of the shipped sets, and ``varied`` with a personality per session.
 """
 from .inspector import Inspector, InspectorConfig
+from .leaves import HUMANS, SimInspector, SimParticipant, human_for
 from .noise import (KINDS, PROFILES, Detection, NoiseProfile, NoisyPerception, PerceptionNoise,
                     corrupt_demonstration, profile)
 from .operator import (DEFAULT_DURATIONS, HANDOVER_ROBOT, PLACEMENTS, ROBOT_LABELS, TASK_SPECS,
@@ -19,7 +20,8 @@ from .population import POPULATIONS, varied_session
 from .receiver import Receiver, ReceiverConfig
 
 __all__ = [
-    "DEFAULT_DURATIONS", "HANDOVER_ROBOT", "PLACEMENTS", "POPULATIONS", "ROBOT_LABELS",
+    "DEFAULT_DURATIONS", "HANDOVER_ROBOT", "HUMANS", "PLACEMENTS", "POPULATIONS", "ROBOT_LABELS",
+    "SimInspector", "SimParticipant", "human_for",
     "TASK_SPECS", "TASKS", "TRANSITIONS", "Inspector", "InspectorConfig", "NoisyPerception",
     "OperatorConfig", "Participant", "ParticipantConfig", "Receiver", "ReceiverConfig", "TaskSpec",
     "default_human", "demonstrate", "generate", "generate_heldout", "handover_rule",

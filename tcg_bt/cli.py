@@ -259,7 +259,7 @@ def _cmd_bench(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    from .bt.run import run_command
+    from .programs.run import run_command
     return run_command(args)
 
 

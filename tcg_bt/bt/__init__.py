@@ -1,24 +1,41 @@
-"""The TCG inside py_trees: the selector, the guard, robot and simulated-human leaves, trees.
+"""The TCG inside py_trees: the selector, the guard, robot and human leaves, trees, the tick loop.
 
     import tcg_bt, tcg_bt.bt as bt
     clock = tcg_bt.SimClock()
     tcg = bt.TCGSelector("tcg", model, {"COMMAND": my_command_subtree, ...}, clock)
 
 Importing this package registers the behaviours with py_trees' XML parser
-(see `tcg_bt.bt.xml_trees`).
+(see `tcg_bt.bt.xml_trees`; your own leaves: `register_behaviour`). The simulated
+participant and inspector leaves live in `sim_humans.leaves` (the old names here
+still work, with a deprecation warning).
 """
+from typing import Any
+
 from .actions import (NAO_ACTIONS, SAWYER_MOTIONS, Command, Executor, NaoAction, RobotAction,
                       RobotExecutor, SawyerAction, SimExecutor)
-from .humans import (ReplayHuman, Silent, SimHuman, SimInspector, SimParticipant, inspector,
-                     participant, recorded_durations)
-from .run import RunResult, default_model, load_tree, replay_tree, run
+from .defaults import default_model
+from .humans import (RecordedHumans, ReplayHuman, ScriptedHuman, Silent, SimHuman,
+                     human_for_model, recorded_durations)
+from .loading import generic_tree, load_tree, task_of
+from .loop import RunResult, find_selector, run, setup_tree
+from .replay_tree import replay_tree
 from .selector import (ACTION, OBSERVATIONS, ActionInfo, ActionRecord, TCGGuard, TCGSelector,
                        status_line)
-from .xml_trees import load_xml, registry
+from .xml_trees import load_xml, register_behaviour, registry
 
 __all__ = ["ACTION", "NAO_ACTIONS", "OBSERVATIONS", "SAWYER_MOTIONS", "ActionInfo", "ActionRecord",
-           "Command", "Executor", "NaoAction", "ReplayHuman", "RobotAction", "RobotExecutor",
-           "RunResult", "SawyerAction", "Silent", "SimExecutor", "SimHuman", "SimInspector",
-           "SimParticipant", "TCGGuard", "TCGSelector", "default_model", "inspector", "load_tree",
-           "load_xml", "participant", "recorded_durations", "registry", "replay_tree", "run",
-           "status_line"]
+           "Command", "Executor", "NaoAction", "RecordedHumans", "ReplayHuman", "RobotAction",
+           "RobotExecutor", "RunResult", "SawyerAction", "ScriptedHuman", "Silent", "SimExecutor",
+           "SimHuman", "TCGGuard", "TCGSelector", "default_model", "find_selector", "generic_tree",
+           "human_for_model", "load_tree", "load_xml", "recorded_durations", "register_behaviour",
+           "registry", "replay_tree", "run", "setup_tree", "status_line", "task_of"]
+
+_MOVED = ("SimParticipant", "SimInspector", "participant", "inspector")
+
+
+def __getattr__(name: str) -> Any:
+    """`SimParticipant`, `SimInspector`, `participant`, `inspector` moved to `sim_humans.leaves`."""
+    if name in _MOVED:
+        from . import humans
+        return getattr(humans, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

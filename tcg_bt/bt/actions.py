@@ -14,13 +14,15 @@ No ``from __future__`` annotations: the XML parser reads the runtime type hints.
 """
 import dataclasses
 from dataclasses import dataclass
-from typing import Any, Callable, Protocol
+from typing import Any, Callable
 
 import py_trees
 from py_trees.common import Access, Status
 from py_trees.ports import PortsMixin
 
+from ..clock import Clock
 from ..model import TCGModel
+from ..protocols import Executor
 from .selector import ACTION, ActionInfo
 
 # NAO_ACTIONS: label -> (phrase, gesture); SAWYER_MOTIONS: label -> motion; from the tasks
@@ -38,16 +40,6 @@ class Command:
     motion: str | None = None
     duration: float = DEFAULT_DURATION   # expected duration (s); a simulated executor takes it
     index: int | None = None      # k-th robot action of the TCG session, when run by a TCGSelector
-
-
-class Executor(Protocol):
-    """Acts out commands without blocking the tick."""
-
-    def start(self, command: Command, now: float) -> None: ...
-    def poll(self, now: float) -> Status: ...
-    def cancel(self, now: float) -> None: ...
-    # Optional: `ended_at`, when the last command really finished (a driver's time stamp),
-    # if the executor knows it better than the tick that saw it; the TCG then uses it.
 
 
 class SimExecutor:
@@ -118,7 +110,7 @@ class RobotAction(PortsMixin, py_trees.behaviour.Behaviour):
     OUTPUT_PORTS: dict = {}
     ROBOT = "robot"
 
-    def __init__(self, name: str = "", action: str = "", clock: Any = None,
+    def __init__(self, name: str = "", action: str = "", clock: Clock | None = None,
                  executor: Executor | None = None, duration: float | None = None,
                  model: TCGModel | None = None, action_key: str = ACTION,
                  behaviour_class_name: str | None = None):
@@ -185,7 +177,7 @@ class NaoAction(RobotAction):
 
     ROBOT = "nao"
 
-    def __init__(self, name: str = "", action: str = "", clock: Any = None,
+    def __init__(self, name: str = "", action: str = "", clock: Clock | None = None,
                  executor: Executor | None = None, duration: float | None = None,
                  model: TCGModel | None = None, phrase: str | None = None,
                  gesture: str | None = None, object: str = "ball", action_key: str = ACTION,
@@ -211,7 +203,7 @@ class SawyerAction(RobotAction):
 
     ROBOT = "sawyer"
 
-    def __init__(self, name: str = "", action: str = "", clock: Any = None,
+    def __init__(self, name: str = "", action: str = "", clock: Clock | None = None,
                  executor: Executor | None = None, duration: float | None = None,
                  model: TCGModel | None = None, motion: str | None = None,
                  action_key: str = ACTION, behaviour_class_name: str | None = None):

@@ -1,25 +1,34 @@
-"""Simulated-human leaves: they watch the running robot action and post timed observations.
+"""Human leaves: they watch the running robot action and post timed observations.
 
-Any object with ``new_session(rng)`` and ``respond(label, start, expected_end) ->
-list[Action]`` is a human here: `sim_humans.Participant`, `sim_humans.Inspector`,
-or `ReplayHuman` (a recorded demonstration's responses). When a new robot action
-appears on ``/tcg/action`` the leaf asks the human for its responses and posts each
-one on ``/tcg/observations`` through the same path as real perception: the onset
-``Observation(label, start)`` at the first tick at or after `start`, and the
-complete ``Observation(label, start, end)`` at the first tick at or after `end`.
+Any `tcg_bt.protocols.Human` (``new_session(rng)``, ``respond(label, start,
+expected_end) -> list[Action]``) is a human here: the generic ones below (`Silent`,
+`ScriptedHuman` with a model's own labels, `ReplayHuman` replaying a recorded
+demonstration's responses) or the simulated ones of `sim_humans` (a participant, an
+inspector; their leaves `SimParticipant` and `SimInspector` live there too, the
+library never imports them). When a new robot action appears on ``/tcg/action`` the
+leaf asks the human for its responses and posts each one on ``/tcg/observations``
+through the same path as real perception: the onset ``Observation(label, start)`` at
+the first tick at or after `start`, and the complete ``Observation(label, start, end)``
+at the first tick at or after `end`.
 The leaf stays RUNNING: put it first in a Parallel with the robot's tree, so the
-selector sees what the human did in the same tick.
+selector sees what the human did in the same tick; anywhere else it could not run
+beside the selector, which `setup` reports.
 """
 import heapq
 import random
-from typing import Any
+import warnings
+from pathlib import Path
+from typing import Any, Iterable, Sequence
 
 import py_trees
 from py_trees.common import Access, Status
 from py_trees.ports import PortsMixin
 
+from ..clock import Clock
 from ..demonstrations import Action, Demonstration
+from ..model import TCGModel
 from ..observation import Observation
+from ..protocols import Human
 from ..replay import anchored_responses, replay_duration
 from .selector import ACTION, OBSERVATIONS, ActionInfo
 
@@ -30,11 +39,9 @@ class SimHuman(PortsMixin, py_trees.behaviour.Behaviour):
     INPUT_PORTS: dict = {}
     OUTPUT_PORTS: dict = {}
 
-    def __init__(self, name: str = "human", human: Any = None, clock: Any = None, seed: int = 0,
-                 action_key: str = ACTION, observations_key: str = OBSERVATIONS,
+    def __init__(self, name: str = "human", human: Human | None = None, clock: Clock | None = None,
+                 seed: int = 0, action_key: str = ACTION, observations_key: str = OBSERVATIONS,
                  behaviour_class_name: str | None = None):
-        if clock is None:
-            raise ValueError(f"{type(self).__name__} {name!r} needs a clock")
         super().__init__(name=name, behaviour_class_name=behaviour_class_name)
         self.human = human if human is not None else self.default_human()
         self.clock, self.seed = clock, seed
@@ -50,8 +57,17 @@ class SimHuman(PortsMixin, py_trees.behaviour.Behaviour):
         self._pending: list[tuple[float, int, Observation]] = []
         self._seq = 0
 
-    def default_human(self) -> Any:
+    def default_human(self) -> Human:
         return Silent()
+
+    def setup(self, **kwargs: Any) -> None:
+        """Take the clock from `setup(clock=...)` if none was given; check the leaf can run."""
+        if self.clock is None:
+            self.clock = kwargs.get("clock")
+        if self.clock is None:
+            raise ValueError(f"{type(self).__name__} {self.name!r} needs a clock "
+                             f"(give clock= to it or to the tree's setup)")
+        check_placement(self)
 
     def initialise(self) -> None:
         self._rng = random.Random(self.seed)
@@ -59,6 +75,9 @@ class SimHuman(PortsMixin, py_trees.behaviour.Behaviour):
         self._pending, self.responses, self.posted = [], [], []
 
     def update(self) -> Status:
+        if self.clock is None:      # never raise inside a tick: say why, and fail
+            self.feedback_message = "no clock: give clock= or call setup(clock=...)"
+            return Status.FAILURE
         now = self.clock.now()
         info = self.bb.get(self.action_key) if self.bb.exists(self.action_key) else None
         if isinstance(info, ActionInfo) and (info.session, info.index) != self._seen:
@@ -94,71 +113,6 @@ class SimHuman(PortsMixin, py_trees.behaviour.Behaviour):
             self.posted.append(obs)
 
 
-class SimParticipant(SimHuman):
-    """The object-naming participant; `script` like "incorrect, silent, correct@overlap" or "random"."""
-
-    def __init__(self, name: str = "participant", human: Any = None, clock: Any = None,
-                 seed: int = 0, script: str = "random", action_key: str = ACTION,
-                 observations_key: str = OBSERVATIONS, behaviour_class_name: str | None = None):
-        self.script = script
-        super().__init__(name, human, clock, seed, action_key, observations_key,
-                         behaviour_class_name)
-
-    def default_human(self) -> Any:
-        return participant(self.script)
-
-
-class SimInspector(SimHuman):
-    """The packaging inspector; `script` like "5, 2.5, 0.4:12" (durations or delay:duration)."""
-
-    def __init__(self, name: str = "inspector", human: Any = None, clock: Any = None,
-                 seed: int = 0, script: str = "random", action_key: str = ACTION,
-                 observations_key: str = OBSERVATIONS, behaviour_class_name: str | None = None):
-        self.script = script
-        super().__init__(name, human, clock, seed, action_key, observations_key,
-                         behaviour_class_name)
-
-    def default_human(self) -> Any:
-        return inspector(self.script)
-
-
-def participant(script: str | None = "random") -> Any:
-    """A `sim_humans.Participant`: random for "random"/None, else scripted."""
-    from sim_humans.participant import Participant
-    if script is None or script.strip().lower() == "random":
-        return Participant()
-    return Participant.scripted(script)
-
-
-def inspector(script: str | None = "random") -> Any:
-    """A `sim_humans.Inspector`: random for "random"/None, else scripted inspections."""
-    from sim_humans.inspector import Inspector
-    if script is None or script.strip().lower() == "random":
-        return Inspector()
-    items: list[Any] = []
-    for raw in script.split(","):
-        raw = raw.strip()
-        if not raw:
-            continue
-        try:
-            delay, sep, dur = raw.partition(":")
-            items.append((float(delay), float(dur)) if sep else float(delay))
-        except ValueError:
-            raise ValueError(f"inspection {raw!r}: expected a duration or delay:duration "
-                             f"in seconds") from None
-    return Inspector.scripted(items)
-
-
-class Silent:
-    """A human who never responds."""
-
-    def new_session(self, rng: random.Random) -> None:
-        pass
-
-    def respond(self, label: str, start: float, expected_end: float) -> list[Action]:
-        return []
-
-
 class ReplayHuman:
     """A recorded demonstration's responses, re-timed from the k-th robot action's real start.
 
@@ -182,9 +136,181 @@ class ReplayHuman:
         return out
 
 
-def recorded_durations(demo: Demonstration, model: Any) -> Any:
+def recorded_durations(demo: Demonstration, model: TCGModel) -> Any:
     """Durations as the validation replay takes them: the recorded one when the label agrees."""
     def duration(command: Any) -> float:
         k = -1 if command.index is None else command.index
         return replay_duration(model, demo, k, command.action)
     return duration
+
+
+def check_placement(leaf: py_trees.behaviour.Behaviour) -> None:
+    """A human leaf runs beside the selector only under a Parallel they share: anywhere
+    else (a Sequence after the selector, a Selector before it...) it would never be
+    ticked while the session runs, or would block it. A `ValueError` saying so."""
+    from .selector import TCGSelector
+    root = leaf
+    while root.parent is not None:
+        root = root.parent
+    selectors = [n for n in root.iterate() if isinstance(n, TCGSelector)]
+    if not selectors:
+        return            # a human alone (a test of the leaf itself): nothing to run beside
+    mine = set()
+    node = leaf.parent
+    while node is not None:
+        mine.add(node)
+        node = node.parent
+    for sel in selectors:
+        node = sel.parent
+        while node is not None and node not in mine:
+            node = node.parent
+        if isinstance(node, py_trees.composites.Parallel):
+            return
+    raise ValueError(f"human leaf {leaf.name!r} cannot run beside the TCGSelector "
+                     f"{selectors[0].name!r}: put both under one Parallel, the human first "
+                     f"(e.g. Parallel(policy=SuccessOnOne, children=[human, tcg]))")
+
+
+class Silent:
+    """A human who never responds."""
+
+    def new_session(self, rng: random.Random) -> None:
+        pass
+
+    def respond(self, label: str, start: float, expected_end: float) -> list[Action]:
+        return []
+
+
+TIMINGS = ("after", "overlap", "during")
+
+
+class ScriptedHuman:
+    """A scripted human for any model: one turn per robot action that a response can follow.
+
+    The script is a comma-separated list of turns, ``LABEL@after|overlap|during`` or
+    ``silent`` (timing defaults to ``after``), with the model's own transition labels
+    (any case: ``correct`` is ``CORRECT``). A turn is consumed by each robot action the
+    model has a response-triggered edge from (the ones a human answers); later turns
+    are silent. Timings are fixed and relative to the robot action's expected end ``e``
+    (duration ``d``): after: ``[e + 0.5, e + 1.3]``; overlap: ``[e - 0.4 d, e + 0.5]``
+    (at most 0.4 s before the end); during: ``[s + 0.25 d, e - 0.25 d]``.
+    """
+
+    def __init__(self, script: str | Sequence[tuple[str, str | None]], model: TCGModel):
+        if isinstance(model, (str, Path)):
+            raise TypeError(f"ScriptedHuman needs a TCGModel, got the path {str(model)!r}: "
+                            f"load it first with tcg_bt.load_model(path)")
+        self.labels = {t.lower(): t for t in model.transitions}
+        self.answered = {e.origin for e in model.edges if e.trigger in model.transitions}
+        self.turns = parse_turns(script, model.transitions) if isinstance(script, str) \
+            else [tuple(t) for t in script]
+        self.turn = 0
+        self._counts: dict[str, int] = {}
+
+    def new_session(self, rng: random.Random) -> None:
+        self.turn, self._counts = 0, {}
+
+    def respond(self, label: str, start: float, expected_end: float) -> list[Action]:
+        if label not in self.answered:
+            return []
+        label_out, timing = self.turns[self.turn] if self.turn < len(self.turns) else ("silent", None)
+        self.turn += 1
+        if label_out == "silent":
+            return []
+        d = max(expected_end - start, 0.0)
+        if timing == "during" and d > 0.2:
+            s, e = start + 0.25 * d, expected_end - 0.25 * d
+        elif timing in ("overlap", "during"):
+            s, e = expected_end - min(0.4, 0.4 * d), expected_end + 0.5
+        else:
+            s, e = expected_end + 0.5, expected_end + 1.3
+        k = self._counts.get(label_out, 0)
+        self._counts[label_out] = k + 1
+        return [Action(label_out, round(s, 3), round(e, 3), True, k)]
+
+
+def parse_turns(script: str, transitions: Iterable[str]) -> list[tuple[str, str | None]]:
+    """``"incorrect, silent, correct@overlap"`` -> [(label, timing) | ("silent", None)], with
+    the labels matched to `transitions` whatever their case; a `ValueError` names a bad turn."""
+    labels = {t.lower(): t for t in transitions}
+    turns: list[tuple[str, str | None]] = []
+    for i, raw in enumerate(script.split(",")):
+        token = raw.strip()
+        if not token:
+            if script.strip():
+                raise ValueError(f"empty turn {i} in script {script!r}")
+            continue
+        name, _, timing = token.partition("@")
+        name, timing = name.strip(), timing.strip().lower()
+        if name.lower() == "silent":
+            if timing:
+                raise ValueError(f"turn {i}: silence has no timing ({token!r})")
+            turns.append(("silent", None))
+            continue
+        if name.lower() not in labels:
+            raise ValueError(f"turn {i}: unknown response {name!r}, expected silent or one of "
+                             f"{', '.join(labels.values())}")
+        timing = timing or "after"
+        if timing not in TIMINGS:
+            raise ValueError(f"turn {i}: unknown timing {timing!r}, expected one of {TIMINGS}")
+        turns.append((labels[name.lower()], timing))
+    return turns
+
+
+class RecordedHumans:
+    """The human of recorded demonstrations: session n replays demonstration n's responses
+    (cycling), re-timed from each robot action's real start like `ReplayHuman`."""
+
+    def __init__(self, demos: Sequence[Demonstration], tolerance: float = 0.05):
+        if not demos:
+            raise ValueError("no demonstrations to replay the responses of")
+        self.humans = [ReplayHuman(d, tolerance) for d in demos]
+        self.session = -1
+
+    def new_session(self, rng: random.Random) -> None:
+        self.session += 1
+        self.current.new_session(rng)
+
+    @property
+    def current(self) -> "ReplayHuman":
+        return self.humans[max(self.session, 0) % len(self.humans)]
+
+    def respond(self, label: str, start: float, expected_end: float) -> list[Action]:
+        return self.current.respond(label, start, expected_end)
+
+
+def human_for_model(spec: str | None, model: TCGModel) -> Human | None:
+    """`--human` for any model: ``none``/``silent``; a file or folder of demonstrations
+    (their responses replayed); else a script of turns with the model's own labels.
+    ``random`` needs a simulated human of a known task, so it is an error here."""
+    spec = "" if spec is None else spec
+    low = spec.strip().lower()
+    if low in ("none", "silent"):
+        return Silent() if low == "silent" else None
+    if Path(spec).exists():
+        from ..demonstrations import read_demonstrations
+        demos, _ = read_demonstrations([spec], model.transitions)
+        labels = set(model.actions)
+        if not any(a.label in labels for d in demos for a in d.robot_actions):
+            raise ValueError(f"{spec}: model and demonstrations do not match (the recordings' "
+                             f"robot actions are not the model's {', '.join(model.actions)})")
+        return RecordedHumans(demos, model.tolerance)
+    if low == "random":
+        raise ValueError("a random human exists only for the simulated tasks; give a script "
+                         f"of turns (LABEL@after|overlap|during or silent; labels "
+                         f"{', '.join(model.transitions)}), a demonstrations file or folder, "
+                         f"or none")
+    return ScriptedHuman(spec, model)
+
+
+_MOVED = {"SimParticipant", "SimInspector", "participant", "inspector"}
+
+
+def __getattr__(name: str) -> Any:
+    """The simulated humans' leaves moved to `sim_humans.leaves`; the old names still work."""
+    if name in _MOVED:
+        warnings.warn(f"tcg_bt.bt.humans.{name} moved to sim_humans.leaves.{name}",
+                      DeprecationWarning, stacklevel=2)
+        import importlib
+        return getattr(importlib.import_module("sim_humans.leaves"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

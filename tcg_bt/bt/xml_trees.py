@@ -1,10 +1,17 @@
 """Behaviour trees in BT.CPP-style XML, through py_trees' own parser (`py_trees.parsers`).
 
 The TCG behaviours are `PortsMixin` classes, so importing `tcg_bt.bt` registers
-them under their class names: ``TCGSelector``, ``TCGGuard``, ``NaoAction``,
-``SawyerAction``, ``SimHuman``, ``SimParticipant``, ``SimInspector``. What XML
-cannot say (the model, the clock, a human object, an executor) is injected with
-`functools.partial` by `registry`. A TCGSelector's children stand for the action
+them under their class names: ``TCGSelector``, ``TCGGuard``, ``RobotAction``,
+``NaoAction``, ``SawyerAction``, ``SimHuman`` (importing `sim_humans` adds
+``SimParticipant`` and ``SimInspector``). What XML cannot say (the model, the clock, a
+human object, an executor) is injected with `functools.partial` by `registry`.
+
+Your own leaves: ``register_behaviour("MyLeaf", MyLeaf)`` makes ``<MyLeaf name=".."
+speed="0.5"/>`` build ``MyLeaf(name=.., speed=0.5)`` (attributes converted by the
+constructor's type hints; a plain py_trees behaviour is accepted). The tree's
+infrastructure reaches the leaf at setup: `tcg_bt.bt.setup_tree` (and `run`,
+`tcg_bt.testing`) call ``setup(clock=..., model=..., executor=...)`` on every node, as
+py_trees_ros hands a node to its behaviours. A TCGSelector's children stand for the action
 named by their ``action`` attribute, else by their own name::
 
     <root BTCPP_format="4" main_tree_to_execute="object_naming">
@@ -32,6 +39,7 @@ recursion, `sys.exit`) into an `InputError` with its message.
 """
 from __future__ import annotations
 
+import functools
 import os
 import xml.etree.ElementTree as ET
 from functools import partial
@@ -40,13 +48,46 @@ from typing import Any, Callable
 
 import py_trees
 from py_trees.parsers.behaviour_tree_xml import XMLParserError, parse_behaviour_tree_xml
-from py_trees.ports import get_ports_registry
+from py_trees.ports import PortsMixin, get_ports_registry
 
 from ..errors import InputError
 from ..files import check_regular, read_bytes, token
 from .actions import NaoAction, RobotAction, SawyerAction
-from .humans import SimHuman, SimInspector, SimParticipant
+from .humans import SimHuman
 from .selector import TCGGuard, TCGSelector
+
+INFRASTRUCTURE = ("model", "clock", "human", "seed", "executor")
+_USER: dict[str, tuple[type, tuple[str, ...]]] = {}
+
+
+def register_behaviour(tag: str, cls: type, bind: tuple[str, ...] | list[str] = ()) -> type:
+    """Make `cls` usable as ``<tag/>`` in XML trees; returns the class the parser builds.
+
+    `bind` names constructor arguments the loader passes from its own (any of model,
+    clock, human, seed, executor; a human is passed only when one is given). Everything
+    else a leaf needs arrives at ``setup(**kwargs)``. A plain py_trees behaviour (not a
+    `PortsMixin`) is wrapped in a subclass with no ports.
+    """
+    if not (isinstance(cls, type) and issubclass(cls, py_trees.behaviour.Behaviour)):
+        raise TypeError(f"register_behaviour({tag!r}): {cls!r} is not a py_trees behaviour class")
+    unknown = set(bind) - set(INFRASTRUCTURE)
+    if unknown:
+        raise ValueError(f"register_behaviour({tag!r}): cannot bind {sorted(unknown)}; "
+                         f"choose from {', '.join(INFRASTRUCTURE)}")
+    if not issubclass(cls, PortsMixin):
+        cls = _with_ports(cls)
+    _USER[tag] = (cls, tuple(bind))
+    return cls
+
+
+def _with_ports(cls: type) -> type:
+    """`cls` as a PortsMixin with no ports; its constructor's type hints still convert attributes."""
+    def __init__(self, *args: Any, behaviour_class_name: str | None = None, **kwargs: Any) -> None:
+        PortsMixin.__init__(self, *args, behaviour_class_name=behaviour_class_name, **kwargs)
+    functools.update_wrapper(__init__, cls.__init__)
+    return type(cls.__name__, (PortsMixin, cls), {"INPUT_PORTS": {}, "OUTPUT_PORTS": {},
+                                                  "__init__": __init__, "__module__": cls.__module__,
+                                                  "__doc__": cls.__doc__})
 
 
 def registry(model, clock, human: Any = None, seed: int = 0, executor: Any = None,
@@ -58,16 +99,18 @@ def registry(model, clock, human: Any = None, seed: int = 0, executor: Any = Non
     humans = {"clock": clock, "seed": seed}
     if human is not None:
         humans["human"] = human
+    given = {"model": model, "clock": clock, "human": human, "seed": seed, "executor": executor}
+    user = {tag: partial(cls, **{k: given[k] for k in bind if given[k] is not None}) if bind else cls
+            for tag, (cls, bind) in _USER.items()}
     return {
         **get_ports_registry(),
+        **user,
         "TCGSelector": partial(TCGSelector, model=model, clock=clock, **selector_options),
         "TCGGuard": TCGGuard,
         "RobotAction": partial(RobotAction, **robot),
         "NaoAction": partial(NaoAction, **robot),
         "SawyerAction": partial(SawyerAction, **robot),
         "SimHuman": partial(SimHuman, **humans),
-        "SimParticipant": partial(SimParticipant, **humans),
-        "SimInspector": partial(SimInspector, **humans),
     }
 
 

@@ -49,7 +49,9 @@ def run_soak(n: int = 10_000, seed: int = 0, checkpoints: int = 10, hz: float = 
     Memory is the resident set size at each checkpoint, or with `trace` the Python
     heap as tracemalloc sees it (exact, but several times slower)."""
     import py_trees
-    from ..bt.run import default_model, human_for, load_tree, run
+    from sim_humans.leaves import human_for
+
+    from ..bt import default_model, load_tree, run
     from ..clock import SimClock
     models = {t: default_model(t) for t in TASKS}
     report = SoakReport()

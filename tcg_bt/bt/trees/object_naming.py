@@ -1,6 +1,6 @@
 """The object-naming intervention (NAO): the TCG chooses COMMAND, PROMPT, REWARD or ABORT."""
 from ..actions import NaoAction
-from ..humans import SimParticipant
+from ..humans import SimHuman
 from ..selector import TCGSelector
 from ...tasks import OBJECT_NAMING
 from ._common import session
@@ -19,5 +19,5 @@ def build(model, clock, human=None, seed=0, executor=None, **options):
     tcg = robot(model, clock, executor, **options)
     if human is None:
         return tcg
-    return session("object_naming", SimParticipant("participant", human=human, clock=clock,
+    return session("object_naming", SimHuman("participant", human=human, clock=clock,
                                                    seed=seed), tcg)

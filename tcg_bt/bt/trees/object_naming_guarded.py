@@ -7,7 +7,7 @@ Selector is kept RUNNING between actions, so the session ends when the TCG says.
 import py_trees
 
 from ..actions import NaoAction
-from ..humans import SimParticipant
+from ..humans import SimHuman
 from ..selector import TCGGuard, TCGSelector
 from ._common import session
 from .object_naming import ACTIONS
@@ -30,5 +30,5 @@ def build(model, clock, human=None, seed=0, executor=None, **options):
     tree = robot(model, clock, executor, **options)
     if human is None:
         return tree
-    return session("object_naming", SimParticipant("participant", human=human, clock=clock,
+    return session("object_naming", SimHuman("participant", human=human, clock=clock,
                                                    seed=seed), tree)

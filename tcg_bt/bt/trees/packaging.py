@@ -1,6 +1,6 @@
 """The collaborative packaging task (Sawyer): the TCG chooses PICK and where to place the item."""
 from ..actions import SawyerAction
-from ..humans import SimInspector
+from ..humans import SimHuman
 from ..selector import TCGSelector
 from ...tasks import PACKAGING
 from ._common import session
@@ -19,4 +19,4 @@ def build(model, clock, human=None, seed=0, executor=None, **options):
     tcg = robot(model, clock, executor, **options)
     if human is None:
         return tcg
-    return session("packaging", SimInspector("inspector", human=human, clock=clock, seed=seed), tcg)
+    return session("packaging", SimHuman("inspector", human=human, clock=clock, seed=seed), tcg)

@@ -1,0 +1,99 @@
+"""The simulated humans' py_trees leaves, and the simulated human of each task by name.
+
+They live here, beside the humans, because the library never imports `sim_humans`:
+`tcg_bt.bt.SimHuman` is the generic leaf (any `tcg_bt.protocols.Human`);
+`SimParticipant` and `SimInspector` add a default human built from a `script` string,
+for XML trees (``<SimParticipant script="incorrect, correct@overlap"/>``), registered
+with the XML loader when this module is imported. `human_for(task, spec)` is what
+`tcg-bt run --human` means for a simulated task; a new simulated task adds one entry
+to `HUMANS`.
+"""
+from typing import Any, Callable
+
+from tcg_bt.bt.humans import SimHuman
+from tcg_bt.bt.selector import ACTION, OBSERVATIONS
+from tcg_bt.bt.xml_trees import register_behaviour
+from tcg_bt.clock import Clock
+from tcg_bt.protocols import Human
+
+from .inspector import Inspector
+from .participant import Participant
+
+
+def participant(script: str | None = "random") -> Participant:
+    """A `Participant`: random for "random"/None, else scripted."""
+    if script is None or script.strip().lower() == "random":
+        return Participant()
+    return Participant.scripted(script)
+
+
+def inspector(script: str | None = "random") -> Inspector:
+    """An `Inspector`: random for "random"/None, else scripted inspections "5, 2.5, 0.4:12"."""
+    if script is None or script.strip().lower() == "random":
+        return Inspector()
+    items: list[Any] = []
+    for raw in script.split(","):
+        raw = raw.strip()
+        if not raw:
+            continue
+        try:
+            delay, sep, dur = raw.partition(":")
+            items.append((float(delay), float(dur)) if sep else float(delay))
+        except ValueError:
+            raise ValueError(f"inspection {raw!r}: expected a duration or delay:duration "
+                             f"in seconds") from None
+    return Inspector.scripted(items)
+
+
+# No `from __future__ import annotations` here: the XML parser reads the runtime type hints.
+class SimParticipant(SimHuman):
+    """The object-naming participant; `script` like "incorrect, silent, correct@overlap" or "random"."""
+
+    def __init__(self, name: str = "participant", human: Human | None = None,
+                 clock: Clock | None = None, seed: int = 0, script: str = "random",
+                 action_key: str = ACTION, observations_key: str = OBSERVATIONS,
+                 behaviour_class_name: str | None = None):
+        self.script = script
+        super().__init__(name, human, clock, seed, action_key, observations_key,
+                         behaviour_class_name)
+
+    def default_human(self) -> Human:
+        return participant(self.script)
+
+
+class SimInspector(SimHuman):
+    """The packaging inspector; `script` like "5, 2.5, 0.4:12" (durations or delay:duration)."""
+
+    def __init__(self, name: str = "inspector", human: Human | None = None,
+                 clock: Clock | None = None, seed: int = 0, script: str = "random",
+                 action_key: str = ACTION, observations_key: str = OBSERVATIONS,
+                 behaviour_class_name: str | None = None):
+        self.script = script
+        super().__init__(name, human, clock, seed, action_key, observations_key,
+                         behaviour_class_name)
+
+    def default_human(self) -> Human:
+        return inspector(self.script)
+
+
+# task -> (its leaf class, script -> human); a new simulated task adds one entry
+HUMANS: dict[str, tuple[type[SimHuman], Callable[[str | None], Human]]] = {
+    "object_naming": (SimParticipant, participant),
+    "packaging": (SimInspector, inspector),
+}
+
+
+def human_for(task: str, spec: str | None = "random") -> Human | None:
+    """`--human` for a simulated task: "random" (default), "none", or a script of its human."""
+    spec = "random" if spec is None else spec
+    if spec.strip().lower() == "none":
+        return None
+    if task not in HUMANS:
+        raise KeyError(f"no simulated human for task {task!r} (known: {', '.join(HUMANS)})")
+    return HUMANS[task][1](spec)
+
+
+for _tag, _cls in (("SimParticipant", SimParticipant), ("SimInspector", SimInspector)):
+    register_behaviour(_tag, _cls, bind=("clock", "seed", "human"))
+
+__all__ = ["HUMANS", "SimInspector", "SimParticipant", "human_for", "inspector", "participant"]

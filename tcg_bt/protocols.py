@@ -1,0 +1,44 @@
+"""What the library expects from the things plugged into it: a clock, a human, an executor.
+
+They are `typing.Protocol`s, so anything with the right methods fits, nothing to
+subclass. The library never imports an implementation of a human: the simulated
+ones live in `sim_humans` (which depends on the library); `tcg_bt.bt.humans` has the
+generic ones (silent, scripted with a model's own labels, replaying recordings).
+"""
+from __future__ import annotations
+
+import random
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
+
+from .clock import Clock
+
+if TYPE_CHECKING:
+    from py_trees.common import Status
+
+    from .bt.actions import Command
+    from .demonstrations import Action
+
+
+@runtime_checkable
+class Human(Protocol):
+    """Answers robot actions: the responses (transition `Action`s, absolute times) to one
+    robot action that just started at `start` and is expected to end at `expected_end`."""
+
+    def new_session(self, rng: random.Random) -> object: ...
+    def respond(self, label: str, start: float, expected_end: float) -> list["Action"]: ...
+
+
+@runtime_checkable
+class Executor(Protocol):
+    """Acts out robot commands without blocking the tick.
+
+    Optional: an `ended_at` attribute, when the last command really finished (a driver's
+    time stamp), if the executor knows it better than the tick that saw it.
+    """
+
+    def start(self, command: "Command", now: float) -> None: ...
+    def poll(self, now: float) -> "Status": ...
+    def cancel(self, now: float) -> None: ...
+
+
+__all__ = ["Clock", "Executor", "Human"]
