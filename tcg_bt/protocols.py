@@ -8,15 +8,29 @@ generic ones (silent, scripted with a model's own labels, replaying recordings).
 from __future__ import annotations
 
 import random
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 from .clock import Clock
+from .tasks import DEFAULT_DURATION
 
 if TYPE_CHECKING:
     from py_trees.common import Status
 
-    from .bt.actions import Command
     from .demonstrations import Action
+
+
+@dataclass(frozen=True)
+class Command:
+    """What one robot action asks the robot to do."""
+
+    action: str
+    robot: str                    # "nao" | "sawyer" | ...
+    phrase: str | None = None
+    gesture: str | None = None
+    motion: str | None = None
+    duration: float = DEFAULT_DURATION   # expected duration (s); a simulated executor takes it
+    index: int | None = None      # k-th robot action of the TCG session, when run by a TCGSelector
 
 
 @runtime_checkable
@@ -41,4 +55,4 @@ class Executor(Protocol):
     def cancel(self, now: float) -> None: ...
 
 
-__all__ = ["Clock", "Executor", "Human"]
+__all__ = ["Clock", "Command", "Executor", "Human"]

@@ -1,10 +1,25 @@
+import os
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+
+# Nothing in /tmp: temporary files of the tests and of the processes they start (ROS logs
+# included) go to a git-ignored folder of the checkout, removed when the session ends.
+# pytest's own tmp_path lives in .pytest-tmp (--basetemp in pyproject.toml).
+TMP = ROOT / ".tmp"
+TMP.mkdir(exist_ok=True)
+os.environ["TMPDIR"] = str(TMP)
+tempfile.tempdir = None
+
+
+def pytest_sessionfinish(session, exitstatus):
+    shutil.rmtree(TMP, ignore_errors=True)
 
 
 @pytest.fixture(autouse=True)

@@ -13,6 +13,7 @@ from tcg_bt.cli import main
 from tcg_bt.replay import replay_one
 
 ROOT = Path(__file__).resolve().parent.parent
+TREES = ROOT / "tcg_bt" / "bt" / "trees"
 TRAIN = {"object_naming": 123, "packaging": 30}
 BUILD = {"object_naming": object_naming.build, "packaging": packaging.build}
 
@@ -130,18 +131,20 @@ def test_run_needs_a_model_for_an_unknown_tree(capsys, tmp_path):
 
 
 def test_run_a_python_tree_file(capsys, model_files):
-    code, out, _ = cli(capsys, "run", ROOT / "trees" / "object_naming_guarded.py", "--model",
+    code, out, _ = cli(capsys, "run", TREES / "object_naming_guarded.py", "--model",
                        model_files["object_naming"], "--human", "silent, correct", "--quiet")
     assert code == 0 and "outcome: success" in out
     assert [line.split()[2] for line in out.splitlines()[1:4]] == ["COMMAND", "PROMPT", "REWARD"]
 
 
-def test_top_level_trees_match_the_shipped_ones():
+def test_the_shipped_trees_are_the_only_copy():
+    """The task trees live in the package only (they install with it); no top-level copy."""
+    assert not (ROOT / "trees").exists()
     for name in NAMES:
-        assert (ROOT / "trees" / f"{name}.xml").read_text() == xml_path(name).read_text()
+        assert (TREES / f"{name}.xml").read_text() == xml_path(name).read_text()
     import importlib.util
     for name in NAMES + ("object_naming_guarded",):
-        spec = importlib.util.spec_from_file_location(f"t_{name}", ROOT / "trees" / f"{name}.py")
+        spec = importlib.util.spec_from_file_location(f"t_{name}", TREES / f"{name}.py")
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
         assert callable(module.build) and module.TASK in NAMES
@@ -159,7 +162,7 @@ def test_python_and_xml_trees_give_the_same_run(models, task, seed):
     runs = []
     for make in (lambda m, c: BUILD[task](m, c, human=human(), seed=seed),
                  lambda m, c: load_xml(xml_path(task), m, c, human=human(), seed=seed),
-                 lambda m, c: load_tree(str(ROOT / "trees" / f"{task}.xml"), m, c, human=human(),
+                 lambda m, c: load_tree(str(TREES / f"{task}.xml"), m, c, human=human(),
                                         seed=seed)):
         clock = SimClock()
         runs.append(_trace(run(make(models[task], clock), clock)))

@@ -13,7 +13,6 @@ One executor may be shared by several leaves: the TCG runs one action at a time.
 No ``from __future__`` annotations: the XML parser reads the runtime type hints.
 """
 import dataclasses
-from dataclasses import dataclass
 from typing import Any, Callable
 
 import py_trees
@@ -22,24 +21,11 @@ from py_trees.ports import PortsMixin
 
 from ..clock import Clock
 from ..model import TCGModel
-from ..protocols import Executor
+from ..protocols import Command, Executor
 from .selector import ACTION, ActionInfo
 
 # NAO_ACTIONS: label -> (phrase, gesture); SAWYER_MOTIONS: label -> motion; from the tasks
-from ..tasks import DEFAULT_DURATION, NAO_ACTIONS, SAWYER_MOTIONS
-
-
-@dataclass(frozen=True)
-class Command:
-    """What one robot action asks the robot to do."""
-
-    action: str
-    robot: str                    # "nao" | "sawyer" | ...
-    phrase: str | None = None
-    gesture: str | None = None
-    motion: str | None = None
-    duration: float = DEFAULT_DURATION   # expected duration (s); a simulated executor takes it
-    index: int | None = None      # k-th robot action of the TCG session, when run by a TCGSelector
+from ..tasks import DEFAULT_DURATION, NAO_ACTIONS, SAWYER_MOTIONS  # noqa: F401
 
 
 class SimExecutor:

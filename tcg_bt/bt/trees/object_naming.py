@@ -1,9 +1,12 @@
-"""The object-naming intervention (NAO): the TCG chooses COMMAND, PROMPT, REWARD or ABORT."""
-from ..actions import NaoAction
-from ..humans import SimHuman
-from ..selector import TCGSelector
-from ...tasks import OBJECT_NAMING
-from ._common import session
+"""The object-naming intervention (NAO): the TCG chooses COMMAND, PROMPT, REWARD or ABORT.
+
+Absolute imports, so the file also runs as `tcg-bt run path/to/object_naming.py`.
+"""
+from tcg_bt.bt.actions import NaoAction
+from tcg_bt.bt.humans import SimHuman
+from tcg_bt.bt.selector import TCGSelector
+from tcg_bt.tasks import OBJECT_NAMING
+from tcg_bt.bt.trees._common import session
 
 TASK = "object_naming"
 ACTIONS = OBJECT_NAMING.actions   # COMMAND, PROMPT, REWARD, ABORT

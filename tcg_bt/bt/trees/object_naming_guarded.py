@@ -6,11 +6,11 @@ Selector is kept RUNNING between actions, so the session ends when the TCG says.
 """
 import py_trees
 
-from ..actions import NaoAction
-from ..humans import SimHuman
-from ..selector import TCGGuard, TCGSelector
-from ._common import session
-from .object_naming import ACTIONS
+from tcg_bt.bt.actions import NaoAction
+from tcg_bt.bt.humans import SimHuman
+from tcg_bt.bt.selector import TCGGuard, TCGSelector
+from tcg_bt.bt.trees._common import session
+from tcg_bt.bt.trees.object_naming import ACTIONS
 
 TASK = "object_naming"
 

@@ -1,9 +1,9 @@
 """The collaborative packaging task (Sawyer): the TCG chooses PICK and where to place the item."""
-from ..actions import SawyerAction
-from ..humans import SimHuman
-from ..selector import TCGSelector
-from ...tasks import PACKAGING
-from ._common import session
+from tcg_bt.bt.actions import SawyerAction
+from tcg_bt.bt.humans import SimHuman
+from tcg_bt.bt.selector import TCGSelector
+from tcg_bt.tasks import PACKAGING
+from tcg_bt.bt.trees._common import session
 
 TASK = "packaging"
 ACTIONS = PACKAGING.actions   # PICK, P_DQA, P_SQA, P_BOX

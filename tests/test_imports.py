@@ -1,0 +1,109 @@
+"""The layers import one way: library (tcg_bt) <- sim_humans <- programs (tcg_bt.programs, tcg_bt.cli).
+
+Walks every module's imports (module level and inside functions, read from the source,
+so nothing is executed) and fails on a module that imports a module that imports it
+back (any cycle), on a library module importing `sim_humans` or a program, and on
+`sim_humans` importing a program.
+"""
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = ("tcg_bt", "sim_humans")
+# the application layer: programs that may use the simulated humans; nothing imports them
+# but each other. experiments is section VI on simulated data (a program; it stays at its
+# path while its curve is being reworked elsewhere).
+PROGRAMS = ("tcg_bt.programs", "tcg_bt.cli", "tcg_bt.__main__", "tcg_bt.experiments",
+            "tcg_bt.soak", "tcg_bt.bench")
+
+
+def modules() -> dict[str, Path]:
+    out = {}
+    for pkg in PACKAGES:
+        for path in (ROOT / pkg).rglob("*.py"):
+            parts = list(path.relative_to(ROOT).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts.pop()
+            out[".".join(parts)] = path
+    return out
+
+
+def imports(name: str, path: Path, known: set[str]) -> set[str]:
+    """The known modules `name` imports (`from a import b` counts a.b when that is a module)."""
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                up = package.split(".")[:len(package.split(".")) - node.level + 1]
+                base = ".".join(up + ([base] if base else []))
+            targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in known else base for a in node.names]
+        else:
+            continue
+        for t in targets:
+            while t and t not in known:      # `import tcg_bt.bt.selector` -> that module
+                t = t.rpartition(".")[0]
+            if t and t != name:
+                found.add(t)
+    return found
+
+
+def graph() -> dict[str, set[str]]:
+    mods = modules()
+    return {m: imports(m, p, set(mods)) for m, p in mods.items()}
+
+
+def is_program(m: str) -> bool:
+    return any(m == p or m.startswith(p + ".") for p in PROGRAMS)
+
+
+def test_no_module_imports_a_module_that_imports_it_back():
+    g = graph()
+    index, low, stack, on, cycles = {}, {}, [], set(), []
+
+    def visit(v):                       # Tarjan's strongly connected components
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in g[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                cycles.append(sorted(comp))
+    for v in sorted(g):
+        if v not in index:
+            visit(v)
+    assert not cycles, f"import cycles: {cycles}"
+
+
+def test_the_library_never_imports_the_simulated_humans_or_a_program():
+    bad = [(m, t) for m, ts in graph().items() if m.startswith("tcg_bt") and not is_program(m)
+           for t in ts if t.startswith("sim_humans") or is_program(t)]
+    assert not bad, f"library modules importing sim_humans or programs: {bad}"
+
+
+def test_the_simulated_humans_never_import_a_program():
+    bad = [(m, t) for m, ts in graph().items() if m.startswith("sim_humans")
+           for t in ts if is_program(t)]
+    assert not bad, bad
+
+
+def test_the_walk_sees_imports():
+    g = graph()
+    assert "tcg_bt.bt.selector" in g["tcg_bt.bt.humans"]
+    assert "tcg_bt.demonstrations" in g["sim_humans.operator"]
+    assert "sim_humans.leaves" in g["tcg_bt.programs.run"]
