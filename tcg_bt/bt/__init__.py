@@ -22,6 +22,8 @@ from .replay_tree import replay_tree
 from .selector import (ACTION, OBSERVATIONS, ActionInfo, ActionRecord, TCGGuard, TCGSelector,
                        status_line)
 from .xml_trees import load_xml, register_behaviour, registry
+# last: importing the `run` module (kept for old imports) must not shadow the function
+from .run import run  # noqa: E402,F811
 
 __all__ = ["ACTION", "NAO_ACTIONS", "OBSERVATIONS", "SAWYER_MOTIONS", "ActionInfo", "ActionRecord",
            "Command", "Executor", "NaoAction", "RecordedHumans", "ReplayHuman", "RobotAction",

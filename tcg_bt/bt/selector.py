@@ -16,6 +16,15 @@ Blackboard protocol (keys configurable):
 * ``/tcg/action``: the running robot action as an `ActionInfo` (label, start,
   expected end, end, index in the session), or None between sessions; the
   simulated humans and perception watch it.
+* ``/tcg/selection``: the action the TCG selected as a `Selection` (label, session,
+  index, expected duration, done), or None when no session runs. `TCGGuard`s read it
+  the way py_trees' `EternalGuard` reads its condition, and report their child's real
+  start and end on ``/tcg/reports`` (a list of `GuardReport`), which the selector
+  consumes at its next tick; neither touches the other's attributes.
+
+Infrastructure is handed over at setup, as py_trees_ros does: ``setup(clock=...,
+model=...)`` (what `tcg_bt.bt.setup_tree` and `run` call) fills in what the
+constructor was not given; the constructors still accept both.
 
 When an action subtree FAILS: with ``on_failure="fail"`` (default) the session
 ends at once and the selector returns FAILURE (``outcome == "action_failed"``);
@@ -27,13 +36,17 @@ attribute strings using the constructors' runtime type hints.
 """
 import dataclasses
 import itertools
-from dataclasses import dataclass
-from typing import Any
+import re
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple
 
 import py_trees
 from py_trees.common import Access, Status
 from py_trees.ports import PortsMixin
 
+from ..clock import Clock
 from ..model import TCGModel
 from ..observation import Observation
 from ..policy import Decision, PolicySelector
@@ -41,7 +54,10 @@ from ..policy import Decision, PolicySelector
 _SESSIONS = itertools.count(1)
 OBSERVATIONS = "/tcg/observations"
 ACTION = "/tcg/action"
+SELECTION = "/tcg/selection"
+REPORTS = "/tcg/reports"
 ON_FAILURE = ("fail", "continue")
+UNTICKED_LIMIT = 3   # selector ticks with no guard ticked in between: a layout that cannot run
 
 
 @dataclass(frozen=True)
@@ -54,6 +70,32 @@ class ActionInfo:
     end: float | None = None
     index: int = 0        # k-th robot action of the session
     session: int = 0
+
+
+@dataclass(frozen=True)
+class Selection:
+    """What the TCG selected, published for the guards: `done` once the action has ended.
+
+    `ticks` is a one-cell counter the guards bump when they look: the selector finds
+    out that its guards are not being ticked (a layout that cannot run) without
+    reading any guard."""
+
+    label: str
+    session: int
+    index: int
+    duration: float
+    done: bool = False
+    ticks: list = field(default_factory=lambda: [0], compare=False, repr=False)
+
+
+class GuardReport(NamedTuple):
+    """A guard's child started (``status`` None) or ended (SUCCESS or FAILURE) at `time`."""
+
+    label: str
+    session: int
+    index: int
+    time: float
+    status: Status | None = None
 
 
 @dataclass
@@ -89,14 +131,22 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
     OUTPUT_PORTS: dict = {}
 
     def __init__(self, name: str = "TCG", model: TCGModel | None = None,
-                 actions: dict | None = None, clock: Any = None, fallback: str | None = "auto",
+                 actions: dict | None = None, clock: Clock | None = None,
+                 fallback: str | None = "auto",
                  max_wait: float | None = None, min_confidence: float = 0.0,
                  on_failure: str = "fail", tolerance: float | None = None,
                  perception: bool = True, observations_key: str = OBSERVATIONS,
                  action_key: str = ACTION, children: list | None = None,
                  behaviour_class_name: str | None = None):
-        if model is None or clock is None:
-            raise ValueError(f"TCGSelector {name!r} needs a model and a clock")
+        if isinstance(model, (str, Path)):
+            raise TypeError(f"TCGSelector {name!r}: model must be a TCGModel, not the path "
+                            f"{str(model)!r}; load it first: tcg_bt.load_model(path)")
+        if model is not None and not isinstance(model, TCGModel):
+            raise TypeError(f"TCGSelector {name!r}: model must be a TCGModel, got {type(model).__name__}")
+        if isinstance(actions, (list, tuple)):
+            raise TypeError(f"TCGSelector {name!r}: actions must map each model action to its "
+                            f"subtree, e.g. {{'COMMAND': leaf, ...}}; got a {type(actions).__name__} "
+                            f"(or pass children=[...] named after the actions)")
         if on_failure not in ON_FAILURE:
             raise ValueError(f"on_failure must be one of {ON_FAILURE}, got {on_failure!r}")
         if actions is None and children:
@@ -107,26 +157,32 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
                     raise ValueError(f"TCGSelector {name!r}: two subtrees stand for action {label!r}")
                 actions[label] = child
         self.external = actions is None
-        if actions is not None:
+        if actions is not None and model is not None:
             _check_actions(name, model, actions)
+        elif actions is not None:
+            _check_behaviours(name, actions)
         super().__init__(name=name, memory=False,
                          children=None if actions is None else list(actions.values()),
                          behaviour_class_name=behaviour_class_name)
         self.model, self.clock, self.on_failure = model, clock, on_failure
         self.actions = None if actions is None else dict(actions)
+        self._options = {"fallback": fallback, "max_wait": max_wait,
+                         "min_confidence": min_confidence, "tolerance": tolerance,
+                         "perception": perception}
         # not `self.policy`: py_trees' display reads a composite's .policy as a Parallel's
-        self.policy_selector = PolicySelector(model, fallback=fallback, max_wait=max_wait,
-                                              min_confidence=min_confidence, tolerance=tolerance,
-                                              perception=perception)
+        self.policy_selector = None if model is None else PolicySelector(model, **self._options)
         self.observations_key, self.action_key = observations_key, action_key
+        self.selection_key, self.reports_key = SELECTION, REPORTS
         self.bb = self.attach_blackboard_client(name=f"{name}/tcg")
-        self.bb.register_key(observations_key, access=Access.WRITE)
-        self._observations_abs = py_trees.blackboard.Blackboard.absolute_name(
-            self.bb.namespace, observations_key)
-        self.bb.register_key(action_key, access=Access.WRITE)
+        for key in (observations_key, action_key, self.selection_key, self.reports_key):
+            self.bb.register_key(key, access=Access.WRITE)
         self.guards: dict[str, Any] = {}
         self.session = 0
         self._queue: list[Any] = []
+        self._warned: set[str] = set()
+        self._broken: str | None = None
+        self._selection: Selection | None = None
+        self._seen_ticks, self._unticked = 0, 0
         self._reset()
 
     def configure(self, **policy_options: Any) -> None:
@@ -134,10 +190,13 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
         perception) between sessions, e.g. from ROS parameters; the tree is built first, then
         configured."""
         old = self.policy_selector
-        options = {"fallback": old.fallback, "max_wait": old.max_wait,
-                   "min_confidence": old.min_confidence, "tolerance": old.tol,
-                   "perception": old.use_perception, **policy_options}
-        self.policy_selector = PolicySelector(self.model, **options)
+        if old is not None:
+            self._options = {"fallback": old.fallback, "max_wait": old.max_wait,
+                             "min_confidence": old.min_confidence, "tolerance": old.tol,
+                             "perception": old.use_perception}
+        self._options = {**self._options, **policy_options}
+        if self.model is not None:
+            self.policy_selector = PolicySelector(self.model, **self._options)
 
     def use_observations_key(self, key: str) -> None:
         """Take observations from the blackboard list `key` from now on (a tree built with the
@@ -158,19 +217,38 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
 
     # --- py_trees life cycle ----------------------------------------------------------------
     def setup(self, **kwargs: Any) -> None:
-        """Bind the guards of external mode, so a missing action fails before the first tick."""
+        """Take the clock and model from ``setup(clock=, model=)`` when the constructor had none;
+        find the guards of external mode, so a missing action fails before the first tick."""
+        if self.clock is None:
+            self.clock = kwargs.get("clock")
+        if self.model is None and kwargs.get("model") is not None:
+            self.model = kwargs["model"]
+            if self.actions is not None:
+                _check_actions(self.name, self.model, self.actions)
+            self.policy_selector = PolicySelector(self.model, **self._options)
+        if self.clock is None or self.model is None:
+            raise ValueError(f"TCGSelector {self.name!r} needs a model and a clock: give them "
+                             f"to the constructor or to the tree's setup(clock=, model=)")
         if self.external:
             self._bind_guards()
 
     def initialise(self) -> None:
         """Start a session: the TCG's start node is selected."""
+        if self.policy_selector is None or self.clock is None:
+            return           # not set up: tick() fails with a message, never raises
         if self.external and not self.guards:
-            self._bind_guards()
+            try:
+                self._bind_guards()
+            except ValueError as exc:    # a layout error found while ticking: fail, say why
+                self._broken = str(exc)
+                return
         self._reset()
         self.session = next(_SESSIONS)     # unique across selectors: watchers never mix sessions up
         self.bb.set(self.action_key, None)
         if not self.bb.exists(self.observations_key):
             self.bb.set(self.observations_key, [])
+        self.bb.set(self.reports_key, [])
+        self._unticked = 0
         d = self.policy_selector.start(self.clock.now())
         self._select(d)
 
@@ -178,9 +256,19 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
         """Take observations, decide when the deadline passed, tick the selected subtree only."""
         if self.status != Status.RUNNING:
             self.current_child = None
+            self._broken = None
             self.initialise()
+        if self.policy_selector is None or self.clock is None or self._broken:
+            self._broken = self._broken or "not set up: no model or no clock (see setup)"
+            self.status = Status.FAILURE
+            yield self
+            return
         t = self.clock.now()
+        if self.external:
+            self._take_reports()
         self._take_observations()
+        if self.external:
+            self._check_guards_ticked()
         self._decide(t)
         for _ in range(2):     # at most one hand-over per tick: the next action starts at once
             if self.external or self.result is not None or self.done:
@@ -207,19 +295,23 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
             if self.history and self.history[-1].status == "running":
                 self.history[-1].status = "stopped"
             self.bb.set(self.action_key, None)
+            self._publish(None)
 
     # --- what the subtrees (or guards) report -------------------------------------------------
-    def begin_action(self, label: str) -> None:
-        """The selected action's subtree ticks for the first time now: its real start."""
+    def begin_action(self, label: str, at: float | None = None) -> None:
+        """The selected action's subtree ticks for the first time now (or `at`): its real start."""
         if label != self.selected or self.begun:
             return
-        t = self.clock.now()
+        t = self.clock.now() if at is None else at
         self.begun = True
         self.policy_selector.action_started(label, t)
         d = self.policy_selector.last_decision
         self.history.append(ActionRecord(label, t, None, d.probability if d else 1.0))
-        self.bb.set(self.action_key, ActionInfo(label, t, t + self.model.nodes[label].duration,
-                                                None, self.index, self.session))
+        info = self.bb.get(self.action_key) if at is not None else None
+        if not (isinstance(info, ActionInfo) and (info.label, info.index, info.session)
+                == (label, self.index, self.session)):     # a guard may have published it
+            self.bb.set(self.action_key, ActionInfo(label, t, t + self.model.nodes[label].duration,
+                                                    None, self.index, self.session))
 
     def end_action(self, label: str, status: Status, ended_at: float | None = None) -> None:
         """The selected action's subtree finished (SUCCESS or FAILURE): now, or at `ended_at`
@@ -237,9 +329,13 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
             self.bb.set(self.action_key, dataclasses.replace(info, end=t))
         if failed and self.on_failure == "fail":
             self.result, self.outcome = Status.FAILURE, "action_failed"
+            self._publish(None)
             return
         self.done = True
         self.policy_selector.action_ended(label, t)
+        if self.external:
+            self._publish(dataclasses.replace(self._selection, done=True)
+                          if self._selection is not None else None)
 
     def observe(self, obs: Any) -> None:
         """Queue one observation for the next tick (the same path as the blackboard list)."""
@@ -249,6 +345,51 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
     def _select(self, d: Decision) -> None:
         self.selected, self.begun, self.done = d.action, False, False
         self.index += 1
+        if self.external:
+            self._publish(Selection(d.action, self.session, self.index,
+                                    self.model.nodes[d.action].duration))
+
+    def _publish(self, selection: Selection | None) -> None:
+        self._selection = selection
+        self.bb.set(self.selection_key, selection)
+
+    def _take_reports(self) -> None:
+        """The guards' reports of their child's real start and end, in the order they came."""
+        try:
+            reports = self.bb.get(self.reports_key)
+        except KeyError:
+            return
+        if not reports or not isinstance(reports, list):
+            return
+        batch = list(reports)
+        reports.clear()
+        for r in batch:
+            if not isinstance(r, GuardReport) or (r.session, r.index) != (self.session, self.index):
+                continue
+            if r.status is None:
+                self.begin_action(r.label, r.time)
+            else:
+                self.end_action(r.label, r.status, r.time)
+
+    def _check_guards_ticked(self) -> None:
+        """A layout whose guards stop being ticked (a Parallel that stops ticking a finished
+        branch, SuccessOnAll / SuccessOnSelected) would wait for ever: fail, and say why."""
+        sel = self._selection
+        if sel is None or self.result is not None:
+            return
+        if sel.ticks[0] != self._seen_ticks:
+            self._seen_ticks, self._unticked = sel.ticks[0], 0
+            return
+        self._unticked += 1
+        if self._unticked >= UNTICKED_LIMIT:
+            self.result, self.outcome = Status.FAILURE, "guards_not_ticked"
+            self._broken = (f"no TCGGuard was ticked for {UNTICKED_LIMIT} ticks while "
+                            f"{sel.label} was selected: keep the guards' branch RUNNING beside "
+                            f"the selector, e.g. Parallel(SuccessOnOne, [tcg, FailureIsRunning("
+                            f"SuccessIsRunning(Selector(guards)))]); a Parallel with SuccessOnAll "
+                            f"or SuccessOnSelected stops ticking a branch that finished")
+            warnings.warn(f"TCGSelector {self.name!r}: {self._broken}", RuntimeWarning, stacklevel=2)
+            self._publish(None)
 
     def _decide(self, t: float) -> None:
         if self.result is not None or not self.done:
@@ -260,6 +401,8 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
             self.outcome = self.policy_selector.outcome
             self.result = Status.SUCCESS if self.outcome == "success" else Status.FAILURE
             self.bb.set(self.action_key, None)
+            if self.external:
+                self._publish(None)
         else:
             self._select(d)
 
@@ -272,6 +415,8 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
     @property
     def feedback_message(self) -> str:
         """Computed when displayed, not on every tick: ticks stay as cheap as a plain Selector's."""
+        if getattr(self, "_broken", None):
+            return self._broken
         if getattr(self, "policy_selector", None) is None or self.selected is None \
                 and self.result is None:
             return ""
@@ -282,16 +427,17 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
         pass   # py_trees resets it; the property above is the source of truth
 
     def _take_observations(self) -> None:
-        # The hot path reads the blackboard's storage directly (a dict look-up); the client
-        # registered the key, and writes still go through it.
-        items = py_trees.blackboard.Blackboard.storage.get(self._observations_abs, None)
+        try:                          # one read through the client per tick (no storage peeking)
+            items = self.bb.get(self.observations_key)
+        except KeyError:
+            items = _MISSING
         if not self._queue and type(items) is list and not items:
             return
         batch, self._queue = self._queue, []
         if isinstance(items, list):
             batch += items
             items.clear()
-        elif items is None and not py_trees.blackboard.Blackboard.exists(self._observations_abs):
+        elif items is _MISSING:
             self.bb.set(self.observations_key, [])
         else:
             self.extra_counts["garbage"] += 1
@@ -306,15 +452,32 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
                                   obs.get("confidence"), obs.get("id"))
             elif isinstance(obs, (tuple, list)) and 2 <= len(obs) <= 3:
                 obs = Observation(*obs)
+            label = getattr(obs, "label", None)
+            if isinstance(label, str) and label not in self.model.transitions:
+                self._warn_near_miss(label)
             self.policy_selector.observe(obs)
         except Exception:          # the policy counts the garbage it knows; this is the rest
             self.extra_counts["errors"] += 1
-            self.policy_selector.counts["discarded"] += 1
+
+    def _warn_near_miss(self, label: str) -> None:
+        """A label that is a transition but for case or underscores: said once, then counted
+        as unknown like any other label the model does not know."""
+        if label in self._warned:
+            return
+        near = [t for t in self.model.transitions if _norm(t) == _norm(label)]
+        if near:
+            self._warned.add(label)
+            warnings.warn(f"TCGSelector {self.name!r}: observation label {label!r} is not a "
+                          f"transition of the model; did you mean {near[0]!r}? (labels are "
+                          f"case- and underscore-sensitive; it is counted as unknown)",
+                          UserWarning, stacklevel=2)
 
     @property
     def counts(self) -> dict[str, int]:
         """Observations taken and discarded, by reason (the policy's counts plus blackboard garbage)."""
-        return {**self.policy_selector.counts, **self.extra_counts}
+        policy = self.policy_selector.counts if self.policy_selector is not None else {}
+        return {**policy, **self.extra_counts,
+                "discarded": policy.get("discarded", 0) + self.extra_counts["errors"]}
 
     def _feedback(self, t: float) -> str:
         if self.result is not None:
@@ -334,9 +497,7 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
         while root.parent is not None:
             root = root.parent
         guards = [n for n in root.iterate() if isinstance(n, TCGGuard) and n.targets(self)]
-        for g in guards:
-            g.bind(self)
-        self.guards = {g.action: g for g in guards}
+        self.guards = {g.action: g for g in guards}    # for the layout check and for reports
         missing = sorted(set(self.model.actions) - set(self.guards))
         extra = sorted(set(self.guards) - set(self.model.actions))
         if missing or extra:
@@ -346,17 +507,22 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
 class TCGGuard(PortsMixin, py_trees.decorators.Decorator):
     """Runs its child only while the TCG has selected `action`; FAILURE when it is not selected.
 
-    SUCCESS while its action is done and the TCG has not decided yet, so a
-    Selector of guards does not fall through between actions. `selector` is
-    the TCGSelector (external mode: built with actions=None), its name, or
-    None for the only one in the tree.
+    Like py_trees' `EternalGuard`, it reads its condition from the blackboard: the
+    `Selection` the selector publishes on ``/tcg/selection``. It reports its child's
+    real start and end on ``/tcg/reports`` and publishes the running action on
+    ``/tcg/action`` as the selector would, so the leaves and the humans see it in the
+    same tick. SUCCESS while its action is done and the TCG has not decided yet, so a
+    Selector of guards does not fall through between actions. `selector` is the
+    TCGSelector (external mode: built with actions=None), its name, or None for the
+    only one in the tree; it is only used to check the layout. The clock comes from
+    `clock`, the selector, or ``setup(clock=...)``.
     """
 
     INPUT_PORTS: dict = {}
     OUTPUT_PORTS: dict = {}
 
     def __init__(self, name: str = "", action: str = "", selector: Any = None,
-                 child: py_trees.behaviour.Behaviour | None = None,
+                 child: py_trees.behaviour.Behaviour | None = None, clock: Clock | None = None,
                  behaviour_class_name: str | None = None):
         if child is None:
             raise ValueError(f"TCGGuard {name or action!r} needs a child")
@@ -364,10 +530,23 @@ class TCGGuard(PortsMixin, py_trees.decorators.Decorator):
         super().__init__(name=name or f"guard {action}", child=child,
                          behaviour_class_name=behaviour_class_name)
         self.action, self.tcg_action = action, action
-        self.selector: TCGSelector | None = None
         self._target = selector
-        if isinstance(selector, TCGSelector):
-            self.bind(selector)
+        self.clock = clock if clock is not None else getattr(selector, "clock", None)
+        keys = selector if isinstance(selector, TCGSelector) else None
+        self.selection_key = keys.selection_key if keys else SELECTION
+        self.reports_key = keys.reports_key if keys else REPORTS
+        self.action_key = keys.action_key if keys else ACTION
+        self.bb = self.attach_blackboard_client(name=f"{self.name}/guard")
+        self.bb.register_key(self.selection_key, access=Access.READ)
+        self.bb.register_key(self.reports_key, access=Access.WRITE)
+        self.bb.register_key(self.action_key, access=Access.WRITE)
+        self._started: tuple[int, int] | None = None
+        self._ended: tuple[int, int] | None = None
+
+    @property
+    def selector(self) -> "TCGSelector | None":
+        """The selector given at construction (kept for compatibility; the guard never reads it)."""
+        return self._target if isinstance(self._target, TCGSelector) else None
 
     def targets(self, selector: "TCGSelector") -> bool:
         t = self._target
@@ -375,22 +554,43 @@ class TCGGuard(PortsMixin, py_trees.decorators.Decorator):
                                               (selector.name == t or selector.name.endswith("." + t)))
 
     def bind(self, selector: "TCGSelector") -> None:
-        self.selector = selector
-        selector.guards[self.action] = self
+        """Kept for compatibility: the guard and the selector meet on the blackboard."""
+        self._target = selector
+
+    def setup(self, **kwargs: Any) -> None:
+        if self.clock is None:
+            self.clock = kwargs.get("clock")
+        if self.clock is None:
+            raise ValueError(f"TCGGuard {self.name!r} needs a clock: give clock= or set the "
+                             f"tree up with setup(clock=...)")
 
     def tick(self):
-        """Tick the child only while selected; report its start and end to the selector."""
+        """Tick the child only while selected; report its start and end on the blackboard."""
         if self.status != Status.RUNNING:
             self.initialise()
-        sel = self.selector
-        mine = sel is not None and sel.status == Status.RUNNING and sel.selected == self.action \
-            and sel.result is None
-        if mine and not sel.done:
-            sel.begin_action(self.action)
+        sel = self.bb.get(self.selection_key) if self.bb.exists(self.selection_key) else None
+        if not isinstance(sel, Selection):
+            sel = None
+        else:
+            sel.ticks[0] += 1         # "a guard looked": the selector checks its layout with it
+        mine = sel is not None and sel.label == self.action and self.clock is not None
+        key = (sel.session, sel.index) if mine else None
+        if mine and not sel.done and self._ended != key:
+            if self._started != key:
+                self._started = key
+                t = self.clock.now()
+                self.bb.set(self.action_key, ActionInfo(self.action, t, t + sel.duration, None,
+                                                        sel.index, sel.session))
+                self._report(GuardReport(self.action, sel.session, sel.index, t))
             yield from self.decorated.tick()
             new = self.decorated.status
             if new in (Status.SUCCESS, Status.FAILURE):
-                sel.end_action(self.action, new, getattr(self.decorated, "ended_at", None))
+                self._ended = key
+                t = self.clock.now()
+                ended = getattr(self.decorated, "ended_at", None)
+                self._report(GuardReport(self.action, sel.session, sel.index,
+                                         float(ended) if isinstance(ended, (int, float))
+                                         and ended <= t else t, new))
         else:
             if self.decorated.status == Status.RUNNING:
                 self.decorated.stop(Status.INVALID)
@@ -401,9 +601,23 @@ class TCGGuard(PortsMixin, py_trees.decorators.Decorator):
         self.status = new
         yield self
 
+    def _report(self, report: GuardReport) -> None:
+        reports = self.bb.get(self.reports_key) if self.bb.exists(self.reports_key) else None
+        if isinstance(reports, list):
+            reports.append(report)
+        else:
+            self.bb.set(self.reports_key, [report])
+
     def update(self) -> Status:
         """Unused: `tick` decides (py_trees requires the method)."""
         return self.status
+
+
+_MISSING = object()
+
+
+def _norm(label: str) -> str:
+    return re.sub(r"[_\s-]+", "", label).lower()
 
 
 def status_line(selector: TCGSelector) -> str:
@@ -414,13 +628,20 @@ def status_line(selector: TCGSelector) -> str:
             f" | context: {selector.policy_selector.context_line() or '-'}{dropped}")
 
 
-def _check_actions(name: str, model: TCGModel, actions: dict) -> None:
+def _check_behaviours(name: str, actions: dict) -> None:
+    if not isinstance(actions, dict):
+        raise TypeError(f"TCGSelector {name!r}: actions must be a dict {{label: subtree}}, "
+                        f"got {type(actions).__name__}")
     for label, b in actions.items():
         if not isinstance(b, py_trees.behaviour.Behaviour):
             raise ValueError(f"TCGSelector {name!r}: the subtree for {label!r} is not a "
                              f"py_trees behaviour ({type(b).__name__})")
     if len({id(b) for b in actions.values()}) != len(actions):
         raise ValueError(f"TCGSelector {name!r}: one behaviour is given for two actions")
+
+
+def _check_actions(name: str, model: TCGModel, actions: dict) -> None:
+    _check_behaviours(name, actions)
     missing = sorted(set(model.actions) - set(actions))
     extra = sorted(set(actions) - set(model.actions))
     if missing or extra:

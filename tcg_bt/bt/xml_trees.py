@@ -106,7 +106,7 @@ def registry(model, clock, human: Any = None, seed: int = 0, executor: Any = Non
         **get_ports_registry(),
         **user,
         "TCGSelector": partial(TCGSelector, model=model, clock=clock, **selector_options),
-        "TCGGuard": TCGGuard,
+        "TCGGuard": partial(TCGGuard, clock=clock),
         "RobotAction": partial(RobotAction, **robot),
         "NaoAction": partial(NaoAction, **robot),
         "SawyerAction": partial(SawyerAction, **robot),

@@ -51,7 +51,9 @@ def run_soak(n: int = 10_000, seed: int = 0, checkpoints: int = 10, hz: float = 
     import py_trees
     from sim_humans.leaves import human_for
 
-    from ..bt import default_model, load_tree, run
+    from ..bt.defaults import default_model
+    from ..bt.loading import load_tree
+    from ..bt.loop import run
     from ..clock import SimClock
     models = {t: default_model(t) for t in TASKS}
     report = SoakReport()
