@@ -104,7 +104,16 @@ def _cmd_replay(args) -> int:
     from .model import load
     from .replay import replay
     model = load(args.model)
-    demos, _ = read_demonstrations(args.demos, model.transitions)
+    try:
+        demos, _ = read_demonstrations(args.demos, model.transitions)
+    except InputError as exc:
+        if "never occurs" not in exc.reason:
+            raise
+        demos = None
+    if demos is None or not any(a.label in model.nodes for d in demos for a in d.robot_actions):
+        raise InputError(f"model and demonstrations do not match: the model's actions are "
+                         f"{', '.join(model.actions)} and transitions {', '.join(model.transitions)}",
+                         field="DEMOS")
     from .policy import PolicySelector
     report = replay(model, demos, selector=PolicySelector(model, perception=not args.no_perception_model))
     if args.json:

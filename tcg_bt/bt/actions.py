@@ -103,11 +103,10 @@ class RobotAction(PortsMixin, py_trees.behaviour.Behaviour):
         action = action or name.rsplit(".", 1)[-1]
         if not action:
             raise ValueError(f"{type(self).__name__} needs an action label")
-        if clock is None:
-            raise ValueError(f"{type(self).__name__} {action!r} needs a clock")
         super().__init__(name=name or action, behaviour_class_name=behaviour_class_name)
         self.action = self.tcg_action = action
         self.clock, self.duration, self.model = clock, duration, model
+        self._own_executor = executor is None      # setup(executor=...) may replace the default
         self.executor = executor if executor is not None else SimExecutor()
         self.action_key = action_key
         self.bb = self.attach_blackboard_client(name=f"{self.name}/action")
@@ -119,6 +118,19 @@ class RobotAction(PortsMixin, py_trees.behaviour.Behaviour):
         """The command's robot-specific fields (phrase, gesture, motion)."""
         return {}
 
+    def setup(self, **kwargs: Any) -> None:
+        """Infrastructure handed over by the tree's setup: ``clock=``, ``model=``, ``executor=``
+        (each used only where the constructor was not given one)."""
+        if self.clock is None:
+            self.clock = kwargs.get("clock")
+        if self.model is None:
+            self.model = kwargs.get("model")
+        if self._own_executor and kwargs.get("executor") is not None:
+            self.executor, self._own_executor = kwargs["executor"], False
+        if self.clock is None:
+            raise ValueError(f"{type(self).__name__} {self.action!r} needs a clock: give clock= "
+                             f"or set the tree up with setup(clock=...)")
+
     def _info(self) -> ActionInfo | None:
         info = self.bb.get(self.action_key) if self.bb.exists(self.action_key) else None
         return info if isinstance(info, ActionInfo) and info.label == self.action \
@@ -126,6 +138,8 @@ class RobotAction(PortsMixin, py_trees.behaviour.Behaviour):
 
     def initialise(self) -> None:
         """Send the command; refine the published expected end with this leaf's duration."""
+        if self.clock is None:
+            return                # not set up: update() fails with a message
         now = self.clock.now()
         info = self._info()
         if self.duration is not None:
@@ -143,6 +157,9 @@ class RobotAction(PortsMixin, py_trees.behaviour.Behaviour):
             self.bb.set(self.action_key, dataclasses.replace(info, expected_end=info.start + duration))
 
     def update(self) -> Status:
+        if self.clock is None or self.command is None:
+            self.feedback_message = "not set up: no clock (give clock= or setup(clock=...))"
+            return Status.FAILURE
         status = self.executor.poll(self.clock.now())
         if status != Status.RUNNING:
             self.ended_at = getattr(self.executor, "ended_at", None)

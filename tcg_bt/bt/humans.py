@@ -287,7 +287,7 @@ def human_for_model(spec: str | None, model: TCGModel) -> Human | None:
     low = spec.strip().lower()
     if low in ("none", "silent"):
         return Silent() if low == "silent" else None
-    if Path(spec).exists():
+    if spec.strip() and Path(spec).exists():
         from ..demonstrations import read_demonstrations
         demos, _ = read_demonstrations([spec], model.transitions)
         labels = set(model.actions)

@@ -36,7 +36,7 @@ def task_of(tree: str) -> str | None:
             raise InputError(f"not well-formed XML: {exc}", path=str(path)) from None
         return task or (path.stem if path.stem in NAMES else None)
     if path.suffix == ".py" and path.exists():
-        return getattr(_module(path), "TASK", None) or (path.stem if path.stem in NAMES else None)
+        return getattr(_module(path.resolve()), "TASK", None) or (path.stem if path.stem in NAMES else None)
     return None
 
 

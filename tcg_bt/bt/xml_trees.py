@@ -87,7 +87,7 @@ def _with_ports(cls: type) -> type:
     functools.update_wrapper(__init__, cls.__init__)
     return type(cls.__name__, (PortsMixin, cls), {"INPUT_PORTS": {}, "OUTPUT_PORTS": {},
                                                   "__init__": __init__, "__module__": cls.__module__,
-                                                  "__doc__": cls.__doc__})
+                                                  "__doc__": cls.__doc__}, register=False)
 
 
 def registry(model, clock, human: Any = None, seed: int = 0, executor: Any = None,

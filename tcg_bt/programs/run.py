@@ -19,7 +19,7 @@ from pathlib import Path
 import py_trees
 
 from ..bt.defaults import default_model
-from ..bt.humans import Silent, human_for_model
+from ..bt.humans import Silent, SimHuman, human_for_model
 from ..bt.loading import generic_tree, load_tree, task_of
 from ..bt.loop import RunResult, find_selector, run
 from ..bt.selector import status_line
@@ -81,7 +81,7 @@ def choose_human(spec: str | None, task: str | None, model: TCGModel, xml: bool,
     low = spec.strip().lower()
     if low == "none":
         return Silent() if xml or generic else None
-    if Path(spec).exists():
+    if spec.strip() and Path(spec).exists():
         return human_for_model(spec, model)
     if not simulated:
         return human_for_model(spec, model)
@@ -141,6 +141,11 @@ def run_command(args) -> int:
     clock = SimClock(0.0)
     tree = generic_tree(model, clock, human=human, seed=args.seed) if generic else \
         load_tree(args.tree, model, clock, human=human, seed=args.seed)
+    if human is not None and not any(isinstance(n, SimHuman) for n in tree.iterate()):
+        # a robot's tree of one's own (build(model, clock)): the human runs beside it
+        tree = py_trees.composites.Parallel(
+            "session", policy=py_trees.common.ParallelPolicy.SuccessOnOne(),
+            children=[SimHuman("human", human=human, clock=clock, seed=args.seed), tree])
     show = None
     if not args.json and not args.quiet:
         draw = py_trees.display.ascii_tree if args.ascii else py_trees.display.unicode_tree
