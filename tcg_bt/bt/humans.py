@@ -289,7 +289,16 @@ def human_for_model(spec: str | None, model: TCGModel) -> Human | None:
         return Silent() if low == "silent" else None
     if spec.strip() and Path(spec).exists():
         from ..demonstrations import read_demonstrations
-        demos, _ = read_demonstrations([spec], model.transitions)
+        from ..errors import InputError
+        try:
+            demos, _ = read_demonstrations([spec], model.transitions)
+        except InputError as exc:      # recordings in which no response happens are fine
+            if "never occurs" not in exc.reason:
+                raise
+            demos, _ = read_demonstrations([spec])
+            trans = set(model.transitions)
+            demos = [Demonstration(d.name, [a._replace(transition=a.label in trans)
+                                            for a in d.actions], d.source) for d in demos]
         labels = set(model.actions)
         if not any(a.label in labels for d in demos for a in d.robot_actions):
             raise ValueError(f"{spec}: model and demonstrations do not match (the recordings' "
