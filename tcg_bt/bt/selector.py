@@ -62,14 +62,27 @@ UNTICKED_LIMIT = 3   # selector ticks with no guard ticked in between: a layout 
 
 @dataclass(frozen=True)
 class ActionInfo:
-    """The selected robot action as published on the blackboard (times on the tree's clock)."""
+    """One robot action of a session: the one shape of a labelled robot interval in the bt layer.
+
+    Published on the blackboard while it runs (``/tcg/action``: `end` None until it
+    ended) and kept in the selector's `history` for reports (`probability` of the
+    decision that chose it, `status` running | success | failure | stopped). Times are
+    on the tree's clock. `ActionRecord` is the same class under its former name.
+    """
 
     label: str
     start: float
-    expected_end: float
+    expected_end: float | None = None
     end: float | None = None
     index: int = 0        # k-th robot action of the session
     session: int = 0
+    probability: float = 1.0
+    status: str = "running"
+
+    def to_dict(self) -> dict[str, Any]:
+        """The report's fields (what `tcg-bt run --json` prints for each action)."""
+        return {"label": self.label, "start": self.start, "end": self.end,
+                "probability": self.probability, "status": self.status}
 
 
 @dataclass(frozen=True)
@@ -98,18 +111,7 @@ class GuardReport(NamedTuple):
     status: Status | None = None
 
 
-@dataclass
-class ActionRecord:
-    """One robot action of a session, for reports: what ran, when, and why it was chosen."""
-
-    label: str
-    start: float
-    end: float | None
-    probability: float
-    status: str = "running"   # running | success | failure | stopped
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+ActionRecord = ActionInfo   # the history's entries had their own class; one shape now
 
 
 def action_label(child: py_trees.behaviour.Behaviour) -> str:
@@ -212,7 +214,7 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
         self.index = -1
         self.result: Status | None = None
         self.outcome: str | None = None
-        self.history: list[ActionRecord] = []
+        self.history: list[ActionInfo] = []
         self.extra_counts = {"garbage": 0, "errors": 0}
 
     # --- py_trees life cycle ----------------------------------------------------------------
@@ -293,7 +295,7 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
         if new_status == Status.INVALID and self.selected is not None and self.result is None:
             self.outcome = "interrupted"
             if self.history and self.history[-1].status == "running":
-                self.history[-1].status = "stopped"
+                self.history[-1] = dataclasses.replace(self.history[-1], status="stopped")
             self.bb.set(self.action_key, None)
             self._publish(None)
 
@@ -306,12 +308,13 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
         self.begun = True
         self.policy_selector.action_started(label, t)
         d = self.policy_selector.last_decision
-        self.history.append(ActionRecord(label, t, None, d.probability if d else 1.0))
+        record = ActionInfo(label, t, t + self.model.nodes[label].duration, None, self.index,
+                            self.session, d.probability if d else 1.0)
+        self.history.append(record)
         info = self.bb.get(self.action_key) if at is not None else None
         if not (isinstance(info, ActionInfo) and (info.label, info.index, info.session)
                 == (label, self.index, self.session)):     # a guard may have published it
-            self.bb.set(self.action_key, ActionInfo(label, t, t + self.model.nodes[label].duration,
-                                                    None, self.index, self.session))
+            self.bb.set(self.action_key, record)
 
     def end_action(self, label: str, status: Status, ended_at: float | None = None) -> None:
         """The selected action's subtree finished (SUCCESS or FAILURE): now, or at `ended_at`
@@ -322,11 +325,11 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
         if isinstance(ended_at, (int, float)) and self.history[-1].start <= ended_at <= t:
             t = float(ended_at)
         failed = status == Status.FAILURE
-        self.history[-1].end = t
-        self.history[-1].status = "failure" if failed else "success"
+        self.history[-1] = dataclasses.replace(self.history[-1], end=t,
+                                               status="failure" if failed else "success")
         info = self.bb.get(self.action_key)
         if isinstance(info, ActionInfo) and info.label == label:
-            self.bb.set(self.action_key, dataclasses.replace(info, end=t))
+            self.bb.set(self.action_key, dataclasses.replace(info, end=t, status=self.history[-1].status))
         if failed and self.on_failure == "fail":
             self.result, self.outcome = Status.FAILURE, "action_failed"
             self._publish(None)
