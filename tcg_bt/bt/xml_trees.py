@@ -50,8 +50,11 @@ import py_trees
 from py_trees.parsers.behaviour_tree_xml import XMLParserError, parse_behaviour_tree_xml
 from py_trees.ports import PortsMixin, get_ports_registry
 
+from ..clock import Clock
 from ..errors import InputError
 from ..files import check_regular, read_bytes, token
+from ..model import TCGModel
+from ..protocols import Executor, Human
 from .actions import NaoAction, RobotAction, SawyerAction
 from .humans import SimHuman
 from .selector import TCGGuard, TCGSelector
@@ -90,7 +93,8 @@ def _with_ports(cls: type) -> type:
                                                   "__doc__": cls.__doc__}, register=False)
 
 
-def registry(model, clock, human: Any = None, seed: int = 0, executor: Any = None,
+def registry(model: TCGModel, clock: Clock, human: Human | None = None, seed: int = 0,
+             executor: Executor | None = None,
              **selector_options: Any) -> dict[str, Any]:
     """The parser's tag -> constructor table, with the model, clock, human and executor bound."""
     robot = {"clock": clock, "model": model}
@@ -114,8 +118,8 @@ def registry(model, clock, human: Any = None, seed: int = 0, executor: Any = Non
     }
 
 
-def load_xml(path: str | Path, model, clock, human: Any = None, seed: int = 0,
-             executor: Any = None, main_tree_id: str | None = None,
+def load_xml(path: str | Path, model: TCGModel, clock: Clock, human: Human | None = None,
+             seed: int = 0, executor: Executor | None = None, main_tree_id: str | None = None,
              **selector_options: Any) -> py_trees.behaviour.Behaviour:
     """Parse an XML tree file into a py_trees tree bound to `model` and `clock`.
 
