@@ -220,3 +220,20 @@ def test_moved_names_still_import():
     from tcg_bt.soak import run_soak  # noqa: F401
     assert tcg_bt.load is tcg_bt.load_model and tcg_bt.save is tcg_bt.save_model
     assert run is tcg_bt.bt.loop.run
+
+
+def test_a_registered_task_runs_by_name_with_no_tree_of_its_own(handover, capsys, handover_file):
+    tasks.register(tasks.Task("handover_t", robot="robot", actions=tuple(handover.actions),
+                              transitions=("TAKE",)))
+    try:
+        clock = tcg_bt.SimClock()
+        tree = tcg_bt.bt.load_tree("handover_t", handover, clock,
+                                   human=ScriptedHuman("silent, take", handover))
+        assert run(tree, clock).sequence == ["OFFER", "REPEAT", "RELEASE"]
+        assert main(["run", "handover_t", "--model", str(handover_file), "--human", "take",
+                     "--quiet"]) == 0
+        assert "RELEASE" in capsys.readouterr().out
+        assert main(["run", "handover_t", "--quiet"]) == 2      # no shipped model: say so
+        assert "no shipped model for task 'handover_t'" in capsys.readouterr().err
+    finally:
+        tasks._REGISTRY.pop("handover_t")

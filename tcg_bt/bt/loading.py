@@ -16,16 +16,20 @@ from ..errors import InputError
 from ..files import check_regular
 from ..model import TCGModel
 from ..protocols import Executor, Human
-from .actions import RobotAction
+from .. import tasks
+from .actions import NaoAction, RobotAction, SawyerAction
 from .humans import SimHuman
 from .selector import TCGSelector
 from .trees import NAMES
 from .xml_trees import call_tree_code, check_xml, load_xml
 
 
+LEAVES = {"nao": NaoAction, "sawyer": SawyerAction, "robot": RobotAction}
+
+
 def task_of(tree: str) -> str | None:
-    """The task a tree is for: a shipped name, a .py module's TASK, or an XML root's task=."""
-    if tree in NAMES:
+    """The task a tree is for: a task's name, a .py module's TASK, or an XML root's task=."""
+    if tree in NAMES or tree in tasks.TASKS:
         return tree
     path = Path(tree)
     if path.suffix == ".xml" and path.exists():
@@ -76,6 +80,8 @@ def _build_tree(tree: str, model: TCGModel, clock: Clock, human: Human | None, s
     if tree in NAMES:
         module = importlib.import_module(f"{__package__}.trees.{tree}")
         return module.build(model, clock, human=human, seed=seed, executor=executor)
+    if tree in tasks.TASKS:         # a registered task without a tree module of its own
+        return task_tree(tasks.get(tree), model, clock, human, seed, executor)
     path = Path(tree)
     if not path.exists():
         raise InputError(f"no such tree: give a .py or .xml file or one of {', '.join(NAMES)}",
@@ -93,6 +99,20 @@ def _build_tree(tree: str, model: TCGModel, clock: Clock, human: Human | None, s
                              str(path), field="TREE")
         return root
     raise InputError(f"a tree is a .py or .xml file, got {path.suffix or 'no suffix'}", field="TREE")
+
+
+def task_tree(task: tasks.Task, model: TCGModel, clock: Clock, human: Human | None = None,
+              seed: int = 0, executor: Executor | None = None):
+    """A registered task's tree: its robot's leaf per model action (`Task.robot`), the human
+    in parallel; what a task added with one `tcg_bt.tasks.register` entry runs in."""
+    leaf = LEAVES.get(task.robot, RobotAction)
+    tcg = TCGSelector(task.name, model, {a: leaf(a, clock=clock, executor=executor, model=model)
+                                         for a in model.actions}, clock)
+    if human is None:
+        return tcg
+    return py_trees.composites.Parallel(
+        task.name, policy=py_trees.common.ParallelPolicy.SuccessOnOne(),
+        children=[SimHuman("human", human=human, clock=clock, seed=seed), tcg])
 
 
 def generic_tree(model: TCGModel, clock: Clock, human: Human | None = None, seed: int = 0,

@@ -29,7 +29,7 @@ from ..clock import SimClock
 from ..errors import InputError
 from ..model import TCGModel, load
 from ..protocols import Human
-from ..tasks import task_of_labels
+from ..tasks import TASKS, task_of_labels
 
 MODEL_SUFFIXES = (".yaml", ".yml")
 
@@ -104,9 +104,9 @@ def _import_simulated_leaves() -> None:
 def run_command(args) -> int:
     """`tcg-bt run TREE|MODEL.yaml [--model M] [--human ...] [--seed S] [--ascii] [--json]`."""
     generic = Path(args.tree).suffix in MODEL_SUFFIXES
-    if args.tree not in NAMES and not Path(args.tree).exists():
+    if args.tree not in NAMES and args.tree not in TASKS and not Path(args.tree).exists():
         raise InputError(f"no such tree {args.tree!r}: give a .py or .xml file, a model .yaml, "
-                         f"or one of {', '.join(NAMES)}", field="TREE")
+                         f"or one of {', '.join(TASKS)}", field="TREE")
     if generic:
         if args.model:
             raise InputError("give either a model as TREE (the generic tree) or --model, not both",
@@ -117,7 +117,7 @@ def run_command(args) -> int:
         task = task_of(args.tree)
         if args.model:
             model = load(args.model)
-        elif task in NAMES:
+        elif task in NAMES or task in TASKS:
             model = default_model(task)
         else:
             raise InputError("give --model for a tree that is not one of the shipped tasks",
