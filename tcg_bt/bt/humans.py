@@ -79,7 +79,10 @@ class SimHuman(PortsMixin, py_trees.behaviour.Behaviour):
             self.feedback_message = "no clock: give clock= or call setup(clock=...)"
             return Status.FAILURE
         now = self.clock.now()
-        info = self.bb.get(self.action_key) if self.bb.exists(self.action_key) else None
+        try:                        # one read through the client per tick
+            info = self.bb.get(self.action_key)
+        except KeyError:
+            info = None
         if isinstance(info, ActionInfo) and (info.session, info.index) != self._seen:
             if info.session != self._session:
                 self._session = info.session

@@ -58,6 +58,20 @@ def find_selector(root: py_trees.behaviour.Behaviour) -> TCGSelector:
     raise InputError("the tree has no TCGSelector", field="TREE")
 
 
+class BehaviourTree(py_trees.trees.BehaviourTree):
+    """py_trees' BehaviourTree; a tick with no visitors and no handlers skips their loops
+    (py_trees walks the whole tree once more per tick for "full" visitors), which keeps
+    simulated sessions as fast as ticking the root by hand."""
+
+    def tick(self, pre_tick_handler=None, post_tick_handler=None) -> None:
+        if self.visitors or self.pre_tick_handlers or self.post_tick_handlers \
+                or pre_tick_handler is not None or post_tick_handler is not None:
+            return super().tick(pre_tick_handler, post_tick_handler)
+        for _ in self.root.tick():
+            pass
+        self.count += 1
+
+
 def setup_tree(root: py_trees.behaviour.Behaviour | py_trees.trees.BehaviourTree,
                clock: Clock | None = None, **infrastructure: Any) -> py_trees.trees.BehaviourTree:
     """A `BehaviourTree` of `root`, set up: every behaviour's ``setup(clock=, model=, ...)``.
@@ -65,7 +79,7 @@ def setup_tree(root: py_trees.behaviour.Behaviour | py_trees.trees.BehaviourTree
     Leaves built without a clock or model take them here; the selector checks its
     layout (guards, human leaves) and raises a `ValueError` naming what is wrong.
     """
-    tree = root if isinstance(root, py_trees.trees.BehaviourTree) else py_trees.trees.BehaviourTree(root)
+    tree = root if isinstance(root, py_trees.trees.BehaviourTree) else BehaviourTree(root)
     if clock is None:
         clock = next((n.clock for n in tree.root.iterate() if isinstance(n, TCGSelector)), None)
     kwargs = {k: v for k, v in {"clock": clock, **infrastructure}.items() if v is not None}
@@ -84,7 +98,7 @@ def run(root: py_trees.behaviour.Behaviour, clock: SimClock, hz: float = 10.0,
     if not hz > 0:
         raise ValueError(f"hz must be > 0, got {hz}")
     selector = find_selector(root)
-    tree = setup_tree(root, clock, **infrastructure) if setup else py_trees.trees.BehaviourTree(root)
+    tree = setup_tree(root, clock, **infrastructure) if setup else BehaviourTree(root)
     changes = py_trees.visitors.SnapshotVisitor()
     if on_change is not None:
         tree.add_visitor(changes)
