@@ -18,6 +18,7 @@ from tcg_bt.protocols import Human
 
 from .inspector import Inspector
 from .participant import Participant
+from .receiver import Receiver
 
 
 def participant(script: str | None = "random") -> Participant:
@@ -43,6 +44,28 @@ def inspector(script: str | None = "random") -> Inspector:
             raise ValueError(f"inspection {raw!r}: expected a duration or delay:duration "
                              f"in seconds") from None
     return Inspector.scripted(items)
+
+
+def receiver(script: str | None = "random") -> Receiver:
+    """A handover `Receiver`: random for "random"/None, else scripted ("reach@during, none")."""
+    if script is None or script.strip().lower() == "random":
+        return Receiver()
+    return Receiver.scripted(script)
+
+
+class SimReceiver(SimHuman):
+    """The handover receiver; `script` like "reach@during, none, reach@after" or "random"."""
+
+    def __init__(self, name: str = "receiver", human: Human | None = None,
+                 clock: Clock | None = None, seed: int = 0, script: str = "random",
+                 action_key: str = ACTION, observations_key: str = OBSERVATIONS,
+                 behaviour_class_name: str | None = None):
+        self.script = script
+        super().__init__(name, human, clock, seed, action_key, observations_key,
+                         behaviour_class_name)
+
+    def default_human(self) -> Human:
+        return receiver(self.script)
 
 
 # No `from __future__ import annotations` here: the XML parser reads the runtime type hints.
@@ -80,6 +103,7 @@ class SimInspector(SimHuman):
 HUMANS: dict[str, tuple[type[SimHuman], Callable[[str | None], Human]]] = {
     "object_naming": (SimParticipant, participant),
     "packaging": (SimInspector, inspector),
+    "handover": (SimReceiver, receiver),
 }
 
 
@@ -93,7 +117,9 @@ def human_for(task: str, spec: str | None = "random") -> Human | None:
     return HUMANS[task][1](spec)
 
 
-for _tag, _cls in (("SimParticipant", SimParticipant), ("SimInspector", SimInspector)):
+for _tag, _cls in (("SimParticipant", SimParticipant), ("SimInspector", SimInspector),
+                   ("SimReceiver", SimReceiver)):
     register_behaviour(_tag, _cls, bind=("clock", "seed", "human"))
 
-__all__ = ["HUMANS", "SimInspector", "SimParticipant", "human_for", "inspector", "participant"]
+__all__ = ["HUMANS", "SimInspector", "SimParticipant", "SimReceiver", "human_for", "inspector",
+           "participant", "receiver"]

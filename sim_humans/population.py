@@ -49,7 +49,7 @@ def _weights(rng: random.Random, names, floor: float = 0.05) -> dict[str, float]
 
 def varied_session(task: str, rng: random.Random, max_prompts: int = 4) -> tuple[dict, dict]:
     """(OperatorConfig settings, human config settings) of one session of the varied population."""
-    from .operator import DEFAULT_DURATIONS, ROBOT_LABELS
+    from tcg_bt.tasks import DEFAULT_DURATIONS, ROBOT_LABELS   # not .operator: it imports this module
     op: dict = {"durations": _speeds(rng, ROBOT_LABELS[task], DEFAULT_DURATIONS)}
     if task == "object_naming":
         op["react_gap"] = (rng.uniform(0.3, 1.2), 0.05)

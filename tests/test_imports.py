@@ -11,10 +11,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("tcg_bt", "sim_humans")
 # the application layer: programs that may use the simulated humans; nothing imports them
-# but each other. experiments is section VI on simulated data (a program; it stays at its
-# path while its curve is being reworked elsewhere).
+# but each other. experiments and curve (section VI and the learning curve on simulated
+# data) and bench are programs that still live at their old paths (others edit them now;
+# they move to tcg_bt/programs/ once those edits have landed).
 PROGRAMS = ("tcg_bt.programs", "tcg_bt.cli", "tcg_bt.__main__", "tcg_bt.experiments",
-            "tcg_bt.soak", "tcg_bt.bench")
+            "tcg_bt.curve", "tcg_bt.soak", "tcg_bt.bench")
 
 
 def modules() -> dict[str, Path]:

@@ -55,7 +55,8 @@ def test_one_entry_adds_a_task_everywhere():
 def test_the_vocabulary_has_one_home():
     from sim_humans import operator
     from tcg_bt.bt import actions
-    assert operator.TRANSITIONS is tasks.TRANSITIONS and actions.NAO_ACTIONS is tasks.NAO_ACTIONS
+    assert operator.TRANSITIONS == dict(tasks.TRANSITIONS) and actions.NAO_ACTIONS is tasks.NAO_ACTIONS
+    assert operator.DEFAULT_DURATIONS is tasks.DEFAULT_DURATIONS
     assert tasks.NAO_ACTIONS["COMMAND"][1] == "point_open_hand"
     assert tasks.SAWYER_MOTIONS["P_BOX"] == "place_in_box"
 
