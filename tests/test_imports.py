@@ -14,8 +14,13 @@ PACKAGES = ("tcg_bt", "sim_humans")
 # but each other. experiments and curve (section VI and the learning curve on simulated
 # data) and bench are programs that still live at their old paths (others edit them now;
 # they move to tcg_bt/programs/ once those edits have landed).
+# tcg_bt.ros.topic / bench / stress are the old paths of programs, kept as thin shims.
 PROGRAMS = ("tcg_bt.programs", "tcg_bt.cli", "tcg_bt.__main__", "tcg_bt.experiments",
-            "tcg_bt.curve", "tcg_bt.soak", "tcg_bt.bench")
+            "tcg_bt.curve", "tcg_bt.soak", "tcg_bt.bench", "tcg_bt.ros.topic", "tcg_bt.ros.bench",
+            "tcg_bt.ros.stress")
+# Deprecated forwarders, the one allowed way back: tcg_bt.ros.node.run / main call
+# tcg_bt.ros.main (which builds the node) for callers of the old names.
+FORWARDERS = {("tcg_bt.ros.node", "tcg_bt.ros.main")}
 
 
 def modules() -> dict[str, Path]:
@@ -54,7 +59,8 @@ def imports(name: str, path: Path, known: set[str]) -> set[str]:
 
 def graph() -> dict[str, set[str]]:
     mods = modules()
-    return {m: imports(m, p, set(mods)) for m, p in mods.items()}
+    return {m: imports(m, p, set(mods)) - {t for f, t in FORWARDERS if f == m}
+            for m, p in mods.items()}
 
 
 def is_program(m: str) -> bool:

@@ -141,6 +141,8 @@ def run_command(args) -> int:
     clock = SimClock(0.0)
     tree = generic_tree(model, clock, human=human, seed=args.seed) if generic else \
         load_tree(args.tree, model, clock, human=human, seed=args.seed)
+    if getattr(args, "no_perception_model", False):
+        find_selector(tree).configure(perception=False)
     if human is not None and not any(isinstance(n, SimHuman) for n in tree.iterate()):
         # a robot's tree of one's own (build(model, clock)): the human runs beside it
         tree = py_trees.composites.Parallel(
