@@ -138,8 +138,10 @@ def test_run_a_python_tree_file(capsys, model_files):
 
 
 def test_the_shipped_trees_are_the_only_copy():
-    """The task trees live in the package only (they install with it); no top-level copy."""
-    assert not (ROOT / "trees").exists()
+    """The task trees live in the package only (they install with it); the top-level trees/
+    is a link to them, not a copy."""
+    top = ROOT / "trees"
+    assert not top.exists() or (top.is_symlink() and top.resolve() == TREES.resolve())
     for name in NAMES:
         assert (TREES / f"{name}.xml").read_text() == xml_path(name).read_text()
     import importlib.util
