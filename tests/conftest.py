@@ -1,3 +1,4 @@
+import atexit
 import os
 import shutil
 import sys
@@ -16,10 +17,8 @@ TMP = ROOT / ".tmp"
 TMP.mkdir(exist_ok=True)
 os.environ["TMPDIR"] = str(TMP)
 tempfile.tempdir = None
-
-
-def pytest_sessionfinish(session, exitstatus):
-    shutil.rmtree(TMP, ignore_errors=True)
+# at exit, after every other exit handler (multiprocessing's removes its own folder there)
+atexit.register(shutil.rmtree, TMP, True)
 
 
 @pytest.fixture(autouse=True)
