@@ -222,12 +222,22 @@ def fit(stats: Statistics, features: Sequence[str] = FEATURES, fallback: str | N
 
 
 def _project(examples: Counter, idx: Sequence[int], maps: Sequence[dict | None] = ()) -> dict:
-    """Counts of next actions per projected context key."""
-    table: dict[tuple, Counter] = defaultdict(Counter)
-    for (values, target), n in examples.items():
-        key = tuple(values[i] if not maps or maps[j] is None else maps[j][values[i]]
-                    for j, i in enumerate(idx))
-        table[key][target] += n
+    """Counts of next actions per projected context key (column-wise: one pass in C per
+    feature, then one per example)."""
+    table: dict[tuple, dict[str, int]] = {}
+    keys = list(examples)
+    cols = []
+    for j, i in enumerate(idx):
+        col = [v[i] for v, _t in keys]
+        m = maps[j] if maps else None
+        cols.append(col if m is None else list(map(m.__getitem__, col)))
+    projected = zip(*cols) if cols else itertools.repeat((), len(keys))
+    for key, (_v, target), n in zip(projected, keys, examples.values()):
+        row = table.get(key)
+        if row is None:
+            table[key] = {target: n}
+        else:
+            row[target] = row.get(target, 0) + n
     return table
 
 
@@ -246,12 +256,17 @@ def _candidates(examples: Counter, allowed: Sequence[str], interchangeable: bool
     endings); that is offered only when the graph shows them `interchangeable`.
     """
     scored = []
+    smallest = None
     for size in range(0, min(MAX_CONTEXT, len(allowed)) + 1):
+        if smallest is not None and size > smallest + 1:
+            break                      # larger ones are never offered
         for subset in itertools.combinations(allowed, size):
             if not interchangeable and "L" in allowed and "L" not in subset:
                 continue
             idx = [FEATURES.index(f) for f in subset]
             scored.append((subset, _conflicts(_project(examples, idx))))
+            if scored[-1][1] == 0 and smallest is None:
+                smallest = size
     clean = [s for s in scored if s[1] == 0]
     if clean:
         smallest = len(clean[0][0])
@@ -294,18 +309,23 @@ def _factor(examples: Counter, subset: tuple[str, ...], continuations: dict[str,
         by_rest: dict[tuple, dict[str, str]] = defaultdict(dict)
         for key, counts in _project(examples, idx, maps).items():
             rest = key[:j] + key[j + 1:]
-            by_rest[rest][key[j]] = max(sorted(counts), key=lambda a: counts[a])
+            by_rest[rest][key[j]] = next(iter(counts)) if len(counts) == 1 else \
+                max(sorted(counts), key=lambda a: counts[a])
         freq: Counter = Counter()
         for v, n in examples.items():
             freq[v[0][idx[j]]] += n
         behaviour = {v: {r: m[v] for r, m in by_rest.items() if v in m} for v in freq}
         factors: list[list[str]] = []
+        unions: list[dict] = []     # per factor, what its members do (they agree, so one dict):
+        #                             checking a value against it is checking it against each
         if f == "K":
             for v in sorted(freq, key=_ordinal):
-                if factors and all(_compatible(behaviour[v], behaviour[w]) for w in factors[-1]):
+                if factors and _compatible(behaviour[v], unions[-1]):
                     factors[-1].append(v)
+                    unions[-1].update(behaviour[v])
                 else:
                     factors.append([v])
+                    unions.append(dict(behaviour[v]))
         else:
             # robot actions merge only when the graph shows them interchangeable
             if f == "L" and continuations is not None:
@@ -317,12 +337,14 @@ def _factor(examples: Counter, subset: tuple[str, ...], continuations: dict[str,
             else:
                 graph = lambda v, w: True
             for v in sorted(freq, key=lambda v: (-freq[v], v)):
-                for fac in factors:
-                    if all(_compatible(behaviour[v], behaviour[w]) and graph(v, w) for w in fac):
+                for fac, union in zip(factors, unions):
+                    if _compatible(behaviour[v], union) and all(graph(v, w) for w in fac):
                         fac.append(v)
+                        union.update(behaviour[v])
                         break
                 else:
                     factors.append([v])
+                    unions.append(dict(behaviour[v]))
             factors.sort(key=min)   # ids numbered by spelling only for a stable file; they mean nothing
         maps[j] = {v: str(fi) for fi, fac in enumerate(factors) for v in fac}
     return {f: maps[j] for j, f in enumerate(subset)}
@@ -365,12 +387,17 @@ def _loo(group: Group, examples: Counter, allowed) -> float:
     """Leave-one-out over counts: each training decision predicted from the counts without
     it (a subtraction), backing off as at run time; the share predicted right."""
     right = total = 0
+    graphs: dict[tuple[str, str], dict[str, int]] = {}
+    lookups = [(table, [(FEATURES.index(f), table.factor_map(group, f)) for f in table.features])
+               for table in group.tables]
     for (values, target), n in examples.items():
         total += n
-        ctx = dict(zip(FEATURES, values))
-        graph = allowed(ctx["L"], ctx["T"], group)
-        for table in group.tables:
-            key = tuple(table.factor_map(group, f)[ctx[f]] for f in table.features)
+        lt = (values[0], values[1])
+        graph = graphs.get(lt)
+        if graph is None:
+            graph = graphs[lt] = allowed(values[0], values[1], group)
+        for table, lookup in lookups:
+            key = tuple(fmap[values[i]] for i, fmap in lookup)
             counts = dict(table.counts.get(key, {}))
             counts[target] = counts.get(target, 0) - 1
             counts = {a: c for a, c in counts.items() if c > 0 and a in graph}
