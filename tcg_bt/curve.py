@@ -279,9 +279,7 @@ def plot_curve(summary: Sequence[dict], path) -> None:
     tasks = list(dict.fromkeys(s["task"] for s in summary))
     fig, axes = plt.subplots(1, max(len(tasks), 1), figsize=(5 * max(len(tasks), 1), 3.8),
                              squeeze=False)
-    style = {"tcg": dict(marker="o", linestyle="-", linewidth=3.0, markersize=8),
-             "point": dict(marker="s", linestyle="--", linewidth=1.5, markersize=5),
-             "fsm": dict(marker="^", linestyle=":", linewidth=1.5, markersize=5)}
+    from .experiments import PLOT_STYLE as style
     for ax, task in zip(axes[0], tasks):
         rows = [s for s in summary if s["task"] == task]
         sizes = list(dict.fromkeys(s["size"] for s in rows))

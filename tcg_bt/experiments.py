@@ -45,6 +45,10 @@ from .replay import anchored_responses, decision_log, replay_one
 from .tasks import PLACEMENTS, TRANSITIONS  # PLACEMENTS: P_DQA, P_SQA, P_BOX
 
 MODELS = ("tcg", "point", "fsm")
+# How each model is drawn in the plots (noise curves, learning curve): the TCG widest.
+PLOT_STYLE = {"tcg": dict(marker="o", linestyle="-", linewidth=3.0, markersize=8),
+              "point": dict(marker="s", linestyle="--", linewidth=1.5, markersize=5),
+              "fsm": dict(marker="^", linestyle=":", linewidth=1.5, markersize=5)}
 MODEL_OPTIONS = {"tcg": {}, "point": {"relations": "point"}, "fsm": {"features": ("L", "T")}}
 NOISE_LEVELS = (0.0, 0.05, 0.10, 0.20)
 COLUMNS = ("task", "set", "model", "noise", "sessions", "reproduced", "rate", "not_ended",
@@ -490,9 +494,7 @@ def plot(rows: Sequence[Row], path) -> None:
     tasks = tasks or list(curves)
     fig, axes = plt.subplots(1, max(len(tasks), 1), figsize=(5 * max(len(tasks), 1), 3.8),
                              squeeze=False)
-    style = {"tcg": dict(marker="o", linestyle="-", linewidth=3.0, markersize=8),
-             "point": dict(marker="s", linestyle="--", linewidth=1.5, markersize=5),
-             "fsm": dict(marker="^", linestyle=":", linewidth=1.5, markersize=5)}
+    style = PLOT_STYLE
     for ax, task in zip(axes[0], tasks):
         for model in MODELS:   # tcg drawn widest, so a baseline on top of it leaves it visible
             pts = sorted(curves[task].get(model, []))
