@@ -13,6 +13,7 @@ import random
 from dataclasses import dataclass, field
 from typing import Iterable, Sequence
 
+from tcg_bt.bt.humans import script_turns
 from tcg_bt.demonstrations import Action
 from tcg_bt.tasks import OBJECT_NAMING
 
@@ -67,22 +68,16 @@ class ParticipantConfig:
 def parse_script(text: str) -> list[Turn]:
     """Parse a script like ``"incorrect, silent, correct@overlap"`` (timing defaults to `after`)."""
     turns: list[Turn] = []
-    for i, raw in enumerate(text.split(",")):
-        token = raw.strip().lower()
-        if not token:
-            if text.strip():
-                raise ValueError(f"empty turn {i} in script {text!r}")
-            continue
-        answer, _, timing = token.partition("@")
-        answer = answer.strip()
+    for i, answer, timing, token in script_turns(text):
+        answer, timing = answer.lower(), timing.lower()
         if answer not in ANSWERS:
             raise ValueError(f"turn {i}: unknown answer {answer!r}, expected one of {ANSWERS}")
         if answer == "silent":
             if timing:
-                raise ValueError(f"turn {i}: silence has no timing ({raw.strip()!r})")
+                raise ValueError(f"turn {i}: silence has no timing ({token!r})")
             turns.append(("silent", None))
             continue
-        timing = timing.strip() or "after"
+        timing = timing or "after"
         if timing not in TIMINGS:
             raise ValueError(f"turn {i}: unknown timing {timing!r}, expected one of {TIMINGS}")
         turns.append((answer, timing))

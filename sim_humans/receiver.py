@@ -23,6 +23,7 @@ import random
 from dataclasses import dataclass, field
 from typing import Iterable, Sequence
 
+from tcg_bt.bt.humans import script_turns
 from tcg_bt.demonstrations import Action
 
 OFFER = "Offer_Item"
@@ -74,16 +75,8 @@ def parse_script(text: str) -> list[Turn]:
     Timings: `during` (began and ended while the arm moved), `overlap` (began while it
     moved, ended after), `after` (began after it stopped; the default).
     """
-    turns: list[Turn] = []
-    for i, raw in enumerate(text.split(",")):
-        token = raw.strip().lower()
-        if not token:
-            if text.strip():
-                raise ValueError(f"empty turn {i} in script {text!r}")
-            continue
-        answer, _, timing = token.partition("@")
-        turns.append(_check_turn((answer.strip(), timing.strip() or None), f"turn {i}: "))
-    return turns
+    return [_check_turn((answer.lower(), timing.lower() or None), f"turn {i}: ")
+            for i, answer, timing, _token in script_turns(text)]
 
 
 class Receiver:

@@ -18,7 +18,7 @@ import heapq
 import random
 import warnings
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any, Iterable, Iterator, Sequence
 
 import py_trees
 from py_trees.common import Access, Status
@@ -232,11 +232,10 @@ class ScriptedHuman:
         return [Action(label_out, round(s, 3), round(e, 3), True, k)]
 
 
-def parse_turns(script: str, transitions: Iterable[str]) -> list[tuple[str, str | None]]:
-    """``"incorrect, silent, correct@overlap"`` -> [(label, timing) | ("silent", None)], with
-    the labels matched to `transitions` whatever their case; a `ValueError` names a bad turn."""
-    labels = {t.lower(): t for t in transitions}
-    turns: list[tuple[str, str | None]] = []
+def script_turns(script: str) -> Iterator[tuple[int, str, str, str]]:
+    """(turn index, answer, timing, the turn as written) of a script ``"a, b@overlap, silent"``,
+    one syntax for every scripted human; an empty turn is a `ValueError` (a blank script has
+    no turns)."""
     for i, raw in enumerate(script.split(",")):
         token = raw.strip()
         if not token:
@@ -244,7 +243,16 @@ def parse_turns(script: str, transitions: Iterable[str]) -> list[tuple[str, str 
                 raise ValueError(f"empty turn {i} in script {script!r}")
             continue
         name, _, timing = token.partition("@")
-        name, timing = name.strip(), timing.strip().lower()
+        yield i, name.strip(), timing.strip(), token
+
+
+def parse_turns(script: str, transitions: Iterable[str]) -> list[tuple[str, str | None]]:
+    """``"incorrect, silent, correct@overlap"`` -> [(label, timing) | ("silent", None)], with
+    the labels matched to `transitions` whatever their case; a `ValueError` names a bad turn."""
+    labels = {t.lower(): t for t in transitions}
+    turns: list[tuple[str, str | None]] = []
+    for i, name, timing, token in script_turns(script):
+        timing = timing.lower()
         if name.lower() == "silent":
             if timing:
                 raise ValueError(f"turn {i}: silence has no timing ({token!r})")
