@@ -35,7 +35,14 @@ model has these statistics):
   too young to judge, until it is old enough or for at most the label's margin;
 - tells pieces apart by their observation identity (`Observation.id`), so a
   fragment that begins near a real onset is a piece of its own and never closes
-  (shortens) the real response.
+  (shortens) the real response;
+- calls a finished response *weak* when it is shorter than its label's lower
+  quartile in training (`PerceptionFilter.weak`). Most fragments that pass the gate
+  are weak and few real responses are, so the selector lets a weak trigger keep the
+  node listening for its whole window and sets it aside for any response that is
+  not weak (a fragment during a PROMPT followed by the real answer: the answer
+  decides). A weak response alone still counts, only later; noise-free sessions
+  make the same decisions.
 """
 from __future__ import annotations
 
@@ -68,6 +75,12 @@ class LabelPerception:
     def gate(self) -> float:
         """A detection counts as a response once it has lasted this long."""
         return max(0.0, self.minimum - self.margin)
+
+    @property
+    def doubt(self) -> float:
+        """A response shorter than this (the lower quartile in training) is *weak*: real,
+        perhaps, but it does not end the listening on its own."""
+        return self.durations[2]
 
     def required(self, confidence: float | None = None) -> float:
         """The gate, moved by a confidence in [0, 1] when perception gives one."""
@@ -409,6 +422,16 @@ class PerceptionFilter:
             r.confidence = max(confidence, r.confidence or 0.0)
         self._judge(r)
         return "updated", r
+
+    def weak(self, r: Any) -> bool:
+        """A finished response shorter than its label's lower quartile in training. Most
+        spurious fragments that pass the gate are weak, few real responses are, so a weak
+        trigger keeps the node listening for its whole window and yields to a response
+        that is not weak (`PolicySelector`)."""
+        if r.end is None:
+            return False
+        stats = self.model.get(r.label)
+        return stats is not None and r.end - r.start < stats.doubt
 
     def _required(self, r: Response) -> float:
         stats = self.model.get(r.label)

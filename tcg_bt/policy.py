@@ -259,6 +259,7 @@ class PolicySelector:
         self._held: tuple[float, float] | None = None   # (deadline, held until) of a hold
         self._hold_base: float | None = None            # the deadline a hold began from
         self._deadline_cache: float | None = None
+        self._weak_seen = False      # a weak response among the observations (perception)
         self._dirty = True
         self.started = False
 
@@ -387,6 +388,8 @@ class PolicySelector:
                 if len(self.observations) > HISTORY:
                     del self.observations[0]
         self.counts["spurious"] = self.perception.spurious
+        weak = self.perception.weak
+        self._weak_seen = any(weak(o) for o in self.observations)
         self._dirty = True
 
     def _matters(self, r: Any) -> bool:
@@ -411,11 +414,37 @@ class PolicySelector:
 
     # --- deciding --------------------------------------------------------------------------
     def _trigger(self) -> _Obs | None:
-        """The latest valid response since the current action began (`context.trigger_of`)."""
+        """The latest valid response since the current action began (`context.trigger_of`);
+        with weak responses among them (`PerceptionFilter.weak`), the latest that is not."""
         label, start, _ = self.actions[-1]
         triggers = self.model.triggers.get(label, ())
+        if self._weak_seen:
+            return self._weighed(Span(label, start), math.inf)[0]
         return trigger_of(Span(label, start), self.observations, math.inf, self.tol,
                           triggers.__contains__)
+
+    def _weighed(self, node: Span, before: float) -> tuple[Any, Any]:
+        """(trigger, latest observation) begun before `before`, weak responses set aside
+        while a response that is not weak triggers: a spurious fragment seldom lasts as
+        long as most real responses do, so it never outweighs one."""
+        lo, weak = node.start - self.tol, self.perception.weak
+        triggers = self.model.triggers.get(node.label, ())
+        found = {False: [None, None], True: [None, None]}    # weak? -> [trigger, latest]
+        for o in self.observations:
+            s = o.start
+            if s >= before:
+                continue
+            f = found[weak(o)]
+            if f[1] is None or s >= f[1].start:
+                f[1] = o
+            if s >= lo and o.label in triggers and (f[0] is None or s >= f[0].start):
+                f[0] = o
+        (trig, last), (wtrig, wlast) = found[False], found[True]
+        if trig is not None:
+            return trig, last
+        if wlast is not None and (last is None or wlast.start >= last.start):
+            last = wlast
+        return wtrig, last
 
     @property
     def deadline(self) -> float | None:
@@ -436,7 +465,9 @@ class PolicySelector:
                     deadline = cap
                 else:
                     wait = self.model.trigger_wait.get((label, trig.label), node.timeout)
-                    deadline = min(cap, max(end, trig.end + wait))
+                    # a weak response keeps the node listening for its whole window
+                    floor = deadline if self._weak_seen and self.perception.weak(trig) else end
+                    deadline = min(cap, max(floor, trig.end + wait))
         self._held = None
         if self.perception is not None:    # a detection too young to judge: wait a little
             hold = self.perception.hold_until(deadline, self._matters)
@@ -458,17 +489,34 @@ class PolicySelector:
         if deadline is None or not finite or t < deadline:
             return None
         held, self._hold_base = self._hold_base, None
+        weak = self._weak_note(t) if self._weak_seen else None
         d = self._decide(t)
         if self.perception is not None:
-            self._explain_perception(d, held)
+            self._explain_perception(d, held, weak)
         return d
 
-    def _explain_perception(self, d: Decision, held: float | None) -> None:
+    def _weak_note(self, t: float) -> str | None:
+        """What the weak responses of the current node did to the decision due at t."""
+        label, start, _ = self.actions[-1]
+        trig, _ = self._weighed(Span(label, start), t - self.tol)
+        weak = self.perception.weak
+        mine = [o for o in self.observations if weak(o) and o.start >= start - self.tol
+                and o.start < t - self.tol and o is not trig]
+        notes = [f"set aside weak {o.label} {o.start:.2f}-{o.end:.2f}" for o in mine]
+        if trig is not None and weak(trig):
+            notes.append(f"weak {trig.label} {trig.start:.2f}-{trig.end:.2f}: "
+                         f"listened to the end of the window")
+        return "; ".join(notes) or None
+
+    def _explain_perception(self, d: Decision, held: float | None, weak: str | None = None
+                            ) -> None:
         """Add what the perception filter did before this decision to its reason."""
         if self.ended:
             self.perception.finish()
             self._sync_perception()
         notes = self.perception.take_notes()
+        if weak:
+            notes.append(weak)
         if held is not None and d.time > held:
             self.counts["held"] = self.counts.get("held", 0) + 1
             notes.append(f"held {d.time - held:.2f} s for a detection too young to judge")
@@ -489,13 +537,16 @@ class PolicySelector:
         before, lo = t - tol, node.start - tol
         triggers = self.model.triggers.get(node.label, ())
         trig = last = None
-        for o in self.observations:
-            s = o.start
-            if s < before:
-                if last is None or s >= last.start:
-                    last = o
-                if s >= lo and o.label in triggers and (trig is None or s >= trig.start):
-                    trig = o
+        if self._weak_seen:
+            trig, last = self._weighed(node, before)
+        else:
+            for o in self.observations:
+                s = o.start
+                if s < before:
+                    if last is None or s >= last.start:
+                        last = o
+                    if s >= lo and o.label in triggers and (trig is None or s >= trig.start):
+                        trig = o
         if last is None:
             rel = NONE
         else:

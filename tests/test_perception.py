@@ -189,6 +189,64 @@ def test_no_hold_when_the_detection_cannot_change_the_decision(naming):
     assert sel.deadline == base
 
 
+# --- weak responses ------------------------------------------------------------------------
+
+def after_command(model, perception=True, end=2.5):
+    """An object-naming session at the decision after its COMMAND (0 .. end)."""
+    sel = PolicySelector(model, perception=perception)
+    sel.start(0.0)
+    sel.action_ended("COMMAND", end)
+    return sel
+
+
+def test_weak_is_shorter_than_the_lower_quartile(naming):
+    stats = naming.perception.get("CORRECT")
+    assert stats.gate < stats.doubt == stats.durations[2] < stats.durations[3]
+    f = PerceptionFilter(naming.perception)
+    short = stats.gate + 0.5 * (stats.doubt - stats.gate)
+    assert f.weak(Observation("CORRECT", 1.0, 1.0 + short))
+    assert not f.weak(Observation("CORRECT", 1.0, 1.0 + stats.doubt))
+    assert not f.weak(Observation("CORRECT", 1.0))            # still going on: not judged yet
+
+
+def test_a_weak_response_yields_to_a_later_one_that_is_not(naming):
+    # a fragment heard as CORRECT as the COMMAND ends (long enough to pass the gate, shorter
+    # than most real answers), then the child's real INCORRECT, within the listening window
+    sel = after_command(naming)
+    sel.observe(Observation("CORRECT", 2.6, 3.08, id=1))
+    assert sel.deadline > 3.08 + naming.trigger_wait[("COMMAND", "CORRECT")]   # keeps listening
+    sel.observe(Observation("INCORRECT", 4.0, id=2))
+    sel.observe(Observation("INCORRECT", 4.0, 4.9, id=2))
+    d = decide(sel)
+    assert d.action == "PROMPT" and d.context["T"] == "INCORRECT"
+    assert "set aside weak CORRECT 2.60-3.08" in d.explain()
+    # without the perception model the fragment triggers at once
+    plain = after_command(naming, perception=False)
+    plain.observe(Observation("CORRECT", 2.6, 3.08, id=1))
+    assert decide(plain).action == "REWARD"
+
+
+def test_a_weak_response_alone_still_counts_at_the_end_of_the_window(naming):
+    sel = after_command(naming)
+    sel.observe(Observation("CORRECT", 2.6, 3.08, id=1))
+    d = decide(sel)
+    assert d.action == "REWARD"
+    assert d.time == pytest.approx(2.5 + naming.nodes["COMMAND"].timeout)
+    assert "weak CORRECT 2.60-3.08: listened to the end of the window" in d.explain()
+
+
+def test_a_weak_response_never_outweighs_one_that_is_not(naming):
+    sel = after_command(naming)
+    sel.observe(Observation("CORRECT", 2.6, 3.5, id=1))       # a real answer, as long as most
+    sel.observe(Observation("INCORRECT", 3.6, 4.1, id=2))     # a fragment after it
+    d = decide(sel)
+    assert d.action == "REWARD" and d.context["T"] == "CORRECT"
+    plain = after_command(naming, perception=False)           # the latest counts without it
+    plain.observe(Observation("CORRECT", 2.6, 3.5, id=1))
+    plain.observe(Observation("INCORRECT", 3.6, 4.1, id=2))
+    assert decide(plain).action == "PROMPT"
+
+
 # --- observation identity ------------------------------------------------------------------
 
 @pytest.mark.parametrize("perception", [True, False])
