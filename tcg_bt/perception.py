@@ -37,7 +37,7 @@ model has these statistics):
   fragment that begins near a real onset is a piece of its own and never closes
   (shortens) the real response;
 - calls a finished response *weak* when it is shorter than its label's lower
-  quartile in training (`PerceptionFilter.weak`). Most fragments that pass the gate
+  quartile in training (fewer than 20 seen: than the shortest; `PerceptionFilter.weak`). Most fragments that pass the gate
   are weak and few real responses are, so the selector lets a weak trigger keep the
   node listening for its whole window and sets it aside for any response that is
   not weak (a fragment during a PROMPT followed by the real answer: the answer
@@ -78,9 +78,11 @@ class LabelPerception:
 
     @property
     def doubt(self) -> float:
-        """A response shorter than this (the lower quartile in training) is *weak*: real,
-        perhaps, but it does not end the listening on its own."""
-        return self.durations[2]
+        """A response shorter than this is *weak*: real, perhaps, but it does not end the
+        listening on its own. The lower quartile in training; for a label seen fewer than
+        `MIN_GATED` times, the shortest seen (a real response falls below it with
+        probability 1/(n + 1), below a quartile of a few with much more)."""
+        return self.durations[2] if self.count >= MIN_GATED else self.durations[0]
 
     def required(self, confidence: float | None = None) -> float:
         """The gate, moved by a confidence in [0, 1] when perception gives one."""
