@@ -74,6 +74,13 @@ def _cmd_learn(args) -> int:
                           fallback=None if args.fallback == "end" else args.fallback,
                           sources=demos_from, keep_statistics=args.keep_statistics)
     found = [str(w.message) for w in caught if issubclass(w.category, LearningWarning)]
+    if args.perception_from:      # the perception model from clean recordings instead
+        from .perception import calibrate
+        model = calibrate(model, iter_demonstrations(args.perception_from, trans))
+    elif base is not None and base.perception is not None and base.perception.calibrated:
+        found.append(f"{args.update}: its perception model was calibrated on "
+                     f"{base.perception.calibrated} clean demonstrations; without --perception-from "
+                     f"this update learns it from the demonstrations counted")
     for w in caught:
         if not issubclass(w.category, LearningWarning):
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
@@ -320,6 +327,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--session-topic", default=None, help="topic whose messages separate sessions")
     s.add_argument("--jobs", type=int, default=1, metavar="N",
                    help="read and parse the files on N processes (same model; default 1)")
+    s.add_argument("--perception-from", nargs="+", metavar="CLEAN",
+                   help="learn the perception model from these clean (hand-checked) recordings "
+                        "instead of DEMOS (see README, Perception)")
     s.set_defaults(func=_cmd_learn)
 
     s = sub.add_parser("show", help="print a model's nodes and edges")

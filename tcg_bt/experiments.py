@@ -51,6 +51,7 @@ PLOT_STYLE = {"tcg": dict(marker="o", linestyle="-", linewidth=3.0, markersize=8
               "fsm": dict(marker="^", linestyle=":", linewidth=1.5, markersize=5)}
 MODEL_OPTIONS = {"tcg": {}, "point": {"relations": "point"}, "fsm": {"features": ("L", "T")}}
 NOISE_LEVELS = (0.0, 0.05, 0.10, 0.20)
+CALIBRATION = 10   # clean training recordings a profile row's TCG calibrates its perception on
 COLUMNS = ("task", "set", "model", "noise", "sessions", "reproduced", "rate", "not_ended",
            "decisions", "decisions_correct", "placements", "placements_correct",
            "recoverable", "reproduced_recoverable", "of_recoverable", "kind")
@@ -380,7 +381,8 @@ def perception_rows(config: Config, tasks: Sequence[TaskData], models: dict,
     `config.profiles`: per profile, the TCG learned from clean recordings and validated
     through the profile (`kind` PROFILE/validation), then the TCG and baselines learned
     from training sets recorded through that perception and validated through it
-    (`kind` PROFILE)."""
+    (`kind` PROFILE), and that TCG with its perception model calibrated on the first
+    `CALIBRATION` clean training recordings (`kind` PROFILE/calibrated)."""
     from sim_humans import TRANSITIONS
     rows = []
     for data in tasks:
@@ -426,6 +428,13 @@ def perception_rows(config: Config, tasks: Sequence[TaskData], models: dict,
                                            make_noise=make, **common)
                 rows.append(_row(data, "validation", model_name, 1.0, config.noise_repeats,
                                  counts, results, name))
+                if model_name == "tcg":   # ... its perception model from a few clean recordings
+                    from .perception import calibrate
+                    model = calibrate(model, data.train[:CALIBRATION])
+                    counts, results = evaluate(model, data.sets["validation"], 1.0,
+                                               config.noise_repeats, make_noise=make, **common)
+                    rows.append(_row(data, "validation", "tcg", 1.0, config.noise_repeats, counts,
+                                     results, f"{name}/calibrated"))
     return rows
 
 

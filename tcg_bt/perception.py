@@ -100,6 +100,8 @@ class LabelPerception:
 class PerceptionModel:
     labels: dict[str, LabelPerception] = field(default_factory=dict)
     max_dropout: float = MAX_DROPOUT    # longest dropout inside one response (s)
+    calibrated: int = 0                 # clean demonstrations it was calibrated on (`calibrate`);
+                                        # 0: learned with the TCG from its training demonstrations
 
     def get(self, label: str) -> LabelPerception | None:
         return self.labels.get(label)
@@ -109,7 +111,9 @@ class PerceptionModel:
         return 0.0 if stats is None else stats.merge_below(self.max_dropout)
 
     def describe(self) -> str:
-        lines = [f"perception (per transition label, from training; dropouts up to "
+        source = f"calibrated on {self.calibrated} clean demonstrations" if self.calibrated \
+            else "from training"
+        lines = [f"perception (per transition label, {source}; dropouts up to "
                  f"{self.max_dropout:.2f} s):"]
         for label, p in sorted(self.labels.items()):
             q = p.durations
@@ -121,10 +125,13 @@ class PerceptionModel:
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"max_dropout": self.max_dropout, "labels": {
+        out = {"max_dropout": self.max_dropout, "labels": {
             label: {"count": p.count, "durations": [round(x, 6) for x in p.durations],
                     "margin": round(p.margin, 6), "gap": None if p.gap is None else round(p.gap, 6)}
             for label, p in sorted(self.labels.items())}}
+        if self.calibrated:
+            out["calibrated"] = self.calibrated
+        return out
 
     @classmethod
     def from_dict(cls, d: Any, where: str = "perception") -> "PerceptionModel":
@@ -134,6 +141,9 @@ class PerceptionModel:
         dropout = d.get("max_dropout", MAX_DROPOUT)
         if not _number(dropout) or dropout < 0:
             raise ValueError(f"{where}.max_dropout", "expected a number >= 0")
+        calibrated = d.get("calibrated", 0)
+        if not isinstance(calibrated, int) or isinstance(calibrated, bool) or calibrated < 0:
+            raise ValueError(f"{where}.calibrated", "expected an integer >= 0")
         raw = d.get("labels")
         if not isinstance(raw, dict):
             raise ValueError(f"{where}.labels", "expected a mapping")
@@ -159,7 +169,7 @@ class PerceptionModel:
                 raise ValueError(f"{w}.gap", "expected a number >= 0 or null")
             labels[str(label)] = LabelPerception(count, tuple(float(x) for x in durs),
                                                  float(margin), None if gap is None else float(gap))
-        return cls(labels, float(dropout))
+        return cls(labels, float(dropout), calibrated)
 
 
 def _number(x: Any) -> bool:
@@ -181,6 +191,30 @@ def learn_perception(demos: Iterable[Any], transitions: Iterable[str] = (), tole
     for d in demos:
         counts.add(d, labels)
     return counts.model(tolerance)
+
+
+def calibrate(model: Any, demos: Iterable[Any]) -> Any:
+    """`model` with its perception model learned from `demos` instead: a few clean
+    (hand-checked) recordings of the task. Real demonstrations are recorded through the
+    robot's own recogniser, and learned from them the perception model takes the shortest
+    fragment for the shortest response, so the gate hardly stops anything; the TCG itself
+    is still learned from those recordings, as the robot will perceive them.
+
+    Raises `InputError` when the recordings have no response of the model's labels."""
+    import dataclasses
+    from .errors import InputError
+    dropout = model.perception.max_dropout if model.perception is not None else MAX_DROPOUT
+    counts, n = PerceptionCounts(dropout), 0
+    labels = set(model.transitions)
+    for d in demos:
+        counts.add(d, labels)
+        n += 1
+    clean = counts.model(model.tolerance)
+    if clean is None:
+        raise InputError(f"no responses of the model's transition labels "
+                         f"({', '.join(model.transitions)}) to calibrate on",
+                         field="--perception-from")
+    return dataclasses.replace(model, perception=dataclasses.replace(clean, calibrated=n))
 
 
 class PerceptionCounts:

@@ -452,3 +452,61 @@ def test_ros_parameter_switches_the_perception_model_off():
     on = policy_of(build_tree("tcg", model, clock, SimExecutor(clock))[1])
     off = policy_of(build_tree("tcg", model, clock, SimExecutor(clock), perception=False)[1])
     assert on.perception is not None and off.perception is None
+
+
+# --- calibration on clean recordings ----------------------------------------------------------
+
+def test_calibration_replaces_the_perception_model_learned_through_a_recogniser(tmp_path, capsys):
+    from tcg_bt.perception import calibrate
+    clean = generate("packaging", 12, 1)
+    noise = PerceptionNoise(profile("vision"), random.Random(3), TRANSITIONS["packaging"])
+    noisy = [corrupt_demonstration(d, noise)[0] for d in clean]
+    through = learn(noisy, TRANSITIONS["packaging"])
+    own = learn(clean, TRANSITIONS["packaging"]).perception.get("INS")
+    assert through.perception.get("INS").minimum < own.minimum      # a fragment as the shortest
+    model = calibrate(through, clean[:10])
+    assert model.perception.calibrated == 10 and model.nodes == through.nodes
+    assert model.perception.get("INS").gate > through.perception.get("INS").gate
+    assert "calibrated on 10 clean demonstrations" in model.describe()
+    assert loads(dumps(model)).perception == model.perception       # saved and loaded back
+    assert "calibrated" not in to_dict(through)["perception"]       # other files unchanged
+    # the command line: learn through the recogniser, calibrate on the clean files
+    write_set(noisy, tmp_path / "noisy")
+    write_set(clean[:10], tmp_path / "clean")
+    out = tmp_path / "m.yaml"
+    assert main(["learn", str(tmp_path / "noisy"), "--transitions", "INS", "--keep-statistics",
+                 "--perception-from", str(tmp_path / "clean"), "-o", str(out)]) == 0
+    cal = loads(out.read_text())
+    assert cal.perception.calibrated == 10 and cal.perception == model.perception
+    # an update without --perception-from says it drops the calibration; with it, keeps one
+    write_set(noisy[:2], tmp_path / "more")
+    capsys.readouterr()
+    assert main(["learn", "--update", str(out), str(tmp_path / "more"), "-o",
+                 str(tmp_path / "u.yaml")]) == 0
+    assert "was calibrated on 10 clean demonstrations" in capsys.readouterr().err
+    assert loads((tmp_path / "u.yaml").read_text()).perception.calibrated == 0
+    assert main(["learn", "--update", str(out), str(tmp_path / "more"), "--perception-from",
+                 str(tmp_path / "clean"), "-o", str(tmp_path / "v.yaml")]) == 0
+    assert loads((tmp_path / "v.yaml").read_text()).perception.calibrated == 10
+
+
+def test_calibration_errors_name_the_problem(tmp_path, capsys):
+    write_set(generate("packaging", 4, 1), tmp_path / "demos")
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "x.txt").write_text("PICK_0_s 0.0\nPICK_0_e zero\n")
+    out = tmp_path / "m.yaml"
+    assert main(["learn", str(tmp_path / "demos"), "--transitions", "INS", "--perception-from",
+                 str(tmp_path / "bad"), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "x.txt" in err and "line 2" in err and not out.exists()
+    robot_only = generate("packaging", 2, 1)
+    write_set([dataclasses.replace(d, actions=d.robot_actions) for d in robot_only],
+              tmp_path / "silent")
+    assert main(["learn", str(tmp_path / "demos"), "--transitions", "INS", "--perception-from",
+                 str(tmp_path / "silent"), "-o", str(out)]) == 2
+    assert "no responses" in capsys.readouterr().err and not out.exists()
+    bad = to_dict(learn(generate("packaging", 4, 1), TRANSITIONS["packaging"]))
+    bad["perception"]["calibrated"] = -1
+    with pytest.raises(ModelError, match="calibrated"):
+        from tcg_bt.model import from_dict
+        from_dict(bad)
