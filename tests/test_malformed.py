@@ -173,6 +173,12 @@ ARG_CASES = [
     (["run", "object_naming", "--hz", "1000", "--max-time", "80000"], "--hz x --max-time is more than 2,000,000 ticks"),
     (["show", "/dev/null"], "cannot read model: a device, expected a regular file"),
     (["show", str(HERE)], "cannot read model: a folder, expected a regular file"),
+    # issue 12: calibration files
+    (["learn", str(HERE.parent.parent / "tcg_bt" / "data" / "packaging" / "train"), "--transitions", "INS",
+      "-o", "{out}", "--perception-from", "/no/such/clean"], "/no/such/clean: no such file or folder"),
+    (["learn", str(HERE.parent.parent / "tcg_bt" / "data" / "packaging" / "train"), "--transitions", "INS",
+      "-o", "{out}", "--perception-from", str(HERE / "text_bad_suffix.txt")],
+     "cannot read end point 'COMMAND_0_x'"),
 ]
 
 
