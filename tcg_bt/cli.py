@@ -195,7 +195,7 @@ def _perceived_demos(demos, name: str, seed: int, transitions):
 
 def _cmd_experiments(args) -> int:
     import time
-    from .experiments import Config, format_table, plot, run, terminal_progress, to_json
+    from .programs.experiments import Config, format_table, plot, run, terminal_progress, to_json
     if args.plot:
         try:
             import matplotlib  # noqa: F401  (checked before the run, not after it)
@@ -230,7 +230,7 @@ def _cmd_experiments(args) -> int:
 def _curve(args) -> int:
     """`tcg-bt experiments --curve`: the learning curve of `tcg_bt.curve`."""
     import time
-    from .curve import (CurveConfig, format_summary, plot_curve, run_curve, summarize,
+    from .programs.curve import (CurveConfig, format_summary, plot_curve, run_curve, summarize,
                         terminal_progress, to_json)
     config = CurveConfig.quick(args.seed) if args.quick else CurveConfig(seed=args.seed)
     show = not args.no_progress and sys.stderr.isatty()

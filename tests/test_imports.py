@@ -11,10 +11,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("tcg_bt", "sim_humans")
 # the application layer: programs that may use the simulated humans; nothing imports them
-# but each other. experiments and curve (section VI and the learning curve on simulated
-# data) and bench are programs that still live at their old paths (others edit them now;
-# they move to tcg_bt/programs/ once those edits have landed).
-# tcg_bt.ros.topic / bench / stress are the old paths of programs, kept as thin shims.
+# but each other. tcg_bt.experiments, curve, soak and bench, and tcg_bt.ros.topic / bench /
+# stress are the old paths of programs, kept as thin shims.
 PROGRAMS = ("tcg_bt.programs", "tcg_bt.cli", "tcg_bt.__main__", "tcg_bt.experiments",
             "tcg_bt.curve", "tcg_bt.soak", "tcg_bt.bench", "tcg_bt.ros.topic", "tcg_bt.ros.bench",
             "tcg_bt.ros.stress")
