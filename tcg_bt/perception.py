@@ -11,8 +11,10 @@ also stores, per transition label, how perception looked in the demonstrations
 - the distribution of response durations (quantiles) and a *margin*: how far
   below the shortest training duration a real response may still fall (the
   largest of twice the tolerance, three times the mean spacing of the five
-  shortest durations, and range/(n+1), the expected distance from the sample
-  minimum to the true lower bound of a uniform spread); a label seen fewer than 20
+  shortest durations, range/(n+1), the expected distance from the sample
+  minimum to the true lower bound of a uniform spread, and the spread of the
+  people: a new person may be quicker than any seen, so the gate is at most the
+  shortest divided by exp(1.75 sd of the log-durations)); a label seen fewer than 20
   times is not gated at all (a new response falls below the shortest of n with
   probability 1/(n+1));
 - the shortest gap between two distinct responses (same label, else any label).
@@ -54,6 +56,8 @@ QUANTILES = (0.0, 0.1, 0.25, 0.5, 0.75, 0.9, 1.0)
 MERGE_FRACTION = 0.5   # pieces closer than this fraction of the learned gap are one response
 MAX_DROPOUT = 0.5      # ... and never further apart than this (s)
 LOW = 5                # the lowest durations whose spacing sets the margin
+SPREAD = 1.75           # a new person's shortest response may fall this many sd of the training
+                       # log-durations below the shortest seen (people differ in pace)
 MIN_GATED = 20         # fewer responses of a label than this: a new one falls below the shortest
                        # with probability 1/(n + 1) or more, so the label is not gated
 
@@ -301,6 +305,18 @@ class PerceptionCounts:
                 return min(hi, max(lo, mid))
         return hi
 
+    def _log_sd(self, label: str) -> float:
+        """Standard deviation of log-durations, read off the histogram's bins (the same
+        figure whatever order the counts were merged in)."""
+        bins = sorted(self.hist[label].items())
+        n = sum(c for _, c in bins)
+        if n < 2:
+            return 0.0
+        xs = [((b + 0.5) if b >= 0 else -1.0, c) for b, c in bins]     # in units of log(RATIO)
+        mu = sum(x * c for x, c in xs) / n
+        var = sum(c * (x - mu) ** 2 for x, c in xs) / (n - 1)
+        return math.sqrt(var) * math.log(self.RATIO)
+
     def model(self, tolerance: float = 0.05) -> "PerceptionModel | None":
         if not self.complete or not self.n:
             return None
@@ -310,9 +326,11 @@ class PerceptionCounts:
             q = [round(self._quantile(label, x), 6) for x in QUANTILES]
             for i in range(1, len(q)):           # monotone, whatever the bins' rounding
                 q[i] = max(q[i], q[i - 1])
-            if n >= MIN_GATED:    # three spacings of the lowest values, or the range / (n + 1)
+            if n >= MIN_GATED:    # three spacings of the lowest values, or the range / (n + 1),
+                # or the spread of the people: the shortest less SPREAD sd of log-durations
+                spread = low[0] * (1.0 - math.exp(-SPREAD * self._log_sd(label)))
                 margin = max(2.0 * tolerance, 3.0 * (low[LOW - 1] - low[0]) / (LOW - 1),
-                             (hi - low[0]) / (n + 1))
+                             (hi - low[0]) / (n + 1), spread)
             else:   # too few to tell how short a real one can be: no gate (merges still apply)
                 margin = low[0]
             gap = self.same_gap.get(label, self.any_gap)

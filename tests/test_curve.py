@@ -154,3 +154,14 @@ def test_cli_curve_table_and_plot(tmp_path, capsys):
 def test_the_curve_covers_every_simulated_task():
     from sim_humans import TASKS
     assert CurveConfig().tasks == TASKS == ("object_naming", "packaging", "handover")
+
+
+def test_the_learning_curve_meets_its_targets_with_the_perception_model():
+    """Issue 10's targets (>= 95 % of the learnable held-out sessions with 5 demonstrations,
+    >= 98 % with 10), measured as `tcg-bt experiments --curve` does, with the selector's
+    perception model on: its gate must leave room for a person quicker than any in a
+    handful of demonstrations (the varied population's inspectors differ 9-fold in pace)."""
+    cfg = CurveConfig(sizes=(5, 10), models=("tcg",))
+    for s in summarize(run_curve(cfg)):
+        target = 0.95 if str(s["size"]) == "5" else 0.98
+        assert s["rate"] >= target, s

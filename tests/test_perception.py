@@ -189,6 +189,29 @@ def test_no_hold_when_the_detection_cannot_change_the_decision(naming):
     assert sel.deadline == base
 
 
+def _inspections(durations):
+    """One packaging-like demonstration per duration: a PICK, then an inspection."""
+    from tcg_bt.demonstrations import Demonstration
+    out = []
+    for i, d in enumerate(durations):
+        out.append(Demonstration(f"d{i}", [Action("PICK", 0.0, 2.0), Action("INS", 2.5, 2.5 + d, True)]))
+    return out
+
+
+def test_the_gate_leaves_room_for_a_quicker_person():
+    import math
+    # inspectors of very different paces (1.5 .. 12 s, evenly on a log scale) against ones
+    # who all take about a second: the wider the spread, the further below the shortest
+    # seen a new person's inspection may fall
+    wide = [1.5 * 8 ** (i / 39) for i in range(40)]
+    narrow = [0.9 + 0.3 * i / 39 for i in range(40)]
+    w = learn_perception(_inspections(wide), ["INS"]).get("INS")
+    n = learn_perception(_inspections(narrow), ["INS"]).get("INS")
+    assert w.gate / w.minimum < 0.5 < 0.8 < n.gate / n.minimum
+    sd = math.log(8) / math.sqrt(12)       # of a log-uniform spread over 8-fold
+    assert w.gate == pytest.approx(w.minimum * math.exp(-1.75 * sd), rel=0.05)
+
+
 # --- weak responses ------------------------------------------------------------------------
 
 def after_command(model, perception=True, end=2.5):

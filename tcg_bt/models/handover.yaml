@@ -93,7 +93,7 @@ perception:
     Reach_Out:
       count: 35
       durations: [0.316, 0.46755, 0.622309, 1.002235, 1.333975, 1.467373, 1.625]
-      margin: 0.132
+      margin: 0.167759
       gap: 4.189
     wave_Off:
       count: 3

@@ -82,10 +82,10 @@ perception:
     CORRECT:
       count: 90
       durations: [0.502, 0.565736, 0.68454, 0.911123, 1.002235, 1.102459, 1.193]
-      margin: 0.1
+      margin: 0.180717
       gap: 0.997
     INCORRECT:
       count: 158
       durations: [0.502, 0.565736, 0.68454, 0.828294, 1.102459, 1.102459, 1.197]
-      margin: 0.1
+      margin: 0.176398
       gap: 0.997
