@@ -103,10 +103,11 @@ def distance(x: tuple[float, float], y: tuple[float, float]) -> tuple[float, flo
 def relation(x: tuple[float, float], y: tuple[float, float], tol: float = 0.0) -> str:
     """The Allen relation of x to y; `end` may be `math.inf` for an interval still going on."""
     (sx, ex), (sy, ey) = x, y
-    c_ss = _cmp(sx, sy, tol)
-    c_ee = _cmp(ex, ey, tol)
-    c_se = _cmp(sx, ey, tol)
-    c_es = _cmp(ex, sy, tol)
+    return _signs_relation(_cmp(sx, sy, tol), _cmp(ex, ey, tol), _cmp(sx, ey, tol), _cmp(ex, sy, tol))
+
+
+def _signs_relation(c_ss: int, c_ee: int, c_se: int, c_es: int) -> str:
+    """`relation`'s decision from its four comparisons."""
     if c_ss == 0 and c_ee == 0:
         return "e"
     if c_es < 0:
@@ -121,3 +122,26 @@ def relation(x: tuple[float, float], y: tuple[float, float], tol: float = 0.0) -
     if c_se == 0:
         return "mi"
     return _INTERIOR[(c_ss, c_ee)]
+
+
+# every sign pattern (c_ss, c_ee, c_se, c_es) -> its relation: one look-up on the hot paths
+_BY_SIGNS = {(a, b, c, d): _signs_relation(a, b, c, d)
+             for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1) for d in (-1, 0, 1)}
+
+
+def relation_of(sx: float, ex: float, sy: float, ey: float, tol: float = 0.0) -> str:
+    """`relation((sx, ex), (sy, ey), tol)` without the tuples and the calls: what learning
+    counts and the policy decides with, once per decision (the same answer for any input)."""
+    if not tol >= 0:
+        return relation((sx, ex), (sy, ey), tol)
+    ntol = -tol
+    # as `_cmp` with tol >= 0: equal end points (inf == inf included) and NaN give 0
+    d = sx - sy
+    c_ss = 1 if d > tol else -1 if d < ntol else 0
+    d = ex - ey
+    c_ee = 1 if d > tol else -1 if d < ntol else 0
+    d = sx - ey
+    c_se = 1 if d > tol else -1 if d < ntol else 0
+    d = ex - sy
+    c_es = 1 if d > tol else -1 if d < ntol else 0
+    return _BY_SIGNS[(c_ss, c_ee, c_se, c_es)]

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .context import END, NONE, TIMEOUT, Span, context, step_token, trigger_of
-from .intervals import POINT, nearest, relation, signs
+from .intervals import POINT, nearest, relation_of, signs
 from .model import TCGModel
 from .perception import PerceptionFilter
 
@@ -65,7 +65,12 @@ def predict(model: TCGModel, ctx: dict[str, str]) -> Decision | None:
     edges'), never to a label's spelling. The model is immutable once loaded, so the
     inference is computed once per distinct context and remembered.
     """
-    key = (ctx.get("L"), ctx.get("T"), ctx.get("R"), ctx.get("K"), ctx.get("H"))
+    return _predicted(model, (ctx.get("L"), ctx.get("T"), ctx.get("R"), ctx.get("K"), ctx.get("H")),
+                      ctx)
+
+
+def _predicted(model: TCGModel, key: tuple, ctx: dict[str, str]) -> Decision | None:
+    """`predict` of the context `ctx` whose features, in the order of FEATURES, are `key`."""
     cache = model.cache("predict")
     hit = cache.get(key, cache)
     if hit is cache:
@@ -75,11 +80,15 @@ def predict(model: TCGModel, ctx: dict[str, str]) -> Decision | None:
         cache[key] = hit
     if hit is None:
         return None
-    out = object.__new__(Decision)     # a fresh copy, cheaper than dataclasses.replace
-    out.__dict__.update(hit.__dict__)
-    out.candidates = dict(hit.candidates)
-    out.context = dict(hit.context)
+    out = _new(Decision)        # a fresh copy, cheaper than dataclasses.replace
+    fields = hit.__dict__.copy()
+    fields["candidates"] = fields["candidates"].copy()
+    fields["context"] = fields["context"].copy()
+    out.__dict__ = fields
     return out
+
+
+_new = object.__new__
 
 
 def _infer(model: TCGModel, ctx: dict[str, str]) -> Decision | None:
@@ -533,9 +542,14 @@ class PolicySelector:
     def _context(self, node: Span, group: int, t: float) -> dict[str, str]:
         """`context.context` of the decision at t, read straight off the observations kept
         (one pass, no spans built): the same features, cheaper on the hot path."""
+        return self._context_of(node.label, node.start, node.end, group, t)
+
+    def _context_of(self, label: str, start: float, end: float, group: int, t: float
+                    ) -> dict[str, str]:
+        """`_context` of the node (label, start, end), without building its Span."""
         tol = self.tol
-        before, lo = t - tol, node.start - tol
-        triggers = self.model.triggers.get(node.label, ())
+        before, lo = t - tol, start - tol
+        triggers = self.model.triggers.get(label, ())
         trig = last = None
         if self._weak_seen:
             trig, last = self._weighed(node, before)
@@ -550,19 +564,17 @@ class PolicySelector:
         if last is None:
             rel = NONE
         else:
-            rel = relation((last.start, math.inf if last.end is None else last.end),
-                           (node.start, node.end), tol)
+            rel = relation_of(last.start, math.inf if last.end is None else last.end, start, end, tol)
             if self.model.relations == "point":
                 rel = POINT[rel]
-        return {"L": node.label, "T": trig.label if trig is not None else TIMEOUT, "R": rel,
+        return {"L": label, "T": trig.label if trig is not None else TIMEOUT, "R": rel,
                 "K": str(self.occurrence.get(group, 1)), "H": self.previous}
 
     def _decide(self, t: float) -> Decision:
         label, start, end = self.actions[-1]
-        node = Span(label, start, end)
         g = self.model.nodes[label].group
-        ctx = self._context(node, g, t)
-        d = predict(self.model, ctx)
+        ctx = self._context_of(label, start, end, g, t)
+        d = _predicted(self.model, (label, ctx["T"], ctx["R"], ctx["K"], ctx["H"]), ctx)
         if d is None:
             if self.fallback is not None and not self.fallback_used:
                 d = Decision(time=t, origin=label, action=self.fallback, probability=0.0,

@@ -50,3 +50,20 @@ def test_zero_length_intervals():
     assert relation((10, 10), (10, 10)) == "e"
     assert relation((10, 10), Y) in ("s", "m")
     assert relation(Y, (10, 10)) == CONVERSE[relation((10, 10), Y)]
+
+
+def test_relation_of_is_relation_for_any_end_points():
+    """The hot paths' `relation_of` (four floats, one table look-up) answers as `relation`."""
+    from hypothesis import given, settings, strategies as st
+    from tcg_bt.intervals import relation_of
+
+    point = st.one_of(st.sampled_from([0.0, -0.0, 0.05, 10.0, 10.04, 10.05, 10.06, 20.0, math.inf,
+                                       -math.inf, math.nan]),
+                      st.floats(allow_nan=True, allow_infinity=True))
+    tols = st.sampled_from([0.0, 0.05, 0.1, 1e-9, -0.05, math.nan, math.inf])
+
+    @settings(max_examples=3000, deadline=None)
+    @given(point, point, point, point, tols)
+    def check(sx, ex, sy, ey, tol):
+        assert relation_of(sx, ex, sy, ey, tol) == relation((sx, ex), (sy, ey), tol)
+    check()
