@@ -27,13 +27,15 @@ YAML format (several demonstrations per file)::
 """
 from __future__ import annotations
 
+import functools
 import gc
 import math
+import operator
 import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Iterator, NamedTuple, Sequence
+from typing import Callable, Iterable, Iterator, NamedTuple, Sequence
 
 import yaml
 
@@ -166,7 +168,13 @@ def parse_text(text: str, path: str, transitions: Iterable[str] = (), name: str 
     transitions = transitions if isinstance(transitions, (set, frozenset)) else set(transitions)
     fast = _parse_text_fast(text, path, transitions, name)
     if fast is not None:
-        return fast
+        return fast[0]
+    return _parse_text_careful(text, path, transitions, name)
+
+
+def _parse_text_careful(text: str, path: str, transitions: set[str] | frozenset[str],
+                        name: str | None) -> Demonstration:
+    """`parse_text` line by line: every error names its line and field."""
     starts: dict[tuple[str, int], tuple[float, int]] = {}
     ends: dict[tuple[str, int], tuple[float, int]] = {}
     isfinite = math.isfinite
@@ -215,51 +223,123 @@ def parse_text(text: str, path: str, transitions: Iterable[str] = (), name: str 
 
 
 def _stem(path: str) -> str:
-    return os.path.splitext(os.path.basename(path))[0]
+    """os.path.splitext(os.path.basename(path))[0], without their frames (once per file)."""
+    if os.altsep is not None or os.sep != "/":
+        return os.path.splitext(os.path.basename(path))[0]
+    base = path[path.rfind("/") + 1:]
+    dot = base.rfind(".")
+    if dot > 0 and base[:dot].lstrip("."):     # as splitext: leading dots never split
+        return base[:dot]
+    return base
 
 
-def _parse_text_fast(text: str, path: str, transitions: set[str], name: str | None
-                     ) -> Demonstration | None:
-    """The common case of a well-formed file, without line bookkeeping; None on anything
-    unusual, so that the careful parser finds and reports the exact line."""
+class _Plan:
+    """What a well-formed text file's sequence of end-point keys says, whatever its times:
+    the actions in the order of their start lines (label interned, occurrence index), and
+    where each one's start and end times are among the file's times. Files of one protocol
+    repeat a few sequences of keys, so a plan is made once and read off for each file.
+    Compared by identity (a plan is made once per sequence)."""
+
+    __slots__ = ("labels", "indices", "starts", "ends")
+
+    def __init__(self, labels: tuple[str, ...], indices: tuple[int, ...],
+                 starts: Callable[[list[float]], tuple[float, ...]],
+                 ends: Callable[[list[float]], tuple[float, ...]]):
+        self.labels, self.indices = labels, indices
+        self.starts, self.ends = starts, ends       # times -> start (end) times, in that order
+
+
+PLANS = 4096        # distinct key sequences remembered (a protocol makes a few dozen)
+_plans: dict[tuple[str, ...], _Plan | None] = {}
+_make_action = functools.partial(tuple.__new__, Action)     # Action._make without its Python frame
+
+
+def _getter(positions: list[int]) -> Callable[[list[float]], tuple[float, ...]]:
+    if len(positions) == 1:
+        i = positions[0]
+        return lambda times: (times[i],)
+    return operator.itemgetter(*positions)
+
+
+def _plan(keys: tuple[str, ...]) -> _Plan | None:
+    """The plan of a sequence of keys; None when any key is not LABEL_k_s / LABEL_k_e, one
+    repeats, or a start has no end (the careful parser then names the line)."""
+    starts: dict[tuple[str, int], int] = {}
+    ends: dict[tuple[str, int], int] = {}
+    for pos, key in enumerate(keys):
+        pieces = key.rsplit("_", 2)
+        if len(pieces) != 3:
+            return None
+        label, k, which = pieces
+        if not label or not k.isascii() or not k.isdigit() or len(k) > 9:
+            return None
+        table = starts if which == "s" else ends if which == "e" else None
+        ident = (sys.intern(label), int(k))
+        if table is None or ident in table:
+            return None
+        table[ident] = pos
+    if not starts or starts.keys() != ends.keys():
+        return None
+    return _Plan(tuple(label for label, _ in starts), tuple(k for _, k in starts),
+                 _getter(list(starts.values())), _getter([ends[i] for i in starts]))
+
+
+def _planned(text: str) -> tuple[_Plan, tuple[float, ...], tuple[float, ...]] | None:
+    """A well-formed file's plan and its actions' start and end times (in the plan's order);
+    None on anything unusual: a comment, an odd count of fields, a key, a time or an end
+    before its start that the careful parser must report."""
     if "#" in text:
         return None
     tokens = text.split()
-    if not tokens or len(tokens) % 2:
+    if len(tokens) % 2 or not tokens:
         return None
-    open_: dict[tuple[str, int], float] = {}
-    actions = []
-    ends: dict[tuple[str, int], float] = {}
+    keys = tuple(tokens[0::2])
+    plan = _plans.get(keys, _plans)
+    if plan is _plans:
+        plan = _plan(keys)
+        if len(_plans) >= PLANS:
+            _plans.clear()
+        _plans[keys] = plan
+    if plan is None:
+        return None
     try:
-        for key, value in zip(tokens[0::2], tokens[1::2]):
-            label, k, which = key.rsplit("_", 2)
-            t = float(value)
-            if (t - t != 0.0 or not label or not k.isascii() or not k.isdigit() or len(k) > 9
-                    or not -MAX_SECONDS <= t <= MAX_SECONDS):
-                return None
-            ident = (sys.intern(label), int(k))
-            if which == "s":
-                if ident in open_:
-                    return None
-                open_[ident] = t
-            elif which == "e":
-                if ident in ends:
-                    return None
-                ends[ident] = t
-            else:
-                return None
+        times = list(map(float, tokens[1::2]))
     except ValueError:
         return None
-    if open_.keys() != ends.keys():
+    # a finite sum: no NaN nor infinity among them (the bounds keep the sum from overflowing)
+    if not (_isfinite(sum(times)) and -MAX_SECONDS <= min(times) and max(times) <= MAX_SECONDS):
         return None
-    for ident, start in open_.items():
-        end = ends[ident]
-        if end < start:
-            return None
-        actions.append(Action(ident[0], start, end, ident[0] in transitions, ident[1]))
-    if not any(not a.transition for a in actions):
+    starts, ends = plan.starts(times), plan.ends(times)
+    if not all(map(operator.le, starts, ends)):
         return None
-    return Demonstration(name=name or _stem(path), actions=actions, source=path)
+    return plan, starts, ends
+
+
+_isfinite = math.isfinite
+_new = object.__new__
+
+
+def _parse_text_fast(text: str, path: str, transitions: set[str] | frozenset[str], name: str | None
+                     ) -> tuple[Demonstration, _Plan | None] | None:
+    """The common case of a well-formed file, without line bookkeeping (`_planned`); None on
+    anything unusual, so that the careful parser finds and reports the exact line. With the
+    demonstration comes its plan when its actions are in the plan's order (distinct starts
+    in the order of the lines), else None."""
+    found = _planned(text)
+    if found is None:
+        return None
+    plan, starts, ends = found
+    flags = tuple(map(transitions.__contains__, plan.labels))
+    if False not in flags:
+        return None
+    actions = list(map(_make_action, zip(plan.labels, starts, ends, flags, plan.indices)))
+    if not all(map(operator.lt, starts, starts[1:])):
+        # ties or lines out of time order: sorted as Demonstration sorts
+        return Demonstration(name=name or _stem(path), actions=actions, source=path), None
+    # already in the order Demonstration sorts into (distinct starts): built without sorting
+    demo = _new(Demonstration)
+    demo.__dict__.update(name=name or _stem(path), actions=actions, source=path)
+    return demo, plan
 
 
 def format_text(demo: Demonstration) -> str:
@@ -539,8 +619,8 @@ class DemonstrationStream:
         if not files:
             raise InputError("no demonstrations given")
         stems: set[str] = set()
-        for f in self._text:
-            stem = _stem(f)
+        self._stems = list(map(_stem, self._text))
+        for stem in self._stems:
             if stem in stems or "@" in stem:   # a renamed name has an '@'
                 watch.add(stem)
             stems.add(stem)
@@ -556,20 +636,28 @@ class DemonstrationStream:
         self.files = len(files)
         self.demonstrations = 0         # how many the latest pass yielded
 
-    def _parsed(self) -> Iterator[tuple[Demonstration, bool]]:
-        """Each demonstration, and whether it is from a text file: those were parsed with
-        every transition label known, so their marks are right and they have a robot action."""
+    def _parsed(self) -> Iterator[tuple[Demonstration, bool, "_Plan | None"]]:
+        """Each demonstration, whether it is from a text file (those were parsed with every
+        transition label known, so their marks are right and they have a robot action), and
+        its plan when its actions are in the plan's order (`_parse_text_fast`), else None."""
         for d in self._kept if self._kept is not None else (
                 d for f in self._yaml for d in parse_yaml(_read(f), f, self._given)[0]):
-            yield d, False
-        for d in self._text_demos():
-            yield d, True
+            yield d, False, None
+        for d, plan in self._text_items():
+            yield d, True, plan
+
+    def _text_items(self) -> Iterator[tuple[Demonstration, "_Plan | None"]]:
+        """The text files' demonstrations in order, each with its plan or None."""
+        trans = self.transitions
+        for p, stem in zip(self._text, self._stems):
+            text = _read(p)
+            fast = _parse_text_fast(text, p, trans, stem)
+            yield fast if fast is not None else (_parse_text_careful(text, p, trans, stem), None)
 
     def _text_demos(self) -> Iterator[Demonstration]:
         """The text files, in order (`tcg_bt.parallel` parses them on several processes)."""
-        trans = self.transitions
-        for p in self._text:
-            yield parse_text(_read(p), p, trans)
+        for d, _ in self._text_items():
+            yield d
 
     def __iter__(self) -> Iterator[Demonstration]:
         trans = self.transitions
@@ -580,13 +668,26 @@ class DemonstrationStream:
         robotless: str | None = None    # source of the first demonstration left without robot actions
         labels: set[tuple[str, bool]] = set()   # (label, transition) pairs checked, as check_labels
         refused: InputError | None = None       # the first label check_labels would refuse
+        checked: set[_Plan] = set()     # plans whose (label, transition) pairs are in `labels`
         self.demonstrations = 0
-        for d, from_text in self._parsed():
+        for d, from_text, plan in self._parsed():
             if not from_text:
                 d = _mark(d, trans)
                 if robotless is None and not any(not a.transition for a in d.actions):
                     robotless = d.source
-            if refused is None and not labels.issuperset((a.label, a.transition) for a in d.actions):
+            if plan is not None:        # its pairs are the plan's under `trans`: checked once
+                if plan in checked:
+                    pass
+                elif refused is None:
+                    if not labels.issuperset((a.label, a.transition) for a in d.actions):
+                        try:
+                            check_labels([d])
+                        except InputError as exc:
+                            refused = exc
+                        labels.update((a.label, a.transition) for a in d.actions)
+                    if refused is None:
+                        checked.add(plan)
+            elif refused is None and not labels.issuperset((a.label, a.transition) for a in d.actions):
                 try:
                     check_labels([d])                   # in action order: the same first error
                 except InputError as exc:

@@ -105,6 +105,14 @@ def read_bytes(path: str | os.PathLike, what: str = "file") -> bytes:
         chunks, size = [], 0
         # one read for a file that does not grow; files that say size 0 (/proc) read in 64 KiB
         want = min(st.st_size, MAX_FILE_BYTES) + 1 if st.st_size else 1 << 16
+        if st.st_size:
+            first = os.read(fd, want)
+            if len(first) < want:   # short of what was asked: the end of the file was reached
+                return first
+            chunks.append(first)
+            size = len(first)
+            if size > MAX_FILE_BYTES:
+                raise InputError(f"{what} is too large (more than {MAX_FILE_BYTES} bytes)", p)
         while True:
             chunk = os.read(fd, want)
             if not chunk:

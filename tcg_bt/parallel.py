@@ -103,15 +103,16 @@ class ParallelStream(DemonstrationStream):
         size = min(MAX_CHUNK, max(1, math.ceil(len(files) / (4 * self.jobs))))
         return [files[i:i + size] for i in range(0, len(files), size)]
 
-    def _text_demos(self) -> Iterator[Demonstration]:
+    def _text_items(self) -> Iterator[tuple[Demonstration, None]]:
         if self.jobs == 1 or len(self._text) < 2:
-            yield from super()._text_demos()
+            yield from super()._text_items()
             return
         trans = frozenset(self.transitions)
         with _context().Pool(min(self.jobs, len(self._text))) as pool:
             chunks = self._chunks()
             for chunk, (packed, error) in zip(chunks, pool.imap(_parse_chunk, [(c, trans) for c in chunks])):
-                yield from _unpack(packed, chunk)
+                for d in _unpack(packed, chunk):
+                    yield d, None
                 if error is not None:
                     raise InputError(*error)
 

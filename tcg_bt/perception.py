@@ -260,8 +260,25 @@ class PerceptionCounts:
                       self.max_dropout)
         last_end: dict[str, float] = {}
         prev_end = -math.inf
+        count, lowest, highest, hist = self.n, self.lowest, self.highest, self.hist
+        base, log_ratio, log = self.BASE, math.log(self.RATIO), math.log
         for s, e, label in obs:
-            self._duration(label, e - s)
+            d = e - s       # `_duration`, written out (this runs once per response of a corpus)
+            count[label] = count.get(label, 0) + 1
+            low = lowest.get(label)
+            if low is None:
+                low = lowest[label] = []
+            if len(low) < LOW or d < low[-1]:
+                low.append(d)
+                low.sort()
+                del low[LOW:]
+            high = highest.get(label)
+            highest[label] = d if high is None else max(d, high)
+            h = hist.get(label)
+            if h is None:
+                h = hist[label] = {}
+            b = -1 if d < base else int(math.floor(log(d / base) / log_ratio))
+            h[b] = h.get(b, 0) + 1
             if label in last_end and s >= last_end[label]:
                 self.same_gap[label] = min(self.same_gap.get(label, math.inf), s - last_end[label])
             if s >= prev_end:

@@ -11,14 +11,16 @@ sums are kept exact (fractions), everything else is counts, maxima and sets.
 from __future__ import annotations
 
 import math
+from bisect import bisect_left
 from collections import Counter, defaultdict
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any, Iterable
 
-from .context import TIMEOUT, recorded_steps
+from .context import NONE, TIMEOUT
 from .demonstrations import Demonstration
 from .errors import InputError, ModelError
+from .intervals import POINT, relation_of
 from .perception import PerceptionCounts
 
 Step = tuple[str, str, str, str]      # (action, trigger T, relation R, next action or END)
@@ -111,7 +113,10 @@ class Statistics:
     perception: PerceptionCounts = field(default_factory=PerceptionCounts)   # tcg_bt.perception
 
     def add(self, demo: Demonstration) -> None:
-        """Count one demonstration (linear in its length)."""
+        """Count one demonstration (linear in its length).
+
+        The decisions are `tcg_bt.context.recorded_steps`, written out here (this runs once
+        per demonstration of a corpus): the same steps, triggers and relations."""
         tol = self.tolerance
         robot = [a for a in demo.actions if not a.transition]
         obs = [a for a in demo.actions if a.transition]
@@ -123,28 +128,45 @@ class Statistics:
         self.demonstrations += 1
         nodes[robot[0].label].start += 1
         nodes[robot[-1].label].terminal += 1
-        longest = self.longest_response
-        for o in obs:
-            if o.end - o.start > longest:
-                longest = o.end - o.start
-        self.longest_response = longest
+        if obs:
+            longest = max([o.end - o.start for o in obs])
+            if longest > self.longest_response:
+                self.longest_response = longest
+        point = self.relations == "point"
+        starts = [o.start for o in obs]
         seq = []
-        for a, nxt, trig, t, r in recorded_steps(robot, obs, tol, self.relations):
-            node = nodes[a.label]
-            node.duration.values.append(a.end - a.start)
+        last_i = len(robot) - 1
+        for i, a in enumerate(robot):
+            label, a_start, a_end = a.label, a.start, a.end
+            node = nodes[label]
+            node.duration.values.append(a_end - a_start)
+            # the responses begun before the next action (the ending: before a ended, + tol)
+            nxt = robot[i + 1] if i < last_i else None
+            j = bisect_left(starts, nxt.start - tol if nxt is not None else a_end + tol) - 1
+            if j < 0:
+                trig, t, r = None, TIMEOUT, NONE
+            else:
+                last = obs[j]
+                r = relation_of(last.start, last.end, a_start, a_end, tol)
+                if point:
+                    r = POINT[r]
+                if last.start >= a_start - tol:
+                    trig, t = last, last.label
+                else:
+                    trig, t = None, TIMEOUT
             if nxt is None:
-                seq.append((a.label, t, r, "END"))
+                seq.append((label, t, r, "END"))
                 continue
-            seq.append((a.label, t, r, nxt.label))
-            wait = nxt.start - a.end
+            seq.append((label, t, r, nxt.label))
+            wait = nxt.start - a_end
             node.gap.values.append(wait)
             if trig is None:
-                edges[(a.label, nxt.label, TIMEOUT)].values.append(wait)
+                edges[(label, nxt.label, TIMEOUT)].values.append(wait)
                 node.timeout.values.append(wait)
             else:
-                edges[(a.label, nxt.label, trig.label)].values.append(nxt.start - trig.end)
+                edges[(label, nxt.label, t)].values.append(nxt.start - trig.end)
                 node.triggered += 1
-                onset = trig.start - a.end
+                onset = trig.start - a_end
                 if node.onset is None or onset > node.onset:
                     node.onset = onset
                 if onset > 0:
