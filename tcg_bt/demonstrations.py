@@ -35,7 +35,7 @@ import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable, Iterator, NamedTuple, Sequence
+from typing import Any, Callable, Iterable, Iterator, NamedTuple, Sequence
 
 import yaml
 
@@ -332,14 +332,33 @@ def _parse_text_fast(text: str, path: str, transitions: set[str] | frozenset[str
     flags = tuple(map(transitions.__contains__, plan.labels))
     if False not in flags:
         return None
+    return _built(plan, starts, ends, flags, path, name or _stem(path))
+
+
+def _built(plan: _Plan, starts: tuple[float, ...], ends: tuple[float, ...], flags: tuple[bool, ...],
+           path: str, name: str) -> tuple[Demonstration, _Plan | None]:
+    """The demonstration of a planned file, and its plan when its actions are in the plan's
+    order (else None: sorted as Demonstration sorts)."""
     actions = list(map(_make_action, zip(plan.labels, starts, ends, flags, plan.indices)))
     if not all(map(operator.lt, starts, starts[1:])):
         # ties or lines out of time order: sorted as Demonstration sorts
-        return Demonstration(name=name or _stem(path), actions=actions, source=path), None
+        return Demonstration(name=name, actions=actions, source=path), None
     # already in the order Demonstration sorts into (distinct starts): built without sorting
     demo = _new(Demonstration)
-    demo.__dict__.update(name=name or _stem(path), actions=actions, source=path)
+    demo.__dict__.update(name=name, actions=actions, source=path)
     return demo, plan
+
+
+class Planned(NamedTuple):
+    """A well-formed text file as counting takes it, without its Demonstration: its plan,
+    its actions' transition marks, start and end times (in the plan's order, which is the
+    time order: distinct starts) and its path. `DemonstrationStream.planned` yields these."""
+
+    plan: _Plan
+    flags: tuple[bool, ...]
+    starts: tuple[float, ...]
+    ends: tuple[float, ...]
+    source: str
 
 
 def format_text(demo: Demonstration) -> str:
@@ -636,23 +655,38 @@ class DemonstrationStream:
         self.files = len(files)
         self.demonstrations = 0         # how many the latest pass yielded
 
-    def _parsed(self) -> Iterator[tuple[Demonstration, bool, "_Plan | None"]]:
+    def _parsed(self, raw: bool = False) -> Iterator[tuple[Any, bool, "_Plan | None"]]:
         """Each demonstration, whether it is from a text file (those were parsed with every
         transition label known, so their marks are right and they have a robot action), and
-        its plan when its actions are in the plan's order (`_parse_text_fast`), else None."""
+        its plan when its actions are in the plan's order (`_parse_text_fast`), else None.
+        With `raw`, a text file in its plan's order comes as `Planned`, not a Demonstration."""
         for d in self._kept if self._kept is not None else (
                 d for f in self._yaml for d in parse_yaml(_read(f), f, self._given)[0]):
             yield d, False, None
-        for d, plan in self._text_items():
+        for d, plan in self._text_items(raw):
             yield d, True, plan
 
-    def _text_items(self) -> Iterator[tuple[Demonstration, "_Plan | None"]]:
-        """The text files' demonstrations in order, each with its plan or None."""
+    def _text_items(self, raw: bool = False) -> Iterator[tuple[Any, "_Plan | None"]]:
+        """The text files' demonstrations in order, each with its plan or None (with `raw`,
+        `Planned` items where a plan is given)."""
         trans = self.transitions
+        flags_of: dict[_Plan, tuple[bool, ...]] = {}
         for p, stem in zip(self._text, self._stems):
             text = _read(p)
-            fast = _parse_text_fast(text, p, trans, stem)
-            yield fast if fast is not None else (_parse_text_careful(text, p, trans, stem), None)
+            found = _planned(text)
+            if found is None:
+                yield _parse_text_careful(text, p, trans, stem), None
+                continue
+            plan, starts, ends = found
+            flags = flags_of.get(plan)
+            if flags is None:
+                flags = flags_of[plan] = tuple(map(trans.__contains__, plan.labels))
+            if False not in flags:
+                yield _parse_text_careful(text, p, trans, stem), None   # it says what is wrong
+            elif raw and all(map(operator.lt, starts, starts[1:])):
+                yield Planned(plan, flags, starts, ends, p), plan
+            else:
+                yield _built(plan, starts, ends, flags, p, stem)
 
     def _text_demos(self) -> Iterator[Demonstration]:
         """The text files, in order (`tcg_bt.parallel` parses them on several processes)."""
@@ -660,6 +694,16 @@ class DemonstrationStream:
             yield d
 
     def __iter__(self) -> Iterator[Demonstration]:
+        return self._pass(False)
+
+    def planned(self) -> Iterator["Demonstration | Planned"]:
+        """A pass as iterating makes it, with the same checks and errors, except that a text
+        file whose lines are in time order comes as `Planned` (its plan and times, no
+        Demonstration built; names are not renamed, as counting does not read them):
+        what `tcg_bt.counting` counts fast."""
+        return self._pass(True)
+
+    def _pass(self, raw: bool) -> Iterator[Any]:
         trans = self.transitions
         # name -> source, to rename clashes as read_demonstrations does; a name that is in no
         # YAML file, no other file's stem and has no '@' can clash with nothing: not kept
@@ -670,7 +714,7 @@ class DemonstrationStream:
         refused: InputError | None = None       # the first label check_labels would refuse
         checked: set[_Plan] = set()     # plans whose (label, transition) pairs are in `labels`
         self.demonstrations = 0
-        for d, from_text, plan in self._parsed():
+        for d, from_text, plan in self._parsed(raw):
             if not from_text:
                 d = _mark(d, trans)
                 if robotless is None and not any(not a.transition for a in d.actions):
@@ -679,14 +723,21 @@ class DemonstrationStream:
                 if plan in checked:
                     pass
                 elif refused is None:
-                    if not labels.issuperset((a.label, a.transition) for a in d.actions):
+                    pairs = list(zip(plan.labels, map(trans.__contains__, plan.labels)))
+                    if not labels.issuperset(pairs):
                         try:
-                            check_labels([d])
+                            for label, transition in pairs:     # as check_labels, in order
+                                check_label(label, transition, d.source)
                         except InputError as exc:
                             refused = exc
-                        labels.update((a.label, a.transition) for a in d.actions)
+                        labels.update(pairs)
                     if refused is None:
                         checked.add(plan)
+                if raw and type(d) is Planned:
+                    if robotless is None and refused is None:
+                        self.demonstrations += 1
+                        yield d
+                    continue
             elif refused is None and not labels.issuperset((a.label, a.transition) for a in d.actions):
                 try:
                     check_labels([d])                   # in action order: the same first error

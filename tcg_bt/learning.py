@@ -19,6 +19,7 @@ from collections import Counter, defaultdict
 from typing import Iterable, Iterator, Sequence
 
 from .context import BACKOFF_ORDER, END, FEATURES, TIMEOUT, step_token
+from . import counting
 from .checks import Checker, warn
 from .demonstrations import Demonstration, check_label
 from .files import MAX_SECONDS
@@ -74,7 +75,10 @@ def learn(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance:
         # one streaming pass: a demonstration at a time is checked and counted, so memory
         # holds the statistics, not the set (an iterator of demonstrations is never listed)
         checker = Checker(transitions, tolerance) if check else None
-        stats = count(_checked(demos, checker), transitions, tolerance, relations, sources)
+        if counting.fast(demos, transitions):     # a stream of files: counted per plan
+            stats = counting.count_stream(demos, transitions, tolerance, relations, sources, checker)
+        else:
+            stats = count(_checked(demos, checker), transitions, tolerance, relations, sources)
         if not stats.demonstrations:
             raise InputError("no demonstrations to learn from")
         if checker is not None:

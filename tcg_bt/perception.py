@@ -286,6 +286,23 @@ class PerceptionCounts:
             prev_end = max(prev_end, e)
             last_end[label] = max(e, last_end.get(label, -math.inf))
 
+    def add_durations(self, label: str, durations) -> None:
+        """`add`'s count of many responses of one label at once (`tcg_bt.counting`): the
+        same counts, lowest, highest and histogram as adding them one by one."""
+        import heapq
+        from collections import Counter
+        if not durations:
+            return
+        self.n[label] = self.n.get(label, 0) + len(durations)
+        self.lowest[label] = sorted(self.lowest.get(label, []) + heapq.nsmallest(LOW, durations))[:LOW]
+        high = max(durations)
+        self.highest[label] = high if label not in self.highest else max(high, self.highest[label])
+        h = self.hist.setdefault(label, {})
+        base, log_ratio, log, floor = self.BASE, math.log(self.RATIO), math.log, math.floor
+        for b, c in Counter([-1 if d < base else int(floor(log(d / base) / log_ratio))
+                             for d in durations]).items():
+            h[b] = h.get(b, 0) + c
+
     def merged(self, other: "PerceptionCounts") -> "PerceptionCounts":
         out = PerceptionCounts(self.max_dropout, self.complete and other.complete
                                and self.max_dropout == other.max_dropout)

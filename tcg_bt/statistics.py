@@ -11,6 +11,7 @@ sums are kept exact (fractions), everything else is counts, maxima and sets.
 from __future__ import annotations
 
 import math
+from array import array
 from bisect import bisect_left
 from collections import Counter, defaultdict
 from dataclasses import dataclass, field
@@ -33,7 +34,8 @@ class Total:
     __slots__ = ("values", "exact", "_n")
 
     def __init__(self, exact: Fraction | None = None, n: int = 0):
-        self.values: list[float] = []   # added since the last exact sum (appended to directly)
+        # added since the last exact sum (appended to directly): doubles, 8 bytes each
+        self.values = array("d")
         self.exact = exact
         self._n = n
 
@@ -56,7 +58,7 @@ class Total:
     def exactly(self) -> Fraction:
         self.exact = (self.exact or Fraction(0)) + sum(map(Fraction, self.values), Fraction(0))
         self._n += len(self.values)
-        self.values = []
+        self.values = array("d")
         return self.exact
 
     def merged(self, other: "Total") -> "Total":

@@ -1,0 +1,77 @@
+"""Counting a stream per plan (`tcg_bt.counting`) gives exactly what counting a
+demonstration at a time gives: statistics, checker findings, models."""
+import random
+import warnings
+
+import pytest
+
+from tcg_bt.checks import Checker
+from tcg_bt.counting import count_stream, fast
+from tcg_bt.demonstrations import Action, Demonstration, format_text, iter_demonstrations
+from tcg_bt.learning import _checked, learn
+from tcg_bt.model import dumps
+from tcg_bt.statistics import count
+
+ROBOT = ["COMMAND", "PROMPT", "REWARD", "ABORT"]
+HUMAN = ["CORRECT", "INCORRECT"]
+
+
+def _demo(rng: random.Random, name: str) -> Demonstration:
+    """A session with what makes counting unusual now and then: robot actions that overlap,
+    responses of one label close enough to merge, equal start times, no response at all."""
+    t, actions = 0.0, []
+    for _ in range(rng.randint(1, 7)):
+        label = rng.choice(ROBOT)
+        dur = rng.choice([0.5, 1.0, round(rng.uniform(0.1, 3), 3)])
+        actions.append(Action(label, t, round(t + dur, 3)))
+        for _ in range(rng.choice([0, 0, 1, 1, 2])):
+            s = round(t + rng.uniform(-0.1, dur + 1.5), 3)
+            if rng.random() < 0.1:
+                s = t                        # a tie with the robot action's start
+            actions.append(Action(rng.choice(HUMAN), s, round(s + rng.uniform(0.0, 1.2), 3), True))
+        t = round(t + dur + rng.choice([0.0, 0.3, 0.6, round(rng.uniform(-0.4, 2.0), 3)]), 3)
+    return Demonstration(name, actions)
+
+
+def _write(tmp_path, rng: random.Random, n: int):
+    for i in range(n):
+        text = format_text(_demo(rng, f"d{i:03d}"))
+        if rng.random() < 0.1:               # lines out of time order
+            lines = text.splitlines()
+            rng.shuffle(lines)
+            text = "\n".join(lines) + "\n"
+        (tmp_path / f"d{i:03d}.txt").write_text(text)
+
+
+@pytest.mark.parametrize("seed", range(12))
+@pytest.mark.parametrize("relations,check", [("allen", True), ("point", True), ("allen", False)])
+def test_counting_per_plan_is_counting_one_at_a_time(tmp_path, seed, relations, check):
+    rng = random.Random(seed)
+    _write(tmp_path, rng, rng.choice([5, 40, 120]))
+    trans = HUMAN
+    stream = iter_demonstrations([tmp_path], trans)
+    assert fast(stream, stream.transitions)
+    c1 = Checker(stream.transitions, 0.05) if check else None
+    c2 = Checker(stream.transitions, 0.05) if check else None
+    planned = count_stream(stream, stream.transitions, 0.05, relations, checker=c1)
+    one = count(_checked(list(stream), c2), stream.transitions, 0.05, relations)
+    assert planned.to_dict() == one.to_dict()
+    assert planned.longest_response == one.longest_response
+    if check:
+        assert [str(f) for f in c1.findings()] == [str(f) for f in c2.findings()]
+
+
+def test_learning_from_a_stream_is_learning_from_its_list(tmp_path):
+    rng = random.Random(99)
+    _write(tmp_path, rng, 200)
+    stream = iter_demonstrations([tmp_path], HUMAN)
+    demos = list(stream)
+    for options in ({}, {"relations": "point"}, {"keep_statistics": True}, {"tolerance": 0.0}):
+        with warnings.catch_warnings(record=True) as w1:
+            warnings.simplefilter("always")
+            a = dumps(learn(stream, stream.transitions, **options))
+        with warnings.catch_warnings(record=True) as w2:
+            warnings.simplefilter("always")
+            b = dumps(learn(demos, stream.transitions, **options))
+        assert a == b
+        assert [str(w.message) for w in w1] == [str(w.message) for w in w2]
