@@ -7,11 +7,12 @@ everything that does not depend on the times follows from that sequence (its *pl
 `tcg_bt.demonstrations._Plan`): which actions are the robot's, their labels, the nodes and
 counters they go to. That is worked out once per plan (`_Shape`). Per file only the times
 are looked at: the decisions' triggers and relations (one short loop over the robot
-actions), whose outcome (the sequence of decisions, which edges, which counters) is again
-remembered per distinct outcome; the sums' values are kept in flat arrays per plan and
-outcome and handed to their totals at the end. Sums are exact (`Total`), so the order in
-which values are added does not change them; counts are added up; maxima and minima are
-taken over the same values.
+actions), whose outcome (the sequence of decisions, which response triggered each) is
+remembered per distinct outcome, and the times themselves go into one flat array per
+shape. At the end the values (durations, waits, onsets, gaps) are computed column by
+column (a column: one end point of every file of a shape) and handed to their totals.
+Sums are exact (`Total`), so the order in which values are added does not change them;
+counts are added up; maxima and minima are taken over the same values.
 
 Anything unusual in a file goes the way of a demonstration at a time (`Statistics.add`,
 `Checker.add`): robot actions that overlap (the checker reports them one by one), responses
@@ -23,63 +24,69 @@ from __future__ import annotations
 
 from array import array
 from bisect import bisect_left
-from itertools import accumulate, repeat
+from itertools import compress, repeat
 from operator import lt, sub
+from types import SimpleNamespace
 from typing import Iterable
 
 from .checks import Checker
 from .context import END, NONE, TIMEOUT
-from .demonstrations import Demonstration, DemonstrationStream, Planned, _built, _getter
+from .demonstrations import DemonstrationStream, Planned, _built, _getter, _make_action
 from .intervals import POINT, relation_of
 from .statistics import MAX_SOURCES, Statistics
 
 
-class _Outcome:
-    """One distinct way the decisions of a plan's files came out: the sequence of
-    (action, trigger, relation, next) and, per decision, what it adds to."""
+class _Class:
+    """The files of a shape whose decisions were triggered alike (per decision with a next
+    action, the position among the responses of the one that triggered it, -1: a timeout):
+    their values come out of the same columns of times."""
 
-    __slots__ = ("seq", "steps", "n", "gaps", "trig")
+    __slots__ = ("trig", "n", "raw")
 
-    def __init__(self, seq: tuple, steps: list[tuple[str | None, bool, bool]]):
-        self.seq = seq
-        self.steps = steps          # per decision with a next action: (trigger or None, late, overlapped)
+    def __init__(self, trig: tuple[int, ...]):
+        self.trig = trig
         self.n = 0
-        self.gaps = array("d")      # per file: the waits before each next action
-        self.trig = array("d")      # per file, per triggered decision: edge wait, onset
+        self.raw = array("d")           # per file: its start times, then its end times
+
+
+class _Outcome:
+    """One distinct way the decisions of a shape's files came out: the sequence of
+    (action, trigger, relation, next), and the class of its files' values."""
+
+    __slots__ = ("seq", "cls", "n")
+
+    def __init__(self, seq: tuple, cls: _Class):
+        self.seq, self.cls = seq, cls
+        self.n = 0
 
 
 class _Shape:
-    """A plan under the stream's transition labels: the robot actions and the responses."""
+    """The files whose actions come in one order of labels, under the stream's transition
+    labels: which actions are the robot's, which the responses, and the files' times."""
 
-    __slots__ = ("robot", "obs", "rl", "ol", "nr", "n", "durs", "outcomes", "pairs_q", "pairs_p",
-                 "pair_labels", "odur", "sgap", "agap", "pn")
+    __slots__ = ("na", "robot", "obs", "R", "O", "rl", "ol", "nr", "pairs", "n", "outcomes",
+                 "classes", "silent", "generic")
 
     def __init__(self, plan, flags: tuple[bool, ...]):
-        r = [i for i, f in enumerate(flags) if not f]
-        o = [i for i, f in enumerate(flags) if f]
-        self.robot = _getter(r)
-        self.obs = _getter(o) if o else None
-        self.rl = tuple(plan.labels[i] for i in r)
-        self.ol = tuple(plan.labels[i] for i in o)
-        self.nr = len(r)
-        self.n = 0                      # files counted through this shape
-        self.durs = array("d")          # per file, per robot action: its duration
-        self.outcomes: dict[tuple, _Outcome] = {}
-        # responses after an earlier one of the same label: (this one, the earlier one)
-        q, p, labels, last = [], [], [], {}
+        self.na = len(flags)
+        self.R = [i for i, f in enumerate(flags) if not f]
+        self.O = [i for i, f in enumerate(flags) if f]
+        self.robot = _getter(self.R)
+        self.obs = _getter(self.O) if self.O else None
+        self.rl = tuple(plan.labels[i] for i in self.R)
+        self.ol = tuple(plan.labels[i] for i in self.O)
+        self.nr = len(self.R)
+        # responses after an earlier one of the same label: (this one, the earlier one, label)
+        self.pairs, last = [], {}
         for k, label in enumerate(self.ol):
             if label in last:
-                q.append(k)
-                p.append(last[label])
-                labels.append(label)
+                self.pairs.append((k, last[label], label))
             last[label] = k
-        self.pairs_q = _getter(q) if q else None
-        self.pairs_p = _getter(p) if p else None
-        self.pair_labels = tuple(labels)
-        self.pn = 0                     # files whose responses were counted here
-        self.odur = array("d")          # per such file, per response: its duration
-        self.sgap = array("d")          # per such file, per pair: the gap between them
-        self.agap = array("d")          # per such file, per later response: start - latest end before
+        self.n = 0                      # files counted through this shape
+        self.outcomes: dict[tuple, _Outcome] = {}
+        self.classes: dict[tuple[int, ...], _Class] = {}
+        self.silent = [-1] * self.nr    # the decisions of a file without responses
+        self.generic = False            # its files are counted one at a time
 
 
 class _Counter:
@@ -101,72 +108,59 @@ class _Counter:
             if shape is None:
                 shape = self.by_labels[item.plan.labels] = _Shape(item.plan, item.flags)
             self.shapes[item.plan] = shape
+            # `_perception` takes it that responses merge only when close: so they do, with
+            # a positive dropout; else a shape with two responses of a label goes generic
+            shape.generic = bool(shape.pairs) and not self.dropout > 0
+        if shape.generic:
+            return False
         tol = self.tol
         starts, ends = item.starts, item.ends
         rs, re = shape.robot(starts), shape.robot(ends)
-        if self.checker is not None and shape.nr > 1 and any(map(lt, rs[1:], map(sub, re, repeat(tol)))):
-            return False            # robot actions overlap: the checker reports each one
+        # the decisions (`Statistics.add`): trigger and relation of each
         if shape.obs is not None:
             os_, oe = shape.obs(starts), shape.obs(ends)
-            perceived = shape.pairs_q is None or not any(
-                map(lt, map(sub, shape.pairs_q(os_), shape.pairs_p(oe)), repeat(self.dropout)))
-            if not perceived and not self.dropout > 0:
-                return False
-        else:
-            os_ = oe = ()
-            perceived = True
-        # the decisions (`Statistics.add`): trigger and relation of each
-        last_i = shape.nr - 1
-        sig = []
-        trig_vals = []
-        point = self.point
-        for i in range(shape.nr):
-            a_s, a_e = rs[i], re[i]
-            if i < last_i:
-                ns = rs[i + 1]
+            sig = []
+            overlap = False
+            point = self.point
+            for a_s, a_e, ns in zip(rs, re, rs[1:]):     # each robot action but the last
+                if ns < a_e - tol:
+                    overlap = True
                 j = bisect_left(os_, ns - tol) - 1
-            else:
-                j = bisect_left(os_, a_e + tol) - 1
+                if j < 0:
+                    sig.append(-1)
+                    continue
+                ls = os_[j]
+                r = relation_of(ls, oe[j], a_s, a_e, tol)
+                if point:
+                    r = POINT[r]
+                sig.append((j, r) if ls >= a_s - tol else r)
+            a_s, a_e = rs[-1], re[-1]                       # the last: before it ended, + tol
+            j = bisect_left(os_, a_e + tol) - 1
             if j < 0:
                 sig.append(-1)
-                continue
-            ls, le = os_[j], oe[j]
-            r = relation_of(ls, le, a_s, a_e, tol)
-            if point:
-                r = POINT[r]
-            if ls >= a_s - tol:
-                if i < last_i:
-                    onset = ls - a_e
-                    trig_vals.append(ns - le)
-                    trig_vals.append(onset)
-                    sig.append((j, r, onset > 0, ns < le - tol))
-                else:
-                    sig.append((j, r))
             else:
-                sig.append(r)
-        key = tuple(sig)
+                ls = os_[j]
+                r = relation_of(ls, oe[j], a_s, a_e, tol)
+                if point:
+                    r = POINT[r]
+                sig.append((j, r) if ls >= a_s - tol else r)
+            key = tuple(sig)
+        else:                       # no response: every decision a timeout, no relation
+            overlap = any(map(lt, rs[1:], map(sub, re, repeat(tol))))
+            key = ()
+        if overlap and self.checker is not None:
+            return False            # robot actions overlap: the checker reports each one
         outcome = shape.outcomes.get(key)
         if outcome is None:
-            outcome = shape.outcomes[key] = self._outcome(shape, key)
-        if not perceived:
-            # responses the perception counts merge: those counted as the generic way does
-            self.stats.perception.add(_built(item.plan, starts, ends, item.flags, item.source, "")[0])
-        else:
-            shape.pn += 1
-            if os_:
-                shape.odur.extend(map(sub, oe, os_))
-                if shape.pairs_q is not None:
-                    shape.sgap.extend(map(sub, shape.pairs_q(os_), shape.pairs_p(oe)))
-                shape.agap.extend(map(sub, os_[1:], accumulate(oe, max)))
+            outcome = shape.outcomes[key] = self._outcome(shape, key or shape.silent)
+        outcome.n += 1
+        cls = outcome.cls
+        cls.n += 1
+        cls.raw.extend(starts)
+        cls.raw.extend(ends)
         if self.checker is not None and shape.n == 0:
             self._first(item)
         shape.n += 1
-        shape.durs.extend(map(sub, re, rs))
-        if os_ and not perceived:
-            self.stats.longest_response = max(self.stats.longest_response, max(map(sub, oe, os_)))
-        outcome.n += 1
-        outcome.gaps.extend(map(sub, rs[1:], re))
-        outcome.trig.extend(trig_vals)
         return True
 
     def _first(self, item: Planned) -> None:
@@ -177,83 +171,130 @@ class _Counter:
         for label in set(item.plan.labels) - checker.where.keys():
             checker.where[label] = item.source
 
-    def _outcome(self, shape: _Shape, key: tuple) -> _Outcome:
-        seq, steps = [], []
+    def _outcome(self, shape: _Shape, key) -> _Outcome:
+        seq, trig = [], []
         rl, ol = shape.rl, shape.ol
         last_i = shape.nr - 1
         for i, s in enumerate(key):
             if s == -1:
-                t, r, trig = TIMEOUT, NONE, None
+                t, r, j = TIMEOUT, NONE, -1
             elif isinstance(s, str):
-                t, r, trig = TIMEOUT, s, None
+                t, r, j = TIMEOUT, s, -1
             else:
-                t, r, trig = ol[s[0]], s[1], ol[s[0]]
+                t, r, j = ol[s[0]], s[1], s[0]
             seq.append((rl[i], t, r, rl[i + 1] if i < last_i else END))
             if i < last_i:
-                steps.append((trig, s[2], s[3]) if trig is not None else (None, False, False))
+                trig.append(j)
         seq = tuple(seq)
         if seq not in self.stats.sequences:     # first seen now: the key order of one pass
             self.stats.sequences[seq] = 0
-        return _Outcome(seq, steps)
+        trig = tuple(trig)
+        cls = shape.classes.get(trig)
+        if cls is None:
+            cls = shape.classes[trig] = _Class(trig)
+        return _Outcome(seq, cls)
 
     def finish(self) -> None:
-        """Hand what the shapes gathered to the statistics and the checker."""
-        stats, checker = self.stats, self.checker
+        """Hand what the shapes gathered to the statistics and the checker, column by
+        column (a column: one start or end time of every file of an outcome)."""
+        stats, checker, tol = self.stats, self.checker, self.tol
         nodes, edges = stats.nodes, stats.edges
-        per = stats.perception
+        self.durations: dict[str, array] = {}      # response label -> durations, for perception
         for shape in self.by_labels.values():
-            n, nr, rl = shape.n, shape.nr, shape.rl
+            n, nr, rl, na, R, O = shape.n, shape.nr, shape.rl, shape.na, shape.R, shape.O
             if not n:
                 continue
             stats.demonstrations += n
             nodes[rl[0]].start += n
             nodes[rl[-1]].terminal += n
-            for i, label in enumerate(rl):
-                nodes[label].duration.values.extend(shape.durs[i::nr])
+            if nr > stats.longest:
+                stats.longest = nr
             if checker is not None:
                 for label in rl:
                     checker.counts[label] += n
+            stride = 2 * na
             for outcome in shape.outcomes.values():
-                m = outcome.n
-                stats.sequences[outcome.seq] += m
-                if nr > stats.longest:
-                    stats.longest = nr
-                ntrig = sum(1 for trig, _, _ in outcome.steps if trig is not None)
-                k = 0
-                for i, (trig, late, over) in enumerate(outcome.steps):
-                    node = nodes[rl[i]]
-                    gaps = outcome.gaps[i::nr - 1]
+                stats.sequences[outcome.seq] += outcome.n
+            for outcome in shape.classes.values():      # (a class: named outcome below)
+                raw = outcome.raw
+                starts = [raw[c::stride] for c in range(na)]
+                ends = [raw[na + c::stride] for c in range(na)]
+                for i, label in enumerate(rl):
+                    nodes[label].duration.values.extend(map(sub, ends[R[i]], starts[R[i]]))
+                for i, j in enumerate(outcome.trig):
+                    label, nxt = rl[i], rl[i + 1]
+                    node = nodes[label]
+                    nxt_s, a_e = starts[R[i + 1]], ends[R[i]]
+                    gaps = array("d", map(sub, nxt_s, a_e))
                     node.gap.values.extend(gaps)
-                    if trig is None:
-                        edges[(rl[i], rl[i + 1], TIMEOUT)].values.extend(gaps)
+                    if j < 0:
+                        edges[(label, nxt, TIMEOUT)].values.extend(gaps)
                         node.timeout.values.extend(gaps)
                         continue
-                    edges[(rl[i], rl[i + 1], trig)].values.extend(outcome.trig[2 * k::2 * ntrig])
-                    onset = max(outcome.trig[2 * k + 1::2 * ntrig])
-                    if node.onset is None or onset > node.onset:
-                        node.onset = onset
-                    node.triggered += m
-                    if late:
-                        node.late += m
-                    if over:
-                        node.overlapped += m
-                    k += 1
-            if shape.pn and shape.ol:
-                self._perception(shape)
+                    o_s, o_e = starts[O[j]], ends[O[j]]
+                    edges[(label, nxt, shape.ol[j])].values.extend(map(sub, nxt_s, o_e))
+                    onsets = array("d", map(sub, o_s, a_e))
+                    node.triggered += len(onsets)
+                    top = max(onsets)
+                    if node.onset is None or top > node.onset:
+                        node.onset = top
+                    node.late += sum(map((0.0).__lt__, onsets))
+                    node.overlapped += sum(map(lt, nxt_s, map(sub, o_e, repeat(tol))))
+                if O:
+                    self._perception(shape, outcome, [starts[c] for c in O], [ends[c] for c in O])
+        per = stats.perception
+        for label, durations in self.durations.items():
+            per.add_durations(label, durations)
 
-    def _perception(self, shape: _Shape) -> None:
-        """`PerceptionCounts.add` over the files of a shape whose responses merge nowhere."""
-        per, stats = self.stats.perception, self.stats
-        no = len(shape.ol)
-        stats.longest_response = max(stats.longest_response, max(shape.odur))
-        for k, label in enumerate(shape.ol):
-            per.add_durations(label, shape.odur[k::no])
-        for k, label in enumerate(shape.pair_labels):
-            gap = min(shape.sgap[k::len(shape.pair_labels)])
-            per.same_gap[label] = min(per.same_gap.get(label, float("inf")), gap)
-        gaps = [g for g in shape.agap if g >= 0]
+    def _perception(self, shape: _Shape, outcome: _Class, starts: list[array], ends: list[array]
+                    ) -> None:
+        """`PerceptionCounts.add` over a class's files: the ones whose responses merge
+        nowhere column by column, the others one by one."""
+        stats, per = self.stats, self.stats.perception
+        durs = [array("d", map(sub, e, s)) for s, e in zip(starts, ends)]
+        stats.longest_response = max(stats.longest_response, max(max(d) for d in durs))
+        gaps = [array("d", map(sub, starts[q], ends[p])) for q, p, _ in shape.pairs]
+        keep = None             # files whose responses merge nowhere (None: all of them)
         if gaps:
-            per.any_gap = min(per.any_gap, min(gaps))
+            close = list(map(any, zip(*[map(self.dropout.__gt__, g) for g in gaps])))
+            if True in close:
+                keep = [not c for c in close]
+                for f in compress(range(outcome.n), close):
+                    self._one(shape, outcome, f)
+                if True not in keep:
+                    return
+
+        def kept(values):
+            return values if keep is None else array("d", compress(values, keep))
+
+        for k, label in enumerate(shape.ol):
+            into = self.durations.get(label)
+            if into is None:
+                into = self.durations[label] = array("d")
+            into.extend(kept(durs[k]))
+        for g, (_, _, label) in zip(gaps, shape.pairs):
+            per.same_gap[label] = min(per.same_gap.get(label, float("inf")), min(kept(g)))
+        prev = ends[0]          # the latest end of the responses before the k-th
+        low = per.any_gap
+        for k in range(1, len(starts)):
+            after = [g for g in kept(array("d", map(sub, starts[k], prev))) if g >= 0]
+            if after:
+                low = min(low, min(after))
+            prev = array("d", map(max, prev, ends[k]))
+        per.any_gap = low
+
+    def _one(self, shape: _Shape, outcome: _Class, f: int) -> None:
+        """One file's responses through `PerceptionCounts.add` (they merge somewhere)."""
+        na = shape.na
+        times = outcome.raw[f * 2 * na:(f + 1) * 2 * na]
+        labels = [None] * na
+        flags = [False] * na
+        for i, label in zip(shape.R, shape.rl):
+            labels[i] = label
+        for i, label in zip(shape.O, shape.ol):
+            labels[i], flags[i] = label, True
+        actions = list(map(_make_action, zip(labels, times[:na], times[na:], flags, repeat(0))))
+        self.stats.perception.add(SimpleNamespace(actions=actions))
 
 
 def count_stream(stream: DemonstrationStream, transitions: Iterable[str], tolerance: float,

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import functools
 import gc
+import itertools
 import math
 import operator
 import os
@@ -317,6 +318,7 @@ def _planned(text: str) -> tuple[_Plan, tuple[float, ...], tuple[float, ...]] | 
 
 _isfinite = math.isfinite
 _new = object.__new__
+_new_tuple = tuple.__new__
 
 
 def _parse_text_fast(text: str, path: str, transitions: set[str] | frozenset[str], name: str | None
@@ -655,16 +657,12 @@ class DemonstrationStream:
         self.files = len(files)
         self.demonstrations = 0         # how many the latest pass yielded
 
-    def _parsed(self, raw: bool = False) -> Iterator[tuple[Any, bool, "_Plan | None"]]:
-        """Each demonstration, whether it is from a text file (those were parsed with every
-        transition label known, so their marks are right and they have a robot action), and
-        its plan when its actions are in the plan's order (`_parse_text_fast`), else None.
-        With `raw`, a text file in its plan's order comes as `Planned`, not a Demonstration."""
+    def _yaml_items(self) -> Iterator[tuple[Demonstration, bool]]:
+        """The YAML files' demonstrations, each with False (not from a text file: its marks
+        are checked against every transition label known)."""
         for d in self._kept if self._kept is not None else (
                 d for f in self._yaml for d in parse_yaml(_read(f), f, self._given)[0]):
-            yield d, False, None
-        for d, plan in self._text_items(raw):
-            yield d, True, plan
+            yield d, False
 
     def _text_items(self, raw: bool = False) -> Iterator[tuple[Any, "_Plan | None"]]:
         """The text files' demonstrations in order, each with its plan or None (with `raw`,
@@ -684,7 +682,7 @@ class DemonstrationStream:
             if False not in flags:
                 yield _parse_text_careful(text, p, trans, stem), None   # it says what is wrong
             elif raw and all(map(operator.lt, starts, starts[1:])):
-                yield Planned(plan, flags, starts, ends, p), plan
+                yield _new_tuple(Planned, (plan, flags, starts, ends, p)), plan
             else:
                 yield _built(plan, starts, ends, flags, p, stem)
 
@@ -714,11 +712,16 @@ class DemonstrationStream:
         refused: InputError | None = None       # the first label check_labels would refuse
         checked: set[_Plan] = set()     # plans whose (label, transition) pairs are in `labels`
         self.demonstrations = 0
-        for d, from_text, plan in self._parsed(raw):
-            if not from_text:
+        # each demonstration with False (from a YAML file), None (from a text file) or its
+        # plan (from a text file, its actions in the plan's order: `_parse_text_fast`); text
+        # files were parsed with every transition label known, so their marks are right and
+        # they have a robot action. With `raw`, a planned file comes as `Planned`.
+        for d, plan in itertools.chain(self._yaml_items(), self._text_items(raw)):
+            if plan is False:
                 d = _mark(d, trans)
                 if robotless is None and not any(not a.transition for a in d.actions):
                     robotless = d.source
+                plan = None
             if plan is not None:        # its pairs are the plan's under `trans`: checked once
                 if plan in checked:
                     pass

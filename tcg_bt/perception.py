@@ -299,8 +299,8 @@ class PerceptionCounts:
         self.highest[label] = high if label not in self.highest else max(high, self.highest[label])
         h = self.hist.setdefault(label, {})
         base, log_ratio, log, floor = self.BASE, math.log(self.RATIO), math.log, math.floor
-        for b, c in Counter([-1 if d < base else int(floor(log(d / base) / log_ratio))
-                             for d in durations]).items():
+        for d, c in Counter(durations).items():      # each distinct duration binned once
+            b = -1 if d < base else int(floor(log(d / base) / log_ratio))
             h[b] = h.get(b, 0) + c
 
     def merged(self, other: "PerceptionCounts") -> "PerceptionCounts":
