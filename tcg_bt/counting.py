@@ -22,6 +22,7 @@ checks and errors, in the same order as iterating it.
 """
 from __future__ import annotations
 
+import heapq
 from array import array
 from bisect import bisect_left
 from itertools import compress, repeat
@@ -32,7 +33,7 @@ from typing import Iterable
 from .checks import Checker
 from .context import END, NONE, TIMEOUT
 from .demonstrations import DemonstrationStream, Planned, _built, _getter, _make_action
-from .intervals import POINT, relation_of
+from .intervals import _BY_SIGNS, POINT, relation_of
 from .statistics import MAX_SOURCES, Statistics
 
 
@@ -122,6 +123,7 @@ class _Counter:
             sig = []
             overlap = False
             point = self.point
+            ntol = -tol
             for a_s, a_e, ns in zip(rs, re, rs[1:]):     # each robot action but the last
                 if ns < a_e - tol:
                     overlap = True
@@ -129,8 +131,16 @@ class _Counter:
                 if j < 0:
                     sig.append(-1)
                     continue
-                ls = os_[j]
-                r = relation_of(ls, oe[j], a_s, a_e, tol)
+                ls, le = os_[j], oe[j]
+                # relation_of(ls, le, a_s, a_e, tol), written out (tol >= 0 here)
+                d = ls - a_s
+                c_ss = 1 if d > tol else -1 if d < ntol else 0
+                d = le - a_e
+                c_ee = 1 if d > tol else -1 if d < ntol else 0
+                d = ls - a_e
+                c_se = 1 if d > tol else -1 if d < ntol else 0
+                d = le - a_s
+                r = _BY_SIGNS[(c_ss, c_ee, c_se, 1 if d > tol else -1 if d < ntol else 0)]
                 if point:
                     r = POINT[r]
                 sig.append((j, r) if ls >= a_s - tol else r)
@@ -255,7 +265,7 @@ class _Counter:
         stats.longest_response = max(stats.longest_response, max(max(d) for d in durs))
         gaps = [array("d", map(sub, starts[q], ends[p])) for q, p, _ in shape.pairs]
         keep = None             # files whose responses merge nowhere (None: all of them)
-        if gaps:
+        if gaps and min(map(min, gaps)) < self.dropout:
             close = list(map(any, zip(*[map(self.dropout.__gt__, g) for g in gaps])))
             if True in close:
                 keep = [not c for c in close]
@@ -277,9 +287,9 @@ class _Counter:
         prev = ends[0]          # the latest end of the responses before the k-th
         low = per.any_gap
         for k in range(1, len(starts)):
-            after = [g for g in kept(array("d", map(sub, starts[k], prev))) if g >= 0]
-            if after:
-                low = min(low, min(after))
+            # a response that began after all earlier ones ended: its gap to the latest end
+            low = min(low, min(filter((0.0).__le__, kept(array("d", map(sub, starts[k], prev)))),
+                               default=low))
             prev = array("d", map(max, prev, ends[k]))
         per.any_gap = low
 
@@ -302,6 +312,10 @@ def count_stream(stream: DemonstrationStream, transitions: Iterable[str], tolera
                  checker: Checker | None = None) -> Statistics:
     """`count(stream, ...)` (with `checker.add` on each demonstration, as `learn` does),
     the same statistics and findings, counted per plan (see the module docstring)."""
+    if not tolerance >= 0:      # the relations are written out for a tolerance >= 0
+        from .learning import _checked
+        from .statistics import count
+        return count(_checked(stream, checker), transitions, tolerance, relations, sources)
     stats = Statistics(tolerance, relations, set(transitions))
     counter = _Counter(stats, checker, stream.transitions)
     given = set(sources)
@@ -318,7 +332,7 @@ def count_stream(stream: DemonstrationStream, transitions: Iterable[str], tolera
         if item.source:
             seen.add(item.source)
     counter.finish()
-    stats.sources = sorted(given or seen)[:MAX_SOURCES]
+    stats.sources = heapq.nsmallest(MAX_SOURCES, given or seen)    # sorted()[:MAX_SOURCES]
     return stats
 
 

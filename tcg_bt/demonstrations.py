@@ -34,6 +34,7 @@ import math
 import operator
 import os
 import sys
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, NamedTuple, Sequence
@@ -626,8 +627,9 @@ class DemonstrationStream:
         self._given = set(transitions)
         paths = list(paths)
         files = _files(paths)
-        self._yaml = [f for f in files if f.endswith((".yaml", ".yml"))]
         self._text = [f for f in files if not f.endswith((".yaml", ".yml"))]
+        self._yaml = [f for f in files if f.endswith((".yaml", ".yml"))] \
+            if len(self._text) < len(files) else []
         self._kept: list[Demonstration] | None = None
         trans = set(self._given)
         watch: set[str] = set()         # the names that may clash: only these are remembered
@@ -639,12 +641,11 @@ class DemonstrationStream:
                 self._kept = ds
         if not files:
             raise InputError("no demonstrations given")
-        stems: set[str] = set()
         self._stems = list(map(_stem, self._text))
-        for stem in self._stems:
-            if stem in stems or "@" in stem:   # a renamed name has an '@'
-                watch.add(stem)
-            stems.add(stem)
+        if len(set(self._stems)) < len(self._stems):      # stems of several files
+            watch.update(stem for stem, n in Counter(self._stems).items() if n > 1)
+        if "@" in "".join(self._stems):                     # a renamed name has an '@'
+            watch.update(stem for stem in self._stems if "@" in stem)
         try:
             check_labels([], trans)
         except InputError:

@@ -10,6 +10,7 @@ sums are kept exact (fractions), everything else is counts, maxima and sets.
 """
 from __future__ import annotations
 
+import heapq
 import math
 from array import array
 from bisect import bisect_left
@@ -265,5 +266,5 @@ def count(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance:
         stats.add(d)
         if d.source:
             seen.add(d.source)
-    stats.sources = sorted(given or seen)[:MAX_SOURCES]
+    stats.sources = heapq.nsmallest(MAX_SOURCES, given or seen)    # sorted()[:MAX_SOURCES]
     return stats
