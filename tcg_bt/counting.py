@@ -98,24 +98,27 @@ class _Counter:
         self.tol = stats.tolerance
         self.point = stats.relations == "point"
         self.dropout = stats.perception.max_dropout
+        self.seen: set[str] = set()     # the sources counted here
 
-    def add(self, item: Planned) -> bool:
-        """Count a planned file; False (nothing counted) when it must go the generic way."""
-        shape = self.shapes.get(item.plan)
+    def add(self, plan, flags: tuple[bool, ...], starts: tuple[float, ...], ends: tuple[float, ...],
+            source: str) -> bool:
+        """Count a planned file (the fields of `Planned`); False (nothing counted) when it
+        must go the generic way."""
+        self.seen.add(source)
+        shape = self.shapes.get(plan)
         if shape is None:
             # plans whose actions come in one order of labels (their lines interleave
             # differently) share a shape: counting never reads the occurrence indices
-            shape = self.by_labels.get(item.plan.labels)
+            shape = self.by_labels.get(plan.labels)
             if shape is None:
-                shape = self.by_labels[item.plan.labels] = _Shape(item.plan, item.flags)
-            self.shapes[item.plan] = shape
+                shape = self.by_labels[plan.labels] = _Shape(plan, flags)
+            self.shapes[plan] = shape
             # `_perception` takes it that responses merge only when close: so they do, with
             # a positive dropout; else a shape with two responses of a label goes generic
             shape.generic = bool(shape.pairs) and not self.dropout > 0
         if shape.generic:
             return False
         tol = self.tol
-        starts, ends = item.starts, item.ends
         rs, re = shape.robot(starts), shape.robot(ends)
         # the decisions (`Statistics.add`): trigger and relation of each
         if shape.obs is not None:
@@ -169,17 +172,17 @@ class _Counter:
         cls.raw.extend(starts)
         cls.raw.extend(ends)
         if self.checker is not None and shape.n == 0:
-            self._first(item)
+            self._first(plan, source)
         shape.n += 1
         return True
 
-    def _first(self, item: Planned) -> None:
+    def _first(self, plan, source: str) -> None:
         """What the checker learns from the first file of a shape (the others add nothing
         new to it but counts): the opening label, where each label first occurs."""
         checker = self.checker
-        checker.openers.add(item.plan.labels[0])
-        for label in set(item.plan.labels) - checker.where.keys():
-            checker.where[label] = item.source
+        checker.openers.add(plan.labels[0])
+        for label in set(plan.labels) - checker.where.keys():
+            checker.where[label] = source
 
     def _outcome(self, shape: _Shape, key) -> _Outcome:
         seq, trig = [], []
@@ -319,11 +322,11 @@ def count_stream(stream: DemonstrationStream, transitions: Iterable[str], tolera
     stats = Statistics(tolerance, relations, set(transitions))
     counter = _Counter(stats, checker, stream.transitions)
     given = set(sources)
-    seen: set[str] = set()
-    for item in stream.planned():
+    seen = counter.seen
+    # the files whose plan was seen go straight to counter.add; the others come here
+    for item in stream._pass(True, counter.add):
         if type(item) is Planned:
-            seen.add(item.source)
-            if counter.add(item):
+            if counter.add(*item):
                 continue
             item = _built(item.plan, item.starts, item.ends, item.flags, item.source, "")[0]
         if checker is not None:

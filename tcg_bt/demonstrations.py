@@ -665,9 +665,12 @@ class DemonstrationStream:
                 d for f in self._yaml for d in parse_yaml(_read(f), f, self._given)[0]):
             yield d, False
 
-    def _text_items(self, raw: bool = False) -> Iterator[tuple[Any, "_Plan | None"]]:
+    def _text_items(self, raw: bool = False, sink: Callable[..., bool] | None = None,
+                    direct: set | None = None) -> Iterator[tuple[Any, "_Plan | None"]]:
         """The text files' demonstrations in order, each with its plan or None (with `raw`,
-        `Planned` items where a plan is given)."""
+        `Planned` items where a plan is given). With a `sink`, a planned file whose plan is
+        in `direct` (checked, nothing refused) goes to `sink(plan, flags, starts, ends, path)`
+        at once and is counted as yielded, unless the sink returns False."""
         trans = self.transitions
         flags_of: dict[_Plan, tuple[bool, ...]] = {}
         for p, stem in zip(self._text, self._stems):
@@ -683,6 +686,9 @@ class DemonstrationStream:
             if False not in flags:
                 yield _parse_text_careful(text, p, trans, stem), None   # it says what is wrong
             elif raw and all(map(operator.lt, starts, starts[1:])):
+                if sink is not None and plan in direct and sink(plan, flags, starts, ends, p):
+                    self.demonstrations += 1
+                    continue
                 yield _new_tuple(Planned, (plan, flags, starts, ends, p)), plan
             else:
                 yield _built(plan, starts, ends, flags, p, stem)
@@ -702,8 +708,11 @@ class DemonstrationStream:
         what `tcg_bt.counting` counts fast."""
         return self._pass(True)
 
-    def _pass(self, raw: bool) -> Iterator[Any]:
+    def _pass(self, raw: bool, sink: Callable[..., bool] | None = None) -> Iterator[Any]:
+        """A pass over the demonstrations (`__iter__`); `raw`: see `planned`; `sink`: planned
+        files whose plan was seen and checked go to it instead (`_text_items`)."""
         trans = self.transitions
+        direct: set[_Plan] = set()      # plans a sink may take straight from `_text_items`
         # name -> source, to rename clashes as read_demonstrations does; a name that is in no
         # YAML file, no other file's stem and has no '@' can clash with nothing: not kept
         names: dict[str, str] = {}
@@ -717,7 +726,8 @@ class DemonstrationStream:
         # plan (from a text file, its actions in the plan's order: `_parse_text_fast`); text
         # files were parsed with every transition label known, so their marks are right and
         # they have a robot action. With `raw`, a planned file comes as `Planned`.
-        for d, plan in itertools.chain(self._yaml_items(), self._text_items(raw)):
+        texts = self._text_items(raw, sink, direct) if sink is not None else self._text_items(raw)
+        for d, plan in itertools.chain(self._yaml_items(), texts):
             if plan is False:
                 d = _mark(d, trans)
                 if robotless is None and not any(not a.transition for a in d.actions):
@@ -734,9 +744,12 @@ class DemonstrationStream:
                                 check_label(label, transition, d.source)
                         except InputError as exc:
                             refused = exc
+                            direct.clear()      # after a refusal nothing more is counted
                         labels.update(pairs)
                     if refused is None:
                         checked.add(plan)
+                        if robotless is None:
+                            direct.add(plan)
                 if raw and type(d) is Planned:
                     if robotless is None and refused is None:
                         self.demonstrations += 1
@@ -747,6 +760,7 @@ class DemonstrationStream:
                     check_labels([d])                   # in action order: the same first error
                 except InputError as exc:
                     refused = exc
+                    direct.clear()
                 labels.update((a.label, a.transition) for a in d.actions)
             if d.name in names and names[d.name] != d.source:
                 d.name = f"{d.name}@{d.source}"
