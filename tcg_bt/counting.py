@@ -315,16 +315,14 @@ def count_stream(stream: DemonstrationStream, transitions: Iterable[str], tolera
                  checker: Checker | None = None) -> Statistics:
     """`count(stream, ...)` (with `checker.add` on each demonstration, as `learn` does),
     the same statistics and findings, counted per plan (see the module docstring)."""
-    if not tolerance >= 0:      # the relations are written out for a tolerance >= 0
-        from .learning import _checked
-        from .statistics import count
-        return count(_checked(stream, checker), transitions, tolerance, relations, sources)
     stats = Statistics(tolerance, relations, set(transitions))
     counter = _Counter(stats, checker, stream.transitions)
     given = set(sources)
     seen = counter.seen
-    # the files whose plan was seen go straight to counter.add; the others come here
-    for item in stream._pass(True, counter.add):
+    # the files whose plan was seen go straight to counter.add; the others come here (all of
+    # them, as Demonstrations, for a tolerance < 0: the relations are written out for >= 0)
+    items = stream._pass(True, counter.add) if tolerance >= 0 else iter(stream)
+    for item in items:
         if type(item) is Planned:
             if counter.add(*item):
                 continue
