@@ -242,13 +242,14 @@ class _Plan:
     repeat a few sequences of keys, so a plan is made once and read off for each file.
     Compared by identity (a plan is made once per sequence)."""
 
-    __slots__ = ("labels", "indices", "starts", "ends")
+    __slots__ = ("labels", "indices", "starts", "ends", "keys")
 
     def __init__(self, labels: tuple[str, ...], indices: tuple[int, ...],
                  starts: Callable[[list[float]], tuple[float, ...]],
-                 ends: Callable[[list[float]], tuple[float, ...]]):
+                 ends: Callable[[list[float]], tuple[float, ...]], keys: tuple[str, ...] = ()):
         self.labels, self.indices = labels, indices
         self.starts, self.ends = starts, ends       # times -> start (end) times, in that order
+        self.keys = keys                            # the sequence of keys it is the plan of
 
 
 PLANS = 4096        # distinct key sequences remembered (a protocol makes a few dozen)
@@ -283,7 +284,18 @@ def _plan(keys: tuple[str, ...]) -> _Plan | None:
     if not starts or starts.keys() != ends.keys():
         return None
     return _Plan(tuple(label for label, _ in starts), tuple(k for _, k in starts),
-                 _getter(list(starts.values())), _getter([ends[i] for i in starts]))
+                 _getter(list(starts.values())), _getter([ends[i] for i in starts]), keys)
+
+
+def _plan_of(keys: tuple[str, ...]) -> _Plan | None:
+    """`_plan(keys)`, remembered (at most PLANS sequences)."""
+    plan = _plans.get(keys, _plans)
+    if plan is _plans:
+        plan = _plan(keys)
+        if len(_plans) >= PLANS:
+            _plans.clear()
+        _plans[keys] = plan
+    return plan
 
 
 def _planned(text: str) -> tuple[_Plan, tuple[float, ...], tuple[float, ...]] | None:
@@ -298,10 +310,7 @@ def _planned(text: str) -> tuple[_Plan, tuple[float, ...], tuple[float, ...]] | 
     keys = tuple(tokens[0::2])
     plan = _plans.get(keys, _plans)
     if plan is _plans:
-        plan = _plan(keys)
-        if len(_plans) >= PLANS:
-            _plans.clear()
-        _plans[keys] = plan
+        plan = _plan_of(keys)
     if plan is None:
         return None
     try:

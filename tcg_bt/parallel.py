@@ -10,9 +10,10 @@ the errors are those of one process (they run here, on the merged stream). The
 demonstrations then stream into `tcg_bt.learning.learn`, whose result does not depend
 on order anyway: the model is byte for byte the one a single process learns.
 
-Whether it pays depends on the machine: this process still builds every demonstration
-from what the workers send back (flat lists), and the pool takes a fraction of a second
-to start, so it pays only for large folders and idle cores.
+Whether it pays depends on the machine: this process still counts every demonstration
+from what the workers send back (flat lists: for most files their plan and times, counted
+by `tcg_bt.counting` as one process counts them), and the pool takes a fraction of a
+second to start, so it pays only for large folders and idle cores.
 """
 from __future__ import annotations
 
@@ -20,11 +21,13 @@ import functools
 import gc
 import math
 import multiprocessing
+import operator
 import os
 import sys
 from typing import Any, Iterable, Iterator
 
-from .demonstrations import Action, Demonstration, DemonstrationStream, _read, parse_text
+from .demonstrations import (Action, Demonstration, DemonstrationStream, Planned, _built, _new_tuple,
+                             _plan_of, _planned, _read, parse_text)
 from .errors import InputError
 
 #: a worker parses files in runs of at most this many, so the first results come early
@@ -35,10 +38,16 @@ def _parse_chunk(job: tuple[list[str], frozenset[str]]) -> tuple[tuple[list, ...
     """In a worker: parse a run of text files; stops at the first bad one and returns its
     error as plain fields (an InputError's own pickling would lose its file and line).
 
-    The demonstrations go back packed in flat lists (names, action counts, then each
-    action's fields): pickling dataclasses of named tuples cost the workers twice what
-    parsing did, flat lists of strings and floats almost nothing."""
+    The demonstrations go back packed in flat lists: a file in time order with a plan
+    (`tcg_bt.demonstrations._planned`) as the index of its sequence of keys among the
+    run's and its times (starts, then ends), so that this process can count it by its plan;
+    any other as its name, action count and each action's fields. Pickling dataclasses of
+    named tuples cost the workers twice what parsing did, flat lists almost nothing."""
     paths, transitions = job
+    kinds: list[int] = []       # per file: -1 (its fields below), else its key sequence's index
+    keys: list[tuple[str, ...]] = []
+    index: dict[object, int] = {}
+    times: list[float] = []
     names: list[str] = []
     counts: list[int] = []
     labels: list[str] = []
@@ -51,7 +60,22 @@ def _parse_chunk(job: tuple[list[str], frozenset[str]]) -> tuple[tuple[list, ...
     gc.disable()        # as in the serial reader: these objects hold no cycles
     try:
         for p in paths:
-            d = parse_text(_read(p), p, transitions)
+            text = _read(p)
+            found = _planned(text)
+            if found is not None:
+                plan, s, e = found
+                if (not all(map(transitions.__contains__, plan.labels))
+                        and all(map(operator.lt, s, s[1:]))):
+                    k = index.get(plan)
+                    if k is None:
+                        k = index[plan] = len(keys)
+                        keys.append(plan.keys)
+                    kinds.append(k)
+                    times.extend(s)
+                    times.extend(e)
+                    continue
+            d = parse_text(text, p, transitions)
+            kinds.append(-1)
             names.append(d.name)
             counts.append(len(d.actions))
             for a in d.actions:
@@ -65,11 +89,12 @@ def _parse_chunk(job: tuple[list[str], frozenset[str]]) -> tuple[tuple[list, ...
     finally:
         if enabled:
             gc.enable()
-    return (names, counts, labels, starts, ends, flags, indices), error
+    return (kinds, keys, times, names, counts, labels, starts, ends, flags, indices), error
 
 
 def _unpack(packed: tuple[list, ...], sources: list[str]) -> Iterator[Demonstration]:
-    """The worker's demonstrations again, as `parse_text` made them (labels interned here)."""
+    """The worker's demonstrations sent as fields, as `parse_text` made them (labels
+    interned here)."""
     names, counts, labels, starts, ends, flags, indices = packed
     make = functools.partial(tuple.__new__, Action)      # Action._make without its Python frame
     actions = list(map(make, zip(map(sys.intern, labels), starts, ends, flags, indices)))
@@ -109,11 +134,33 @@ class ParallelStream(DemonstrationStream):
             yield from super()._text_items(raw, sink, direct)
             return
         trans = frozenset(self.transitions)
+        flags_of: dict[object, tuple[bool, ...]] = {}
+        stems = iter(self._stems)
         with _context().Pool(min(self.jobs, len(self._text))) as pool:
             chunks = self._chunks()
             for chunk, (packed, error) in zip(chunks, pool.imap(_parse_chunk, [(c, trans) for c in chunks])):
-                for d in _unpack(packed, chunk):
-                    yield d, None
+                kinds, keys, times, *fields = packed
+                plans = [_plan_of(k) for k in keys]     # this process's plans of them
+                # the files sent as fields, for the ones whose kind is -1
+                others = _unpack(fields, [p for p, k in zip(chunk, kinds) if k < 0])
+                at = 0
+                for p, k, stem in zip(chunk, kinds, stems):
+                    if k < 0:
+                        yield next(others), None
+                        continue
+                    plan = plans[k]
+                    n = len(plan.labels)
+                    starts, ends = tuple(times[at:at + n]), tuple(times[at + n:at + 2 * n])
+                    at += 2 * n
+                    flags = flags_of.get(plan)
+                    if flags is None:
+                        flags = flags_of[plan] = tuple(map(trans.__contains__, plan.labels))
+                    if not raw:
+                        yield _built(plan, starts, ends, flags, p, stem)
+                    elif not (sink is not None and plan in direct and sink(plan, flags, starts, ends, p)):
+                        yield _new_tuple(Planned, (plan, flags, starts, ends, p)), plan
+                    else:
+                        self.demonstrations += 1
                 if error is not None:
                     raise InputError(*error)
 
