@@ -75,3 +75,16 @@ def test_learning_from_a_stream_is_learning_from_its_list(tmp_path):
             b = dumps(learn(demos, stream.transitions, **options))
         assert a == b
         assert [str(w.message) for w in w1] == [str(w.message) for w in w2]
+
+
+def test_files_parsed_on_two_processes_count_alike(tmp_path):
+    """`--jobs`: the workers send planned files as keys and times; the model is the same."""
+    from tcg_bt.parallel import learn_parallel
+    rng = random.Random(5)
+    _write(tmp_path, rng, 150)
+    stream = iter_demonstrations([tmp_path], HUMAN)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        one = dumps(learn(stream, stream.transitions, keep_statistics=True))
+        two = dumps(learn_parallel([tmp_path], HUMAN, jobs=2, keep_statistics=True))
+    assert one == two
