@@ -98,13 +98,11 @@ class _Counter:
         self.tol = stats.tolerance
         self.point = stats.relations == "point"
         self.dropout = stats.perception.max_dropout
-        self.seen: set[str] = set()     # the sources counted here
 
     def add(self, plan, flags: tuple[bool, ...], starts: tuple[float, ...], ends: tuple[float, ...],
             source: str) -> bool:
         """Count a planned file (the fields of `Planned`); False (nothing counted) when it
         must go the generic way."""
-        self.seen.add(source)
         shape = self.shapes.get(plan)
         if shape is None:
             # plans whose actions come in one order of labels (their lines interleave
@@ -318,7 +316,7 @@ def count_stream(stream: DemonstrationStream, transitions: Iterable[str], tolera
     stats = Statistics(tolerance, relations, set(transitions))
     counter = _Counter(stats, checker, stream.transitions)
     given = set(sources)
-    seen = counter.seen
+    seen: set[str] = set()      # the sources of the demonstrations counted one at a time
     # the files whose plan was seen go straight to counter.add; the others come here (all of
     # them, as Demonstrations, for a tolerance < 0: the relations are written out for >= 0)
     items = stream._pass(True, counter.add) if tolerance >= 0 else iter(stream)
@@ -332,6 +330,8 @@ def count_stream(stream: DemonstrationStream, transitions: Iterable[str], tolera
         stats.add(item)
         if item.source:
             seen.add(item.source)
+    # a pass that ended without an error counted every text file: with the others, the sources
+    seen.update(stream._text)
     counter.finish()
     stats.sources = heapq.nsmallest(MAX_SOURCES, given or seen)    # sorted()[:MAX_SOURCES]
     return stats

@@ -689,15 +689,16 @@ class DemonstrationStream:
                 yield _parse_text_careful(text, p, trans, stem), None
                 continue
             plan, starts, ends = found
+            if raw and sink is not None and plan in direct and all(map(operator.lt, starts, starts[1:])) \
+                    and sink(plan, flags_of[plan], starts, ends, p):
+                self.demonstrations += 1            # (a plan in `direct` has a robot action)
+                continue
             flags = flags_of.get(plan)
             if flags is None:
                 flags = flags_of[plan] = tuple(map(trans.__contains__, plan.labels))
             if False not in flags:
                 yield _parse_text_careful(text, p, trans, stem), None   # it says what is wrong
             elif raw and all(map(operator.lt, starts, starts[1:])):
-                if sink is not None and plan in direct and sink(plan, flags, starts, ends, p):
-                    self.demonstrations += 1
-                    continue
                 yield _new_tuple(Planned, (plan, flags, starts, ends, p)), plan
             else:
                 yield _built(plan, starts, ends, flags, p, stem)
