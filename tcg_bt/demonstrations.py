@@ -246,14 +246,14 @@ class _Plan:
 
     def __init__(self, labels: tuple[str, ...], indices: tuple[int, ...],
                  starts: Callable[[list[float]], tuple[float, ...]],
-                 ends: Callable[[list[float]], tuple[float, ...]], keys: tuple[str, ...] = ()):
+                 ends: Callable[[list[float]], tuple[float, ...]], keys: str = ""):
         self.labels, self.indices = labels, indices
         self.starts, self.ends = starts, ends       # times -> start (end) times, in that order
-        self.keys = keys                            # the sequence of keys it is the plan of
+        self.keys = keys                            # its sequence of keys, joined by spaces
 
 
 PLANS = 4096        # distinct key sequences remembered (a protocol makes a few dozen)
-_plans: dict[tuple[str, ...], _Plan | None] = {}
+_plans: dict[str, _Plan | None] = {}    # keys joined by spaces (cheaper to hash than a tuple)
 _make_action = functools.partial(tuple.__new__, Action)     # Action._make without its Python frame
 
 
@@ -264,12 +264,13 @@ def _getter(positions: list[int]) -> Callable[[list[float]], tuple[float, ...]]:
     return operator.itemgetter(*positions)
 
 
-def _plan(keys: tuple[str, ...]) -> _Plan | None:
-    """The plan of a sequence of keys; None when any key is not LABEL_k_s / LABEL_k_e, one
-    repeats, or a start has no end (the careful parser then names the line)."""
+def _plan(keys: str) -> _Plan | None:
+    """The plan of a sequence of keys (joined by spaces); None when any key is not
+    LABEL_k_s / LABEL_k_e, one repeats, or a start has no end (the careful parser then names
+    the line)."""
     starts: dict[tuple[str, int], int] = {}
     ends: dict[tuple[str, int], int] = {}
-    for pos, key in enumerate(keys):
+    for pos, key in enumerate(keys.split(" ")):
         pieces = key.rsplit("_", 2)
         if len(pieces) != 3:
             return None
@@ -287,7 +288,7 @@ def _plan(keys: tuple[str, ...]) -> _Plan | None:
                  _getter(list(starts.values())), _getter([ends[i] for i in starts]), keys)
 
 
-def _plan_of(keys: tuple[str, ...]) -> _Plan | None:
+def _plan_of(keys: str) -> _Plan | None:
     """`_plan(keys)`, remembered (at most PLANS sequences)."""
     plan = _plans.get(keys, _plans)
     if plan is _plans:
@@ -307,7 +308,7 @@ def _planned(text: str) -> tuple[_Plan, tuple[float, ...], tuple[float, ...]] | 
     tokens = text.split()
     if len(tokens) % 2 or not tokens:
         return None
-    keys = tuple(tokens[0::2])
+    keys = " ".join(tokens[0::2])       # none has a space: split() cut at every whitespace
     plan = _plans.get(keys, _plans)
     if plan is _plans:
         plan = _plan_of(keys)

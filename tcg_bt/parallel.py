@@ -45,7 +45,7 @@ def _parse_chunk(job: tuple[list[str], frozenset[str]]) -> tuple[tuple[list, ...
     named tuples cost the workers twice what parsing did, flat lists almost nothing."""
     paths, transitions = job
     kinds: list[int] = []       # per file: -1 (its fields below), else its key sequence's index
-    keys: list[tuple[str, ...]] = []
+    keys: list[str] = []            # key sequences, joined by spaces
     index: dict[object, int] = {}
     times: list[float] = []
     names: list[str] = []
