@@ -552,7 +552,7 @@ class PolicySelector:
         triggers = self.model.triggers.get(label, ())
         trig = last = None
         if self._weak_seen:
-            trig, last = self._weighed(node, before)
+            trig, last = self._weighed(Span(label, start, end), before)
         else:
             for o in self.observations:
                 s = o.start
