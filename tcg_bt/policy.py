@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from .context import END, NONE, TIMEOUT, Span, context, step_token, trigger_of
+from .context import END, FEATURES, NONE, TIMEOUT, Span, context, step_token, trigger_of
 from .intervals import POINT, nearest, relation_of, signs
 from .model import TCGModel
 from .perception import PerceptionFilter
@@ -69,12 +69,13 @@ def predict(model: TCGModel, ctx: dict[str, str]) -> Decision | None:
                       ctx)
 
 
-def _predicted(model: TCGModel, key: tuple, ctx: dict[str, str]) -> Decision | None:
-    """`predict` of the context `ctx` whose features, in the order of FEATURES, are `key`."""
-    cache = model.cache("predict")
+def _predicted(model: TCGModel, key: tuple, ctx: dict[str, str] | None = None) -> Decision | None:
+    """`predict` of the context `ctx` whose features, in the order of FEATURES, are `key`
+    (`ctx` None: the one of `key`, made only when the inference is not remembered)."""
+    cache = model._caches.get("predict") or model.cache("predict")
     hit = cache.get(key, cache)
     if hit is cache:
-        hit = _infer(model, ctx)
+        hit = _infer(model, dict(zip(FEATURES, key)) if ctx is None else ctx)
         if len(cache) >= PREDICTIONS:
             cache.clear()
         cache[key] = hit
@@ -490,7 +491,7 @@ class PolicySelector:
 
     def step(self, t: float) -> Decision | None:
         """Decide if the deadline has passed: returns the decision, else None."""
-        finite = _finite(t)
+        finite = t - t == 0.0 if type(t) is float else _finite(t)    # _finite, for a float
         if self.perception is not None and self.outcome is None and finite:
             if self.perception.advance(t) or self.perception.spurious != self.counts["spurious"]:
                 self._sync_perception()
@@ -547,6 +548,12 @@ class PolicySelector:
     def _context_of(self, label: str, start: float, end: float, group: int, t: float
                     ) -> dict[str, str]:
         """`_context` of the node (label, start, end), without building its Span."""
+        _, T, R, K, H = self._context_key(label, start, end, group, t)
+        return {"L": label, "T": T, "R": R, "K": K, "H": H}
+
+    def _context_key(self, label: str, start: float, end: float, group: int, t: float
+                     ) -> tuple[str, str, str, str, str]:
+        """The values of `_context_of`, in the order of FEATURES (the prediction cache's key)."""
         tol = self.tol
         before, lo = t - tol, start - tol
         triggers = self.model.triggers.get(label, ())
@@ -567,14 +574,16 @@ class PolicySelector:
             rel = relation_of(last.start, math.inf if last.end is None else last.end, start, end, tol)
             if self.model.relations == "point":
                 rel = POINT[rel]
-        return {"L": label, "T": trig.label if trig is not None else TIMEOUT, "R": rel,
-                "K": str(self.occurrence.get(group, 1)), "H": self.previous}
+        return (label, trig.label if trig is not None else TIMEOUT, rel,
+                str(self.occurrence.get(group, 1)), self.previous)
 
     def _decide(self, t: float) -> Decision:
         label, start, end = self.actions[-1]
         g = self.model.nodes[label].group
-        ctx = self._context_of(label, start, end, g, t)
-        d = _predicted(self.model, (label, ctx["T"], ctx["R"], ctx["K"], ctx["H"]), ctx)
+        key = self._context_key(label, start, end, g, t)
+        d = _predicted(self.model, key)
+        if d is None or (d.action is not None and len(self.decisions) >= self.max_actions):
+            ctx = dict(zip(FEATURES, key))
         if d is None:
             if self.fallback is not None and not self.fallback_used:
                 d = Decision(time=t, origin=label, action=self.fallback, probability=0.0,
@@ -594,7 +603,7 @@ class PolicySelector:
             self.outcome = "failed"
         d.time = t
         self.decisions.append(d)
-        self.previous = step_token(label, ctx["T"])
+        self.previous = step_token(label, key[1])
         if d.action is None:
             if self.outcome is None:
                 self.outcome = "fallback" if self.fallback_used else "success"
