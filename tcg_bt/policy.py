@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .context import END, FEATURES, NONE, TIMEOUT, Span, context, step_token, trigger_of
-from .intervals import POINT, nearest, relation_of, signs
+from .intervals import _BY_SIGNS, POINT, nearest, relation_of, signs
 from .model import TCGModel
 from .perception import PerceptionFilter
 
@@ -571,7 +571,19 @@ class PolicySelector:
         if last is None:
             rel = NONE
         else:
-            rel = relation_of(last.start, math.inf if last.end is None else last.end, start, end, tol)
+            ls, le = last.start, math.inf if last.end is None else last.end
+            if tol >= 0:    # relation_of(ls, le, start, end, tol), written out
+                ntol = -tol
+                d = ls - start
+                c_ss = 1 if d > tol else -1 if d < ntol else 0
+                d = le - end
+                c_ee = 1 if d > tol else -1 if d < ntol else 0
+                d = ls - end
+                c_se = 1 if d > tol else -1 if d < ntol else 0
+                d = le - start
+                rel = _BY_SIGNS[(c_ss, c_ee, c_se, 1 if d > tol else -1 if d < ntol else 0)]
+            else:
+                rel = relation_of(ls, le, start, end, tol)
             if self.model.relations == "point":
                 rel = POINT[rel]
         return (label, trig.label if trig is not None else TIMEOUT, rel,
