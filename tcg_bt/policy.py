@@ -18,6 +18,7 @@ from .model import TCGModel
 from .perception import PerceptionFilter
 
 HISTORY = 64   # observations kept: contexts only need the latest few
+_ORDINALS = [str(k) for k in range(HISTORY)]    # the occurrence index K as text, made once
 
 
 @dataclass
@@ -586,15 +587,17 @@ class PolicySelector:
                 rel = relation_of(ls, le, start, end, tol)
             if self.model.relations == "point":
                 rel = POINT[rel]
+        k = self.occurrence.get(group, 1)
         return (label, trig.label if trig is not None else TIMEOUT, rel,
-                str(self.occurrence.get(group, 1)), self.previous)
+                _ORDINALS[k] if 0 <= k < HISTORY else str(k), self.previous)
 
     def _decide(self, t: float) -> Decision:
         label, start, end = self.actions[-1]
         g = self.model.nodes[label].group
         key = self._context_key(label, start, end, g, t)
         d = _predicted(self.model, key)
-        if d is None or (d.action is not None and len(self.decisions) >= self.max_actions):
+        cut = d is not None and d.action is not None and len(self.decisions) >= self.max_actions
+        if d is None or cut:
             ctx = dict(zip(FEATURES, key))
         if d is None:
             if self.fallback is not None and not self.fallback_used:
@@ -608,7 +611,7 @@ class PolicySelector:
                              fallback=True, order=0,
                              reason="no action can be inferred: session failed")
                 self.outcome = "failed"
-        elif d.action is not None and len(self.decisions) >= self.max_actions:
+        elif cut:
             d = Decision(time=t, origin=label, action=None, probability=0.0, context=ctx,
                          fallback=True, order=0,
                          reason=f"more than {self.max_actions} actions: session cut")
