@@ -168,3 +168,36 @@ def test_offset_completes_the_onset(naming):
     assert len(sel.observations) == 1 and sel.observations[0].end == 2.8
     sel.observe(Observation("CORRECT", 2.0, 2.8))       # a repeated report is a duplicate
     assert sel.counts["duplicates"] == 1
+
+
+def test_fallback_and_cut_decisions_carry_the_context_they_were_taken_in(naming):
+    """The context dict of a decision nothing was inferred for, or that cut the session, is
+    the context of `tcg_bt.context.context` (features in their order), as is a predicted one's."""
+    from tcg_bt.context import FEATURES, Span, context
+    sel = PolicySelector(naming, fallback="ABORT")
+    sel.start(0.0)
+    sel.model = unanswerable(naming)
+    sel.action_ended("COMMAND", 2.0)
+    d = sel.step(50.0)
+    want = context(Span("COMMAND", 0.0, 2.0), 1, "START", [], 50.0, naming.tolerance, naming.relations)
+    assert d.fallback and list(d.context) == list(FEATURES) and d.context == want
+
+    sel = PolicySelector(naming)
+    sel.max_actions = 1
+    sel.start(0.0)
+    sel.action_ended("COMMAND", 2.0)
+    d = sel.step(50.0)
+    want = context(Span("COMMAND", 0.0, 2.0), 1, "START", [], 50.0, naming.tolerance, naming.relations)
+    assert d.action is None and d.reason == "more than 1 actions: session cut"
+    assert list(d.context) == list(FEATURES) and d.context == want and sel.outcome == "failed"
+    # a predicted decision is a fresh copy: changing it changes no later decision
+    sel = PolicySelector(naming)
+    sel.start(0.0)
+    sel.action_ended("COMMAND", 2.0)
+    first = sel.step(50.0)
+    first.context["T"], first.candidates["X"] = "changed", 1.0
+    again = PolicySelector(naming)
+    again.start(0.0)
+    again.action_ended("COMMAND", 2.0)
+    second = again.step(50.0)
+    assert second.context["T"] != "changed" and "X" not in second.candidates
