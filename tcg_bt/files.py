@@ -139,9 +139,35 @@ def decode(data: bytes, path: str | None) -> str:
     return text[1:] if text.startswith("\ufeff") else text
 
 
+_OPEN_FLAGS = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+_S_ISREG = stat.S_ISREG
+
+
 def read_text(path: str | os.PathLike, what: str = "file") -> str:
-    """A regular UTF-8 text file, checked as `read_bytes` and `decode` say."""
-    return decode(read_bytes(path, what), os.fspath(path))
+    """A regular UTF-8 text file, checked as `read_bytes` and `decode` say.
+
+    The common case (a regular file that is not empty, within the limit, read whole in one
+    read, UTF-8) in one frame, as `read_bytes` reads it; anything else, or any OSError, goes
+    the careful way, which gives the error (demonstration sets are read file by file)."""
+    p = os.fspath(path)
+    try:
+        st = os.stat(p)
+        size = st.st_size
+        if _S_ISREG(st.st_mode) and 0 < size <= MAX_FILE_BYTES:
+            fd = os.open(p, _OPEN_FLAGS)
+            try:
+                st = os.fstat(fd)
+                size = st.st_size
+                data = os.read(fd, size + 1) if _S_ISREG(st.st_mode) and 0 < size <= MAX_FILE_BYTES \
+                    else None
+            finally:
+                os.close(fd)
+            if data is not None and len(data) <= size:      # short of what was asked: all of it
+                text = data.decode("utf-8")
+                return text[1:] if text.startswith("\ufeff") else text
+    except (OSError, UnicodeDecodeError):
+        pass
+    return decode(read_bytes(p, what), p)
 
 
 # --- numbers -----------------------------------------------------------------------------------
