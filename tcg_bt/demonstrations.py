@@ -684,7 +684,7 @@ class DemonstrationStream:
         trans = self.transitions
         flags_of: dict[_Plan, tuple[bool, ...]] = {}
         for p, stem in zip(self._text, self._stems):
-            text = _read(p)
+            text = read_text(p, "file")     # `_read`, without its frame
             found = _planned(text)
             if found is None:
                 yield _parse_text_careful(text, p, trans, stem), None
