@@ -12,12 +12,13 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from .context import END, NONE, TIMEOUT, Span, context, step_token, trigger_of
-from .intervals import POINT, nearest, relation, signs
+from .context import END, FEATURES, NONE, TIMEOUT, Span, context, step_token, trigger_of
+from .intervals import _BY_SIGNS, POINT, nearest, relation_of, signs
 from .model import TCGModel
 from .perception import PerceptionFilter
 
 HISTORY = 64   # observations kept: contexts only need the latest few
+_ORDINALS = [str(k) for k in range(HISTORY)]    # the occurrence index K as text, made once
 
 
 @dataclass
@@ -65,21 +66,31 @@ def predict(model: TCGModel, ctx: dict[str, str]) -> Decision | None:
     edges'), never to a label's spelling. The model is immutable once loaded, so the
     inference is computed once per distinct context and remembered.
     """
-    key = (ctx.get("L"), ctx.get("T"), ctx.get("R"), ctx.get("K"), ctx.get("H"))
-    cache = model.cache("predict")
+    return _predicted(model, (ctx.get("L"), ctx.get("T"), ctx.get("R"), ctx.get("K"), ctx.get("H")),
+                      ctx)
+
+
+def _predicted(model: TCGModel, key: tuple, ctx: dict[str, str] | None = None) -> Decision | None:
+    """`predict` of the context `ctx` whose features, in the order of FEATURES, are `key`
+    (`ctx` None: the one of `key`, made only when the inference is not remembered)."""
+    cache = model._caches.get("predict") or model.cache("predict")
     hit = cache.get(key, cache)
     if hit is cache:
-        hit = _infer(model, ctx)
+        hit = _infer(model, dict(zip(FEATURES, key)) if ctx is None else ctx)
         if len(cache) >= PREDICTIONS:
             cache.clear()
         cache[key] = hit
     if hit is None:
         return None
-    out = object.__new__(Decision)     # a fresh copy, cheaper than dataclasses.replace
-    out.__dict__.update(hit.__dict__)
-    out.candidates = dict(hit.candidates)
-    out.context = dict(hit.context)
+    out = _new(Decision)        # a fresh copy, cheaper than dataclasses.replace
+    fields = hit.__dict__.copy()
+    fields["candidates"] = fields["candidates"].copy()
+    fields["context"] = fields["context"].copy()
+    out.__dict__ = fields
     return out
+
+
+_new = object.__new__
 
 
 def _infer(model: TCGModel, ctx: dict[str, str]) -> Decision | None:
@@ -481,7 +492,7 @@ class PolicySelector:
 
     def step(self, t: float) -> Decision | None:
         """Decide if the deadline has passed: returns the decision, else None."""
-        finite = _finite(t)
+        finite = t - t == 0.0 if type(t) is float else _finite(t)    # _finite, for a float
         if self.perception is not None and self.outcome is None and finite:
             if self.perception.advance(t) or self.perception.spurious != self.counts["spurious"]:
                 self._sync_perception()
@@ -533,12 +544,23 @@ class PolicySelector:
     def _context(self, node: Span, group: int, t: float) -> dict[str, str]:
         """`context.context` of the decision at t, read straight off the observations kept
         (one pass, no spans built): the same features, cheaper on the hot path."""
+        return self._context_of(node.label, node.start, node.end, group, t)
+
+    def _context_of(self, label: str, start: float, end: float, group: int, t: float
+                    ) -> dict[str, str]:
+        """`_context` of the node (label, start, end), without building its Span."""
+        _, T, R, K, H = self._context_key(label, start, end, group, t)
+        return {"L": label, "T": T, "R": R, "K": K, "H": H}
+
+    def _context_key(self, label: str, start: float, end: float, group: int, t: float
+                     ) -> tuple[str, str, str, str, str]:
+        """The values of `_context_of`, in the order of FEATURES (the prediction cache's key)."""
         tol = self.tol
-        before, lo = t - tol, node.start - tol
-        triggers = self.model.triggers.get(node.label, ())
+        before, lo = t - tol, start - tol
+        triggers = self.model.triggers.get(label, ())
         trig = last = None
         if self._weak_seen:
-            trig, last = self._weighed(node, before)
+            trig, last = self._weighed(Span(label, start, end), before)
         else:
             for o in self.observations:
                 s = o.start
@@ -550,19 +572,33 @@ class PolicySelector:
         if last is None:
             rel = NONE
         else:
-            rel = relation((last.start, math.inf if last.end is None else last.end),
-                           (node.start, node.end), tol)
+            ls, le = last.start, math.inf if last.end is None else last.end
+            if tol >= 0:    # relation_of(ls, le, start, end, tol), written out
+                ntol = -tol
+                d = ls - start
+                c_ss = 1 if d > tol else -1 if d < ntol else 0
+                d = le - end
+                c_ee = 1 if d > tol else -1 if d < ntol else 0
+                d = ls - end
+                c_se = 1 if d > tol else -1 if d < ntol else 0
+                d = le - start
+                rel = _BY_SIGNS[(c_ss, c_ee, c_se, 1 if d > tol else -1 if d < ntol else 0)]
+            else:
+                rel = relation_of(ls, le, start, end, tol)
             if self.model.relations == "point":
                 rel = POINT[rel]
-        return {"L": node.label, "T": trig.label if trig is not None else TIMEOUT, "R": rel,
-                "K": str(self.occurrence.get(group, 1)), "H": self.previous}
+        k = self.occurrence.get(group, 1)
+        return (label, trig.label if trig is not None else TIMEOUT, rel,
+                _ORDINALS[k] if 0 <= k < HISTORY else str(k), self.previous)
 
     def _decide(self, t: float) -> Decision:
         label, start, end = self.actions[-1]
-        node = Span(label, start, end)
         g = self.model.nodes[label].group
-        ctx = self._context(node, g, t)
-        d = predict(self.model, ctx)
+        key = self._context_key(label, start, end, g, t)
+        d = _predicted(self.model, key)
+        cut = d is not None and d.action is not None and len(self.decisions) >= self.max_actions
+        if d is None or cut:
+            ctx = dict(zip(FEATURES, key))
         if d is None:
             if self.fallback is not None and not self.fallback_used:
                 d = Decision(time=t, origin=label, action=self.fallback, probability=0.0,
@@ -575,14 +611,14 @@ class PolicySelector:
                              fallback=True, order=0,
                              reason="no action can be inferred: session failed")
                 self.outcome = "failed"
-        elif d.action is not None and len(self.decisions) >= self.max_actions:
+        elif cut:
             d = Decision(time=t, origin=label, action=None, probability=0.0, context=ctx,
                          fallback=True, order=0,
                          reason=f"more than {self.max_actions} actions: session cut")
             self.outcome = "failed"
         d.time = t
         self.decisions.append(d)
-        self.previous = step_token(label, ctx["T"])
+        self.previous = step_token(label, key[1])
         if d.action is None:
             if self.outcome is None:
                 self.outcome = "fallback" if self.fallback_used else "success"

@@ -1,0 +1,342 @@
+"""Counting a stream of text files fast: the statistics of `tcg_bt.statistics.count`, the
+findings of `tcg_bt.checks.Checker` and the perception counts, equal to the ones counted a
+demonstration at a time, at a fraction of the cost.
+
+Why it is faster: the files of a protocol repeat a few sequences of end-point keys, and
+everything that does not depend on the times follows from that sequence (its *plan*,
+`tcg_bt.demonstrations._Plan`): which actions are the robot's, their labels, the nodes and
+counters they go to. That is worked out once per plan (`_Shape`). Per file only the times
+are looked at: the decisions' triggers and relations (one short loop over the robot
+actions), whose outcome (the sequence of decisions, which response triggered each) is
+remembered per distinct outcome, and the times themselves go into one flat array per
+shape. At the end the values (durations, waits, onsets, gaps) are computed column by
+column (a column: one end point of every file of a shape) and handed to their totals.
+Sums are exact (`Total`), so the order in which values are added does not change them;
+counts are added up; maxima and minima are taken over the same values.
+
+Anything unusual in a file goes the way of a demonstration at a time (`Statistics.add`,
+`Checker.add`): robot actions that overlap (the checker reports them one by one), responses
+close enough to be merged by the perception counts, lines out of time order, YAML files,
+files the careful parser reads. The stream itself (`DemonstrationStream.planned`) keeps its
+checks and errors, in the same order as iterating it.
+"""
+from __future__ import annotations
+
+import heapq
+from array import array
+from bisect import bisect_left
+from itertools import compress, repeat
+from operator import lt, sub
+from types import SimpleNamespace
+from typing import Iterable
+
+from .checks import Checker
+from .context import END, NONE, TIMEOUT
+from .demonstrations import DemonstrationStream, Planned, _built, _getter, _make_action
+from .intervals import _BY_SIGNS, POINT, relation_of
+from .statistics import MAX_SOURCES, Statistics
+
+
+class _Class:
+    """The files of a shape whose decisions were triggered alike (per decision with a next
+    action, the position among the responses of the one that triggered it, -1: a timeout):
+    their values come out of the same columns of times."""
+
+    __slots__ = ("trig", "n", "raw")
+
+    def __init__(self, trig: tuple[int, ...]):
+        self.trig = trig
+        self.n = 0
+        self.raw = array("d")           # per file: its start times, then its end times
+
+
+class _Outcome:
+    """One distinct way the decisions of a shape's files came out: the sequence of
+    (action, trigger, relation, next), and the class of its files' values."""
+
+    __slots__ = ("seq", "cls", "n")
+
+    def __init__(self, seq: tuple, cls: _Class):
+        self.seq, self.cls = seq, cls
+        self.n = 0
+
+
+class _Shape:
+    """The files whose actions come in one order of labels, under the stream's transition
+    labels: which actions are the robot's, which the responses, and the files' times."""
+
+    __slots__ = ("na", "robot", "obs", "R", "O", "rl", "ol", "nr", "pairs", "n", "outcomes",
+                 "classes", "silent", "generic")
+
+    def __init__(self, plan, flags: tuple[bool, ...]):
+        self.na = len(flags)
+        self.R = [i for i, f in enumerate(flags) if not f]
+        self.O = [i for i, f in enumerate(flags) if f]
+        self.robot = _getter(self.R)
+        self.obs = _getter(self.O) if self.O else None
+        self.rl = tuple(plan.labels[i] for i in self.R)
+        self.ol = tuple(plan.labels[i] for i in self.O)
+        self.nr = len(self.R)
+        # responses after an earlier one of the same label: (this one, the earlier one, label)
+        self.pairs, last = [], {}
+        for k, label in enumerate(self.ol):
+            if label in last:
+                self.pairs.append((k, last[label], label))
+            last[label] = k
+        self.n = 0                      # files counted through this shape
+        self.outcomes: dict[tuple, _Outcome] = {}
+        self.classes: dict[tuple[int, ...], _Class] = {}
+        self.silent = [-1] * self.nr    # the decisions of a file without responses
+        self.generic = False            # its files are counted one at a time
+
+
+class _Counter:
+    def __init__(self, stats: Statistics, checker: Checker | None, transitions: set[str]):
+        self.stats, self.checker = stats, checker
+        self.shapes: dict[object, _Shape] = {}             # plan -> its shape
+        self.by_labels: dict[tuple[str, ...], _Shape] = {}  # the labels in action order -> shape
+        self.tol = stats.tolerance
+        self.point = stats.relations == "point"
+        self.dropout = stats.perception.max_dropout
+
+    def add(self, plan, flags: tuple[bool, ...], starts: tuple[float, ...], ends: tuple[float, ...],
+            source: str) -> bool:
+        """Count a planned file (the fields of `Planned`); False (nothing counted) when it
+        must go the generic way."""
+        shape = self.shapes.get(plan)
+        if shape is None:
+            # plans whose actions come in one order of labels (their lines interleave
+            # differently) share a shape: counting never reads the occurrence indices
+            shape = self.by_labels.get(plan.labels)
+            if shape is None:
+                shape = self.by_labels[plan.labels] = _Shape(plan, flags)
+            self.shapes[plan] = shape
+            # `_perception` takes it that responses merge only when close: so they do, with
+            # a positive dropout; else a shape with two responses of a label goes generic
+            shape.generic = bool(shape.pairs) and not self.dropout > 0
+        if shape.generic:
+            return False
+        tol = self.tol
+        rs, re = shape.robot(starts), shape.robot(ends)
+        # the decisions (`Statistics.add`): trigger and relation of each
+        if shape.obs is not None:
+            os_, oe = shape.obs(starts), shape.obs(ends)
+            sig = []
+            overlap = False
+            point = self.point
+            ntol = -tol
+            for a_s, a_e, ns in zip(rs, re, rs[1:]):     # each robot action but the last
+                if ns < a_e - tol:
+                    overlap = True
+                j = bisect_left(os_, ns - tol) - 1
+                if j < 0:
+                    sig.append(-1)
+                    continue
+                ls, le = os_[j], oe[j]
+                # relation_of(ls, le, a_s, a_e, tol), written out (tol >= 0 here)
+                d = ls - a_s
+                c_ss = 1 if d > tol else -1 if d < ntol else 0
+                d = le - a_e
+                c_ee = 1 if d > tol else -1 if d < ntol else 0
+                d = ls - a_e
+                c_se = 1 if d > tol else -1 if d < ntol else 0
+                d = le - a_s
+                r = _BY_SIGNS[(c_ss, c_ee, c_se, 1 if d > tol else -1 if d < ntol else 0)]
+                if point:
+                    r = POINT[r]
+                sig.append((j, r) if ls >= a_s - tol else r)
+            a_s, a_e = rs[-1], re[-1]                       # the last: before it ended, + tol
+            j = bisect_left(os_, a_e + tol) - 1
+            if j < 0:
+                sig.append(-1)
+            else:
+                ls = os_[j]
+                r = relation_of(ls, oe[j], a_s, a_e, tol)
+                if point:
+                    r = POINT[r]
+                sig.append((j, r) if ls >= a_s - tol else r)
+            key = tuple(sig)
+        else:                       # no response: every decision a timeout, no relation
+            overlap = any(map(lt, rs[1:], map(sub, re, repeat(tol))))
+            key = ()
+        if overlap and self.checker is not None:
+            return False            # robot actions overlap: the checker reports each one
+        outcome = shape.outcomes.get(key)
+        if outcome is None:
+            outcome = shape.outcomes[key] = self._outcome(shape, key or shape.silent)
+        outcome.n += 1
+        cls = outcome.cls
+        cls.n += 1
+        cls.raw.extend(starts)
+        cls.raw.extend(ends)
+        if self.checker is not None and shape.n == 0:
+            self._first(plan, source)
+        shape.n += 1
+        return True
+
+    def _first(self, plan, source: str) -> None:
+        """What the checker learns from the first file of a shape (the others add nothing
+        new to it but counts): the opening label, where each label first occurs."""
+        checker = self.checker
+        checker.openers.add(plan.labels[0])
+        for label in set(plan.labels) - checker.where.keys():
+            checker.where[label] = source
+
+    def _outcome(self, shape: _Shape, key) -> _Outcome:
+        seq, trig = [], []
+        rl, ol = shape.rl, shape.ol
+        last_i = shape.nr - 1
+        for i, s in enumerate(key):
+            if s == -1:
+                t, r, j = TIMEOUT, NONE, -1
+            elif isinstance(s, str):
+                t, r, j = TIMEOUT, s, -1
+            else:
+                t, r, j = ol[s[0]], s[1], s[0]
+            seq.append((rl[i], t, r, rl[i + 1] if i < last_i else END))
+            if i < last_i:
+                trig.append(j)
+        seq = tuple(seq)
+        if seq not in self.stats.sequences:     # first seen now: the key order of one pass
+            self.stats.sequences[seq] = 0
+        trig = tuple(trig)
+        cls = shape.classes.get(trig)
+        if cls is None:
+            cls = shape.classes[trig] = _Class(trig)
+        return _Outcome(seq, cls)
+
+    def finish(self) -> None:
+        """Hand what the shapes gathered to the statistics and the checker, column by
+        column (a column: one start or end time of every file of an outcome)."""
+        stats, checker, tol = self.stats, self.checker, self.tol
+        nodes, edges = stats.nodes, stats.edges
+        self.durations: dict[str, array] = {}      # response label -> durations, for perception
+        for shape in self.by_labels.values():
+            n, nr, rl, na, R, O = shape.n, shape.nr, shape.rl, shape.na, shape.R, shape.O
+            if not n:
+                continue
+            stats.demonstrations += n
+            nodes[rl[0]].start += n
+            nodes[rl[-1]].terminal += n
+            if nr > stats.longest:
+                stats.longest = nr
+            if checker is not None:
+                for label in rl:
+                    checker.counts[label] += n
+            stride = 2 * na
+            for outcome in shape.outcomes.values():
+                stats.sequences[outcome.seq] += outcome.n
+            for outcome in shape.classes.values():      # (a class: named outcome below)
+                raw = outcome.raw
+                starts = [raw[c::stride] for c in range(na)]
+                ends = [raw[na + c::stride] for c in range(na)]
+                for i, label in enumerate(rl):
+                    nodes[label].duration.values.extend(map(sub, ends[R[i]], starts[R[i]]))
+                for i, j in enumerate(outcome.trig):
+                    label, nxt = rl[i], rl[i + 1]
+                    node = nodes[label]
+                    nxt_s, a_e = starts[R[i + 1]], ends[R[i]]
+                    gaps = array("d", map(sub, nxt_s, a_e))
+                    node.gap.values.extend(gaps)
+                    if j < 0:
+                        edges[(label, nxt, TIMEOUT)].values.extend(gaps)
+                        node.timeout.values.extend(gaps)
+                        continue
+                    o_s, o_e = starts[O[j]], ends[O[j]]
+                    edges[(label, nxt, shape.ol[j])].values.extend(map(sub, nxt_s, o_e))
+                    onsets = array("d", map(sub, o_s, a_e))
+                    node.triggered += len(onsets)
+                    top = max(onsets)
+                    if node.onset is None or top > node.onset:
+                        node.onset = top
+                    node.late += sum(map((0.0).__lt__, onsets))
+                    node.overlapped += sum(map(lt, nxt_s, map(sub, o_e, repeat(tol))))
+                if O:
+                    self._perception(shape, outcome, [starts[c] for c in O], [ends[c] for c in O])
+        per = stats.perception
+        for label, durations in self.durations.items():
+            per.add_durations(label, durations)
+
+    def _perception(self, shape: _Shape, outcome: _Class, starts: list[array], ends: list[array]
+                    ) -> None:
+        """`PerceptionCounts.add` over a class's files: the ones whose responses merge
+        nowhere column by column, the others one by one."""
+        stats, per = self.stats, self.stats.perception
+        durs = [array("d", map(sub, e, s)) for s, e in zip(starts, ends)]
+        stats.longest_response = max(stats.longest_response, max(max(d) for d in durs))
+        gaps = [array("d", map(sub, starts[q], ends[p])) for q, p, _ in shape.pairs]
+        keep = None             # files whose responses merge nowhere (None: all of them)
+        if gaps and min(map(min, gaps)) < self.dropout:
+            close = list(map(any, zip(*[map(self.dropout.__gt__, g) for g in gaps])))
+            if True in close:
+                keep = [not c for c in close]
+                for f in compress(range(outcome.n), close):
+                    self._one(shape, outcome, f)
+                if True not in keep:
+                    return
+
+        def kept(values):
+            return values if keep is None else array("d", compress(values, keep))
+
+        for k, label in enumerate(shape.ol):
+            into = self.durations.get(label)
+            if into is None:
+                into = self.durations[label] = array("d")
+            into.extend(kept(durs[k]))
+        for g, (_, _, label) in zip(gaps, shape.pairs):
+            per.same_gap[label] = min(per.same_gap.get(label, float("inf")), min(kept(g)))
+        prev = ends[0]          # the latest end of the responses before the k-th
+        low = per.any_gap
+        for k in range(1, len(starts)):
+            # a response that began after all earlier ones ended: its gap to the latest end
+            low = min(low, min(filter((0.0).__le__, kept(array("d", map(sub, starts[k], prev)))),
+                               default=low))
+            prev = array("d", map(max, prev, ends[k]))
+        per.any_gap = low
+
+    def _one(self, shape: _Shape, outcome: _Class, f: int) -> None:
+        """One file's responses through `PerceptionCounts.add` (they merge somewhere)."""
+        na = shape.na
+        times = outcome.raw[f * 2 * na:(f + 1) * 2 * na]
+        labels = [None] * na
+        flags = [False] * na
+        for i, label in zip(shape.R, shape.rl):
+            labels[i] = label
+        for i, label in zip(shape.O, shape.ol):
+            labels[i], flags[i] = label, True
+        actions = list(map(_make_action, zip(labels, times[:na], times[na:], flags, repeat(0))))
+        self.stats.perception.add(SimpleNamespace(actions=actions))
+
+
+def count_stream(stream: DemonstrationStream, transitions: Iterable[str], tolerance: float,
+                 relations: str = "allen", sources: Iterable[str] = (),
+                 checker: Checker | None = None) -> Statistics:
+    """`count(stream, ...)` (with `checker.add` on each demonstration, as `learn` does),
+    the same statistics and findings, counted per plan (see the module docstring)."""
+    stats = Statistics(tolerance, relations, set(transitions))
+    counter = _Counter(stats, checker, stream.transitions)
+    given = set(sources)
+    seen: set[str] = set()      # the sources of the demonstrations counted one at a time
+    # the files whose plan was seen go straight to counter.add; the others come here (all of
+    # them, as Demonstrations, for a tolerance < 0: the relations are written out for >= 0)
+    items = stream._pass(True, counter.add) if tolerance >= 0 else iter(stream)
+    for item in items:
+        if type(item) is Planned:
+            if counter.add(*item):
+                continue
+            item = _built(item.plan, item.starts, item.ends, item.flags, item.source, "")[0]
+        if checker is not None:
+            checker.add(item)
+        stats.add(item)
+        if item.source:
+            seen.add(item.source)
+    # a pass that ended without an error counted every text file: with the others, the sources
+    seen.update(stream._text)
+    counter.finish()
+    stats.sources = heapq.nsmallest(MAX_SOURCES, given or seen)    # sorted()[:MAX_SOURCES]
+    return stats
+
+
+def fast(stream: object, transitions: Iterable[str]) -> bool:
+    """Whether `count_stream` applies: a stream read with these very transition labels."""
+    return isinstance(stream, DemonstrationStream) and set(transitions) == stream.transitions
