@@ -459,12 +459,14 @@ class PerceptionFilter:
         self.merged = 0
         self.notes: list[str] = []        # what the filter did since the last decision
         self._auto = 0
+        self.unsettled = False            # a response may be pending (cleared by `advance`)
 
     # --- reports ------------------------------------------------------------------------
     def report(self, label: str, start: float, end: float | None, confidence: float | None,
                ident: Any, valid: bool) -> tuple[str, Response | None]:
         """One detection report. Returns (what happened, the response it belongs to):
         ``new``, ``updated``, ``merged`` or ``duplicate``."""
+        self.unsettled = True
         merge = self.model.merge(label)
         if ident is not None:
             for r in reversed(self.responses):
@@ -533,7 +535,10 @@ class PerceptionFilter:
     def advance(self, t: float) -> list[Response]:
         """Time is now t: accept open detections old enough, drop finished short ones whose
         merge window has passed. Returns the responses accepted now."""
+        if not self.unsettled:        # nothing pending since the last look: nothing to do
+            return []
         accepted = []
+        left = False
         for r in self.responses:
             if r.state != "pending":
                 continue
@@ -541,12 +546,17 @@ class PerceptionFilter:
                 if t >= r.start + self._required(r):
                     r.state = "accepted"
                     accepted.append(r)
+                else:
+                    left = True
             else:
-                if t >= r.end + self.model.merge(r.label):
+                if t < r.end + self.model.merge(r.label):
+                    left = True
+                else:
                     r.state = "dropped"
                     self.spurious += 1
                     self.notes.append(f"dropped {r.label} {r.start:.2f}-{r.end:.2f} "
                                       f"({r.end - r.start:.2f} s < {self._required(r):.2f} s)")
+        self.unsettled = left
         return accepted
 
     def finish(self) -> None:
@@ -560,6 +570,8 @@ class PerceptionFilter:
                    ) -> float | None:
         """How long a decision due at `deadline` waits for a detection too young to judge
         (at most its label's margin past the deadline); None when it need not wait."""
+        if not self.unsettled:
+            return None
         best = None
         for r in self.responses:
             if r.state != "pending" or r.end is not None or r.start > deadline:
@@ -574,6 +586,8 @@ class PerceptionFilter:
         return best
 
     def pending(self) -> list[Response]:
+        if not self.unsettled:
+            return []
         return [r for r in self.responses if r.state == "pending"]
 
     def take_notes(self) -> list[str]:
