@@ -30,7 +30,8 @@ model has these statistics):
   fragment that follows a real response and move the real response's end;
 - counts a detection as a response only once it has lasted the *gate*, the
   learned minimum less the margin (a confidence c, where perception gives one,
-  moves the gate: minimum - 2·c·margin, so c = 0.5 is the plain gate); a finished
+  moves the gate: minimum - 2·c·margin, so c = 0.5 is the plain gate, never
+  below three quarters of the gate); a finished
   detection shorter than that is dropped and counted as ``spurious`` once no
   continuation can merge with it any more;
 - holds a decision that falls due while a detection that would change it is still
@@ -56,6 +57,7 @@ QUANTILES = (0.0, 0.1, 0.25, 0.5, 0.75, 0.9, 1.0)
 MERGE_FRACTION = 0.5   # pieces closer than this fraction of the learned gap are one response
 MAX_DROPOUT = 0.5      # ... and never further apart than this (s)
 LOW = 5                # the lowest durations whose spacing sets the margin
+CONFIDENT = 0.75       # however confident perception is, a detection lasts this share of the gate
 SPREAD = 1.75           # a new person's shortest response may fall this many sd of the training
                        # log-durations below the shortest seen (people differ in pace)
 MIN_GATED = 20         # fewer responses of a label than this: a new one falls below the shortest
@@ -93,7 +95,7 @@ class LabelPerception:
         if confidence is None or not math.isfinite(confidence):
             return self.gate
         c = min(1.0, max(0.0, confidence))
-        return max(0.0, self.minimum - 2.0 * c * self.margin)
+        return max(CONFIDENT * self.gate, self.minimum - 2.0 * c * self.margin)
 
     def merge_below(self, max_dropout: float = MAX_DROPOUT) -> float:
         """Same-label pieces closer than this are pieces of one response."""

@@ -121,6 +121,9 @@ def test_confidence_moves_the_gate():
     assert p.required() == p.gate == pytest.approx(0.8)
     assert p.required(0.5) == pytest.approx(0.8)
     assert p.required(1.0) == pytest.approx(0.6) and p.required(0.0) == pytest.approx(1.0)
+    # a wide margin (people of very different paces): a confident fragment is still a fragment
+    wide = LabelPerception(30, (1.6, 2, 3, 5, 8, 10, 12), margin=1.0)
+    assert wide.gate == pytest.approx(0.6) and wide.required(1.0) == pytest.approx(0.45)
 
 
 # --- the merge -----------------------------------------------------------------------------
