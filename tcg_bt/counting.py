@@ -46,7 +46,7 @@ class _Class:
 
     def __init__(self, trig: tuple[int, ...]):
         self.trig = trig
-        self.n = 0
+        self.n = 0                      # its files (made by `finish`)
         self.raw = array("d")           # per file: its start times, then its end times
 
 
@@ -83,7 +83,7 @@ class _Shape:
             if label in last:
                 self.pairs.append((k, last[label], label))
             last[label] = k
-        self.n = 0                      # files counted through this shape
+        self.n = 0                      # files counted through this shape (made by `finish`)
         self.outcomes: dict[tuple, _Outcome] = {}
         self.classes: dict[tuple[int, ...], _Class] = {}
         self.silent = [-1] * self.nr    # the decisions of a file without responses
@@ -97,6 +97,8 @@ class _Counter:
         self.by_labels: dict[tuple[str, ...], _Shape] = {}  # the labels in action order -> shape
         self.tol = stats.tolerance
         self.point = stats.relations == "point"
+        # the relation of four signs, as the statistics name it (point relations: coarsened)
+        self.by_signs = {k: POINT[r] for k, r in _BY_SIGNS.items()} if self.point else _BY_SIGNS
         self.dropout = stats.perception.max_dropout
 
     def add(self, plan, flags: tuple[bool, ...], starts: tuple[float, ...], ends: tuple[float, ...],
@@ -123,8 +125,8 @@ class _Counter:
             os_, oe = shape.obs(starts), shape.obs(ends)
             sig = []
             overlap = False
-            point = self.point
             ntol = -tol
+            by_signs = self.by_signs
             for a_s, a_e, ns in zip(rs, re, rs[1:]):     # each robot action but the last
                 if ns < a_e - tol:
                     overlap = True
@@ -141,9 +143,7 @@ class _Counter:
                 d = ls - a_e
                 c_se = 1 if d > tol else -1 if d < ntol else 0
                 d = le - a_s
-                r = _BY_SIGNS[(c_ss, c_ee, c_se, 1 if d > tol else -1 if d < ntol else 0)]
-                if point:
-                    r = POINT[r]
+                r = by_signs[(c_ss, c_ee, c_se, 1 if d > tol else -1 if d < ntol else 0)]
                 sig.append((j, r) if ls >= a_s - tol else r)
             a_s, a_e = rs[-1], re[-1]                       # the last: before it ended, + tol
             j = bisect_left(os_, a_e + tol) - 1
@@ -152,7 +152,7 @@ class _Counter:
             else:
                 ls = os_[j]
                 r = relation_of(ls, oe[j], a_s, a_e, tol)
-                if point:
+                if self.point:
                     r = POINT[r]
                 sig.append((j, r) if ls >= a_s - tol else r)
             key = tuple(sig)
@@ -163,15 +163,12 @@ class _Counter:
             return False            # robot actions overlap: the checker reports each one
         outcome = shape.outcomes.get(key)
         if outcome is None:
+            if self.checker is not None and not shape.outcomes:    # its first file counted
+                self._first(plan, source)
             outcome = shape.outcomes[key] = self._outcome(shape, key or shape.silent)
+        # (the counts of files of a shape and of a class are made at the end: `finish`)
         outcome.n += 1
-        cls = outcome.cls
-        cls.n += 1
-        cls.raw.extend(starts)
-        cls.raw.extend(ends)
-        if self.checker is not None and shape.n == 0:
-            self._first(plan, source)
-        shape.n += 1
+        outcome.cls.raw.extend(starts + ends)
         return True
 
     def _first(self, plan, source: str) -> None:
@@ -212,6 +209,9 @@ class _Counter:
         nodes, edges = stats.nodes, stats.edges
         self.durations: dict[str, array] = {}      # response label -> durations, for perception
         for shape in self.by_labels.values():
+            shape.n = sum(outcome.n for outcome in shape.outcomes.values())
+            for cls in shape.classes.values():
+                cls.n = len(cls.raw) // (2 * shape.na)
             n, nr, rl, na, R, O = shape.n, shape.nr, shape.rl, shape.na, shape.R, shape.O
             if not n:
                 continue

@@ -235,6 +235,15 @@ def _stem(path: str) -> str:
     return base
 
 
+def _stems(paths: list[str]) -> list[str]:
+    """`list(map(_stem, paths))`, without a frame per file: base names cut at their last
+    dot unless only dots come before it (as splitext)."""
+    if os.altsep is not None or os.sep != "/":
+        return list(map(_stem, paths))
+    bases = [p.rpartition("/")[2] for p in paths]
+    return [b if not h.lstrip(".") else h for b, h in zip(bases, [b.rpartition(".")[0] for b in bases])]
+
+
 class _Plan:
     """What a well-formed text file's sequence of end-point keys says, whatever its times:
     the actions in the order of their start lines (label interned, occurrence index), and
@@ -318,11 +327,12 @@ def _planned(text: str) -> tuple[_Plan, tuple[float, ...], tuple[float, ...]] | 
         times = list(map(float, tokens[1::2]))
     except ValueError:
         return None
-    # a finite sum: no NaN nor infinity among them (the bounds keep the sum from overflowing)
-    if not (_isfinite(sum(times)) and -MAX_SECONDS <= min(times) and max(times) <= MAX_SECONDS):
-        return None
     starts, ends = plan.starts(times), plan.ends(times)
-    if not all(map(operator.le, starts, ends)):
+    # every time is a start or an end: a NaN fails its `<=`; with none, and every start at
+    # most its end, min(starts) and max(ends) are the least and the greatest of the times
+    # (an infinity is out of the bounds)
+    if not (all(map(operator.le, starts, ends)) and -MAX_SECONDS <= min(starts)
+            and max(ends) <= MAX_SECONDS):
         return None
     return plan, starts, ends
 
@@ -651,7 +661,7 @@ class DemonstrationStream:
                 self._kept = ds
         if not files:
             raise InputError("no demonstrations given")
-        self._stems = list(map(_stem, self._text))
+        self._stems = _stems(self._text)
         if len(set(self._stems)) < len(self._stems):      # stems of several files
             watch.update(stem for stem, n in Counter(self._stems).items() if n > 1)
         if "@" in "".join(self._stems):                     # a renamed name has an '@'
@@ -683,6 +693,8 @@ class DemonstrationStream:
         at once and is counted as yielded, unless the sink returns False."""
         trans = self.transitions
         flags_of: dict[_Plan, tuple[bool, ...]] = {}
+        sinking = raw and sink is not None
+        lt = operator.lt
         for p, stem in zip(self._text, self._stems):
             text = read_text(p, "file")     # `_read`, without its frame
             found = _planned(text)
@@ -690,10 +702,12 @@ class DemonstrationStream:
                 yield _parse_text_careful(text, p, trans, stem), None
                 continue
             plan, starts, ends = found
-            if raw and sink is not None and plan in direct and all(map(operator.lt, starts, starts[1:])) \
-                    and sink(plan, flags_of[plan], starts, ends, p):
-                self.demonstrations += 1            # (a plan in `direct` has a robot action)
-                continue
+            if sinking:
+                flags = direct.get(plan)        # a plan in `direct` has a robot action
+                if flags is not None and all(map(lt, starts, starts[1:])) \
+                        and sink(plan, flags, starts, ends, p):
+                    self.demonstrations += 1
+                    continue
             flags = flags_of.get(plan)
             if flags is None:
                 flags = flags_of[plan] = tuple(map(trans.__contains__, plan.labels))
@@ -723,7 +737,8 @@ class DemonstrationStream:
         """A pass over the demonstrations (`__iter__`); `raw`: see `planned`; `sink`: planned
         files whose plan was seen and checked go to it instead (`_text_items`)."""
         trans = self.transitions
-        direct: set[_Plan] = set()      # plans a sink may take straight from `_text_items`
+        direct: dict[_Plan, tuple[bool, ...]] = {}  # plans a sink may take straight from
+        # `_text_items`, with their transition marks
         # name -> source, to rename clashes as read_demonstrations does; a name that is in no
         # YAML file, no other file's stem and has no '@' can clash with nothing: not kept
         names: dict[str, str] = {}
@@ -760,7 +775,7 @@ class DemonstrationStream:
                     if refused is None:
                         checked.add(plan)
                         if robotless is None:
-                            direct.add(plan)
+                            direct[plan] = tuple(map(trans.__contains__, plan.labels))
                 if raw and type(d) is Planned:
                     if robotless is None and refused is None:
                         self.demonstrations += 1
