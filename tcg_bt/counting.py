@@ -33,7 +33,7 @@ from typing import Iterable
 from .checks import Checker
 from .context import END, NONE, TIMEOUT
 from .demonstrations import DemonstrationStream, Planned, _built, _getter, _make_action
-from .intervals import _BY_SIGNS, POINT, relation_of
+from .intervals import _BY_SIGNS, POINT
 from .statistics import MAX_SOURCES, Statistics
 
 
@@ -97,8 +97,14 @@ class _Counter:
         self.by_labels: dict[tuple[str, ...], _Shape] = {}  # the labels in action order -> shape
         self.tol = stats.tolerance
         self.point = stats.relations == "point"
-        # the relation of four signs, as the statistics name it (point relations: coarsened)
-        self.by_signs = {k: POINT[r] for k, r in _BY_SIGNS.items()} if self.point else _BY_SIGNS
+        # the relation of four signs (-1, 0, 1: below -tol, within, above tol) as the statistics
+        # name it (point relations: coarsened), at 27 (c_ss + 1) + 9 (c_ee + 1) + 3 (c_se + 1)
+        # + c_es + 1: an index is cheaper to make than a tuple to hash
+        table = [""] * 81
+        for (c_ss, c_ee, c_se, c_es), r in _BY_SIGNS.items():
+            table[27 * (c_ss + 1) + 9 * (c_ee + 1) + 3 * (c_se + 1) + c_es + 1] = \
+                POINT[r] if self.point else r
+        self.by_signs = tuple(table)
         self.dropout = stats.perception.max_dropout
 
     def add(self, plan, flags: tuple[bool, ...], starts: tuple[float, ...], ends: tuple[float, ...],
@@ -135,25 +141,31 @@ class _Counter:
                     sig.append(-1)
                     continue
                 ls, le = os_[j], oe[j]
-                # relation_of(ls, le, a_s, a_e, tol), written out (tol >= 0 here)
+                # relation_of(ls, le, a_s, a_e, tol), written out (tol >= 0 here): the signs
+                # of ls - a_s, le - a_e, ls - a_e, le - a_s make the index into `by_signs`
                 d = ls - a_s
-                c_ss = 1 if d > tol else -1 if d < ntol else 0
+                i = 54 if d > tol else 0 if d < ntol else 27
                 d = le - a_e
-                c_ee = 1 if d > tol else -1 if d < ntol else 0
+                i += 18 if d > tol else 0 if d < ntol else 9
                 d = ls - a_e
-                c_se = 1 if d > tol else -1 if d < ntol else 0
+                i += 6 if d > tol else 0 if d < ntol else 3
                 d = le - a_s
-                r = by_signs[(c_ss, c_ee, c_se, 1 if d > tol else -1 if d < ntol else 0)]
+                r = by_signs[i + (2 if d > tol else 0 if d < ntol else 1)]
                 sig.append((j, r) if ls >= a_s - tol else r)
             a_s, a_e = rs[-1], re[-1]                       # the last: before it ended, + tol
             j = bisect_left(os_, a_e + tol) - 1
             if j < 0:
                 sig.append(-1)
             else:
-                ls = os_[j]
-                r = relation_of(ls, oe[j], a_s, a_e, tol)
-                if self.point:
-                    r = POINT[r]
+                ls, le = os_[j], oe[j]
+                d = ls - a_s                                # as above
+                i = 54 if d > tol else 0 if d < ntol else 27
+                d = le - a_e
+                i += 18 if d > tol else 0 if d < ntol else 9
+                d = ls - a_e
+                i += 6 if d > tol else 0 if d < ntol else 3
+                d = le - a_s
+                r = by_signs[i + (2 if d > tol else 0 if d < ntol else 1)]
                 sig.append((j, r) if ls >= a_s - tol else r)
             key = tuple(sig)
         else:                       # no response: every decision a timeout, no relation
