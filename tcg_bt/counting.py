@@ -97,13 +97,20 @@ class _Counter:
         self.by_labels: dict[tuple[str, ...], _Shape] = {}  # the labels in action order -> shape
         self.tol = stats.tolerance
         self.point = stats.relations == "point"
-        # the relation of four signs (-1, 0, 1: below -tol, within, above tol) as the statistics
-        # name it (point relations: coarsened), at 27 (c_ss + 1) + 9 (c_ee + 1) + 3 (c_se + 1)
-        # + c_es + 1: an index is cheaper to make than a tuple to hash
-        table = [""] * 81
+        # the relation of four signs (-1, 0, 1: below -tol, within, above tol), as the number
+        # of its name in `names` (point relations: coarsened), at 27 (c_ss + 1) + 9 (c_ee + 1)
+        # + 3 (c_se + 1) + c_es + 1: an index is cheaper to make than a tuple to hash. A
+        # decision goes into an outcome's key as an int: -1 a timeout without response, the
+        # relation's number when the response began before the action, else 32 (j + 1) + it
+        # for the j-th response (ints hash faster than tuples, and none is made)
+        table = [0] * 81
+        self.names: list[str] = []
         for (c_ss, c_ee, c_se, c_es), r in _BY_SIGNS.items():
-            table[27 * (c_ss + 1) + 9 * (c_ee + 1) + 3 * (c_se + 1) + c_es + 1] = \
-                POINT[r] if self.point else r
+            r = POINT[r] if self.point else r
+            if r not in self.names:
+                self.names.append(r)
+            table[27 * (c_ss + 1) + 9 * (c_ee + 1) + 3 * (c_se + 1) + c_es + 1] = self.names.index(r)
+        assert len(self.names) <= 32
         self.by_signs = tuple(table)
         self.dropout = stats.perception.max_dropout
 
@@ -151,7 +158,7 @@ class _Counter:
                 i += 6 if d > tol else 0 if d < ntol else 3
                 d = le - a_s
                 r = by_signs[i + (2 if d > tol else 0 if d < ntol else 1)]
-                sig.append((j, r) if ls >= a_s - tol else r)
+                sig.append(r + 32 * j + 32 if ls >= a_s - tol else r)
             a_s, a_e = rs[-1], re[-1]                       # the last: before it ended, + tol
             j = bisect_left(os_, a_e + tol) - 1
             if j < 0:
@@ -166,7 +173,7 @@ class _Counter:
                 i += 6 if d > tol else 0 if d < ntol else 3
                 d = le - a_s
                 r = by_signs[i + (2 if d > tol else 0 if d < ntol else 1)]
-                sig.append((j, r) if ls >= a_s - tol else r)
+                sig.append(r + 32 * j + 32 if ls >= a_s - tol else r)
             key = tuple(sig)
         else:                       # no response: every decision a timeout, no relation
             overlap = any(map(lt, rs[1:], map(sub, re, repeat(tol))))
@@ -195,13 +202,15 @@ class _Counter:
         seq, trig = [], []
         rl, ol = shape.rl, shape.ol
         last_i = shape.nr - 1
-        for i, s in enumerate(key):
+        names = self.names
+        for i, s in enumerate(key):     # the decisions as `add` writes them
             if s == -1:
                 t, r, j = TIMEOUT, NONE, -1
-            elif isinstance(s, str):
-                t, r, j = TIMEOUT, s, -1
+            elif s < 32:
+                t, r, j = TIMEOUT, names[s], -1
             else:
-                t, r, j = ol[s[0]], s[1], s[0]
+                j = (s >> 5) - 1
+                t, r = ol[j], names[s & 31]
             seq.append((rl[i], t, r, rl[i + 1] if i < last_i else END))
             if i < last_i:
                 trig.append(j)
