@@ -686,11 +686,14 @@ class DemonstrationStream:
             yield d, False
 
     def _text_items(self, raw: bool = False, sink: Callable[..., bool] | None = None,
-                    direct: set | None = None) -> Iterator[tuple[Any, "_Plan | None"]]:
+                    direct: dict | None = None, known: set | None = None
+                    ) -> Iterator[tuple[Any, "_Plan | None"]]:
         """The text files' demonstrations in order, each with its plan or None (with `raw`,
         `Planned` items where a plan is given). With a `sink`, a planned file whose plan is
         in `direct` (checked, nothing refused) goes to `sink(plan, flags, starts, ends, path)`
-        at once and is counted as yielded, unless the sink returns False."""
+        at once and is counted as yielded, unless the sink returns False. A new plan with a
+        robot action whose (label, transition) pairs are all in `known` (the pairs checked,
+        while nothing was refused) goes into `direct` here, as `_pass` would put it."""
         trans = self.transitions
         flags_of: dict[_Plan, tuple[bool, ...]] = {}
         sinking = raw and sink is not None
@@ -704,6 +707,14 @@ class DemonstrationStream:
             plan, starts, ends = found
             if sinking:
                 flags = direct.get(plan)        # a plan in `direct` has a robot action
+                if flags is None and known:
+                    flags = flags_of.get(plan)
+                    if flags is None:
+                        flags = flags_of[plan] = tuple(map(trans.__contains__, plan.labels))
+                    if False in flags and known.issuperset(zip(plan.labels, flags)):
+                        direct[plan] = flags
+                    else:
+                        flags = None
                 if flags is not None and all(map(lt, starts, starts[1:])) \
                         and sink(plan, flags, starts, ends, p):
                     self.demonstrations += 1
@@ -752,12 +763,16 @@ class DemonstrationStream:
         # plan (from a text file, its actions in the plan's order: `_parse_text_fast`); text
         # files were parsed with every transition label known, so their marks are right and
         # they have a robot action. With `raw`, a planned file comes as `Planned`.
-        texts = self._text_items(raw, sink, direct) if sink is not None else self._text_items(raw)
+        # the pairs in `labels` while nothing is refused nor left without robot actions (else
+        # empty): `_text_items` puts a plan of these pairs only into `direct` by itself
+        known: set[tuple[str, bool]] = set()
+        texts = self._text_items(raw, sink, direct, known) if sink is not None else self._text_items(raw)
         for d, plan in itertools.chain(self._yaml_items(), texts):
             if plan is False:
                 d = _mark(d, trans)
                 if robotless is None and not any(not a.transition for a in d.actions):
                     robotless = d.source
+                    known.clear()
                 plan = None
             if plan is not None:        # its pairs are the plan's under `trans`: checked once
                 if plan in checked:
@@ -772,6 +787,10 @@ class DemonstrationStream:
                             refused = exc
                             direct.clear()      # after a refusal nothing more is counted
                         labels.update(pairs)
+                        if refused is None and robotless is None:
+                            known.update(pairs)
+                        else:
+                            known.clear()
                     if refused is None:
                         checked.add(plan)
                         if robotless is None:
@@ -788,6 +807,10 @@ class DemonstrationStream:
                     refused = exc
                     direct.clear()
                 labels.update((a.label, a.transition) for a in d.actions)
+                if refused is None and robotless is None:
+                    known.update((a.label, a.transition) for a in d.actions)
+                else:
+                    known.clear()
             if d.name in names and names[d.name] != d.source:
                 d.name = f"{d.name}@{d.source}"
                 names[d.name] = d.source

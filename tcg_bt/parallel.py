@@ -128,10 +128,10 @@ class ParallelStream(DemonstrationStream):
         size = min(MAX_CHUNK, max(1, math.ceil(len(files) / (4 * self.jobs))))
         return [files[i:i + size] for i in range(0, len(files), size)]
 
-    def _text_items(self, raw: bool = False, sink=None, direct=None
+    def _text_items(self, raw: bool = False, sink=None, direct=None, known=None
                     ) -> Iterator[tuple[Demonstration, None]]:
         if self.jobs == 1 or len(self._text) < 2:
-            yield from super()._text_items(raw, sink, direct)
+            yield from super()._text_items(raw, sink, direct, known)
             return
         trans = frozenset(self.transitions)
         flags_of: dict[object, tuple[bool, ...]] = {}
