@@ -308,11 +308,15 @@ class _Counter:
             per.same_gap[label] = min(per.same_gap.get(label, float("inf")), min(kept(g)))
         prev = ends[0]          # the latest end of the responses before the k-th
         low = per.any_gap
-        for k in range(1, len(starts)):
+        last = len(starts) - 1
+        for k in range(1, last + 1):
             # a response that began after all earlier ones ended: its gap to the latest end
-            low = min(low, min(filter((0.0).__le__, kept(array("d", map(sub, starts[k], prev)))),
-                               default=low))
-            prev = array("d", map(max, prev, ends[k]))
+            gaps_k = map(sub, starts[k], prev)
+            if keep is not None:
+                gaps_k = compress(gaps_k, keep)
+            low = min(low, min(filter((0.0).__le__, gaps_k), default=low))
+            if k < last:
+                prev = array("d", map(max, prev, ends[k]))
         per.any_gap = low
 
     def _one(self, shape: _Shape, outcome: _Class, f: int) -> None:

@@ -189,15 +189,17 @@ def fit(stats: Statistics, features: Sequence[str] = FEATURES, fallback: str | N
     # --- 2. decision contexts -----------------------------------------------------------
     examples: list[Counter] = [Counter() for _ in roots]  # per group: (feature tuple, target) -> n
     ordinals = [str(k) for k in range(stats.longest + 2)]   # str(k), made once
+    nord = len(ordinals)
     for seq, times in stats.sequences.items():
         occurrence = [0] * len(roots)
         previous = "START"
         for label, t, r, target in seq:
             g = group_index[label]
             k = occurrence[g] = occurrence[g] + 1
-            # in the order of FEATURES: L, T, R, K, H
-            examples[g][((label, t, r, ordinals[k] if k < len(ordinals) else str(k), previous),
-                         target)] += times
+            # in the order of FEATURES: L, T, R, K, H (dict.get: no Counter.__missing__ call)
+            key = ((label, t, r, ordinals[k] if k < nord else str(k), previous), target)
+            ex = examples[g]
+            ex[key] = ex.get(key, 0) + times
             previous = step_token(label, t)
 
     # --- 3. context selection, ITR factoring, n-gram tables -------------------------------
