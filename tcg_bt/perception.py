@@ -40,8 +40,9 @@ model has these statistics):
   fragment that begins near a real onset is a piece of its own and never closes
   (shortens) the real response;
 - calls a finished response *weak* when it is shorter than its label's lower
-  quartile in training (fewer than 20 seen: than the shortest; `PerceptionFilter.weak`). Most fragments that pass the gate
-  are weak and few real responses are, so the selector lets a weak trigger keep the
+  quartile in training (fewer than 20 seen: than the shortest; `PerceptionFilter.weak`).
+  Most fragments that pass the gate are weak and few real responses are, so the
+  selector lets a weak trigger keep the
   node listening for its whole window and sets it aside for any response that is
   not weak (a fragment during a PROMPT followed by the real answer: the answer
   decides). A weak response alone still counts, only later; noise-free sessions
@@ -58,7 +59,7 @@ MERGE_FRACTION = 0.5   # pieces closer than this fraction of the learned gap are
 MAX_DROPOUT = 0.5      # ... and never further apart than this (s)
 LOW = 5                # the lowest durations whose spacing sets the margin
 CONFIDENT = 0.75       # however confident perception is, a detection lasts this share of the gate
-SPREAD = 1.75           # a new person's shortest response may fall this many sd of the training
+SPREAD = 1.75          # a new person's shortest response may fall this many sd of the training
                        # log-durations below the shortest seen (people differ in pace)
 MIN_GATED = 20         # fewer responses of a label than this: a new one falls below the shortest
                        # with probability 1/(n + 1) or more, so the label is not gated
