@@ -42,11 +42,11 @@ model has these statistics):
 - calls a finished response *weak* when it is shorter than its label's lower
   quartile in training (fewer than 20 seen: than the shortest; `PerceptionFilter.weak`).
   Most fragments that pass the gate are weak and few real responses are, so the
-  selector lets a weak trigger keep the
-  node listening for its whole window and sets it aside for any response that is
-  not weak (a fragment during a PROMPT followed by the real answer: the answer
-  decides). A weak response alone still counts, only later; noise-free sessions
-  make the same decisions.
+  selector lets a weak trigger keep the node listening for its whole window and
+  sets it aside for any response that is not weak (a fragment during a PROMPT
+  followed by the real answer: the answer decides). A weak response alone still
+  counts, only later; the noise-free sessions of the experiments make the same
+  decisions.
 """
 from __future__ import annotations
 
