@@ -32,3 +32,23 @@ def _clear_blackboard():
     except Exception:
         pass
     yield
+
+
+# --- the models most tests decide with: learned once per test module --------------------------
+
+@pytest.fixture(scope="module")
+def naming():
+    """The object-naming TCG of 123 simulated demonstrations (the paper's training size)."""
+    from sim_humans import generate
+    from sim_humans.operator import TRANSITIONS
+    from tcg_bt import learn
+    return learn(generate("object_naming", 123, seed=1), TRANSITIONS["object_naming"])
+
+
+@pytest.fixture(scope="module")
+def packaging():
+    """The packaging TCG of 30 simulated demonstrations."""
+    from sim_humans import generate
+    from sim_humans.operator import TRANSITIONS
+    from tcg_bt import learn
+    return learn(generate("packaging", 30, seed=1), TRANSITIONS["packaging"])

@@ -6,8 +6,7 @@ import pytest
 from py_trees.common import Status
 
 from sim_humans import Inspector, Participant
-from sim_humans.operator import TRANSITIONS, generate
-from tcg_bt import Observation, SimClock, learn
+from tcg_bt import Observation, SimClock
 from tcg_bt.bt import (ACTION, OBSERVATIONS, ActionInfo, NaoAction, RobotAction, SimExecutor,
                        SimHuman, TCGGuard, TCGSelector, run, status_line)
 from tcg_bt.bt.trees import object_naming, object_naming_guarded, packaging
@@ -16,13 +15,13 @@ NAMING = ["COMMAND", "PROMPT", "REWARD", "ABORT"]
 
 
 @pytest.fixture(scope="module")
-def naming_model():
-    return learn(generate("object_naming", 123, seed=1), TRANSITIONS["object_naming"])
+def naming_model(naming):
+    return naming           # the shared fixture of conftest.py
 
 
 @pytest.fixture(scope="module")
-def packaging_model():
-    return learn(generate("packaging", 30, seed=1), TRANSITIONS["packaging"])
+def packaging_model(packaging):
+    return packaging        # the shared fixture of conftest.py
 
 
 def run_tree(build, model, human, hz=10.0):

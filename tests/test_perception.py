@@ -19,16 +19,6 @@ from tcg_bt.perception import (LabelPerception, PerceptionFilter, PerceptionMode
                                learn_perception)
 
 
-@pytest.fixture(scope="module")
-def naming():
-    return learn(generate("object_naming", 123, seed=1), TRANSITIONS["object_naming"])
-
-
-@pytest.fixture(scope="module")
-def packaging():
-    return learn(generate("packaging", 30, seed=1), TRANSITIONS["packaging"])
-
-
 def after_pick(model, perception=True, end=4.0):
     """A packaging session at the decision after its first PICK (0 .. end)."""
     sel = PolicySelector(model, perception=perception)

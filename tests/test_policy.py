@@ -10,16 +10,6 @@ from tcg_bt import Observation, PolicySelector, learn
 from tcg_bt.replay import replay, replay_one
 
 
-@pytest.fixture(scope="module")
-def naming():
-    return learn(generate("object_naming", 123, seed=1), TRANSITIONS["object_naming"])
-
-
-@pytest.fixture(scope="module")
-def packaging():
-    return learn(generate("packaging", 30, seed=1), TRANSITIONS["packaging"])
-
-
 def scripted(task, script, seed=0, **kw):
     human = Participant.scripted(script) if task == "object_naming" else Inspector.scripted(script)
     return demonstrate(task, random.Random(seed), human, **kw)
