@@ -42,7 +42,7 @@ from typing import Any, Callable, Iterable, Iterator, NamedTuple, Sequence
 import yaml
 
 from .errors import InputError
-from .files import MAX_SECONDS, ScalarReader, compose_yaml, read_text, token
+from .files import MAX_SECONDS, ScalarReader, compose_yaml, read_listed_text, read_text, token
 
 DEMOS_FORMAT = "tcg-bt-demos/1"
 
@@ -528,37 +528,67 @@ def format_yaml(demos: Sequence[Demonstration], transitions: Iterable[str]) -> s
     return "\n".join(lines) + "\n"
 
 
-def _walk(top: str) -> list[str]:
-    """Every file under `top` except hidden ones; an unreadable folder, a symbolic link to a
-    folder (not followed: it could loop) or a special file is an error, never skipped."""
+def _walk(top: str) -> dict[str, bool]:
+    """Every file under `top` except hidden ones, each with whether its directory entry says
+    a regular file (not a link: `read_listed_text` then spares a stat); an unreadable
+    folder, a symbolic link to a folder (not followed: it could loop) or a special file is
+    an error, never skipped (special files when read)."""
     def fail(exc: OSError) -> None:
         raise InputError(f"cannot read folder: {exc.strerror or exc}", exc.filename or top)
 
-    out = []
-    for root, dirs, files in os.walk(top, onerror=fail):
-        dirs[:] = [d for d in dirs if not d.startswith(".")]
-        for d in dirs:
-            if os.path.islink(os.path.join(root, d)):
+    out: dict[str, bool] = {}
+    pending = [top]
+    while pending:
+        root = pending.pop()
+        try:
+            with os.scandir(root) as it:
+                entries = list(it)
+        except OSError as exc:
+            fail(exc)
+        for entry in entries:
+            if entry.name.startswith("."):
+                continue
+            try:
+                folder = entry.is_dir()
+            except OSError:
+                folder = False
+            if not folder:
+                try:
+                    out[entry.path] = entry.is_file(follow_symlinks=False)
+                except OSError:
+                    out[entry.path] = False
+            elif entry.is_symlink():
                 raise InputError("a symbolic link to a folder inside a demonstration folder: "
-                                 "give the folder itself", os.path.join(root, d))
-        out.extend(os.path.join(root, f) for f in files if not f.startswith("."))
+                                 "give the folder itself", entry.path)
+            else:
+                pending.append(entry.path)
     return out
 
 
-def _files(paths: Iterable[str | os.PathLike]) -> list[str]:
+def _listing(paths: Iterable[str | os.PathLike]) -> tuple[list[str], list[bool]]:
+    """The files of `paths` (a folder: its files, sorted), each with whether the folder's
+    listing saw a regular file (a path given itself: False, it is checked when read)."""
     out: list[str] = []
+    regular: list[bool] = []
     for p in paths:
         p = os.fspath(p)
         if os.path.isdir(p):
-            found = sorted(_walk(p))
+            found = _walk(p)
             if not found:
                 raise InputError("folder holds no demonstration files", str(p))
-            out.extend(found)
+            names = sorted(found)
+            out.extend(names)
+            regular.extend(map(found.__getitem__, names))
         elif os.path.lexists(p):
             out.append(p)           # not a folder: read_text says if it is not a regular file
+            regular.append(False)
         else:
             raise InputError("no such file or folder", p)
-    return out
+    return out, regular
+
+
+def _files(paths: Iterable[str | os.PathLike]) -> list[str]:
+    return _listing(paths)[0]
 
 
 def read_demonstrations(paths: Iterable[str | os.PathLike], transitions: Iterable[str] = ()
@@ -646,8 +676,11 @@ class DemonstrationStream:
     def __init__(self, paths: Iterable[str | os.PathLike], transitions: Iterable[str] = ()):
         self._given = set(transitions)
         paths = list(paths)
-        files = _files(paths)
+        files, regular = _listing(paths)
         self._text = [f for f in files if not f.endswith((".yaml", ".yml"))]
+        # per text file: the listing saw a regular file (`read_listed_text` spares a stat)
+        self._regular = regular if len(self._text) == len(files) else \
+            [r for f, r in zip(files, regular) if not f.endswith((".yaml", ".yml"))]
         self._yaml = [f for f in files if f.endswith((".yaml", ".yml"))] \
             if len(self._text) < len(files) else []
         self._kept: list[Demonstration] | None = None
@@ -698,8 +731,8 @@ class DemonstrationStream:
         flags_of: dict[_Plan, tuple[bool, ...]] = {}
         sinking = raw and sink is not None
         lt = operator.lt
-        for p, stem in zip(self._text, self._stems):
-            text = read_text(p, "file")     # `_read`, without its frame
+        for p, stem, listed in zip(self._text, self._stems, self._regular):
+            text = read_listed_text(p, "file") if listed else read_text(p, "file")   # `_read`
             found = _planned(text)
             if found is None:
                 yield _parse_text_careful(text, p, trans, stem), None

@@ -170,6 +170,32 @@ def read_text(path: str | os.PathLike, what: str = "file") -> str:
     return decode(read_bytes(p, what), p)
 
 
+_OPEN_LISTED = _OPEN_FLAGS | getattr(os, "O_NOFOLLOW", 0)
+
+
+def read_listed_text(path: str, what: str = "file") -> str:
+    """`read_text` of a file that a folder listing saw as a regular file, not a link (its
+    directory entry said so): the stat before opening is spared, since only a stat could
+    tell a device or a FIFO from it, and the listing did. Should the path have been replaced
+    since, O_NOFOLLOW refuses a link, O_NONBLOCK does not hang on a FIFO, and the fstat
+    after opening sees anything else: all of these go `read_text`'s careful way."""
+    try:
+        fd = os.open(path, _OPEN_LISTED)
+        try:
+            st = os.fstat(fd)
+            size = st.st_size
+            data = os.read(fd, size + 1) if _S_ISREG(st.st_mode) and 0 < size <= MAX_FILE_BYTES \
+                else None
+        finally:
+            os.close(fd)
+        if data is not None and len(data) <= size:      # short of what was asked: all of it
+            text = data.decode("utf-8")
+            return text[1:] if text.startswith("\ufeff") else text
+    except (OSError, UnicodeDecodeError):
+        pass
+    return read_text(path, what)
+
+
 # --- numbers -----------------------------------------------------------------------------------
 def number(value: Any, fld: str, lo: float = -MAX_SECONDS, hi: float = MAX_SECONDS,
            path: str | None = None, line: int | None = None, error=InputError) -> float:

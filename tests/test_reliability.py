@@ -89,6 +89,35 @@ def test_symlinks_in_a_demonstration_folder(tmp_path, capsys):
     assert rc == 2 and "dangling.txt: cannot read file: No such file or directory" in err
 
 
+def test_a_listed_file_replaced_after_the_listing_is_read_the_careful_way(tmp_path):
+    """The folder listing spares a stat for what it saw as a regular file; should the path
+    have become a link, a FIFO or a folder since, reading says what it is, never hangs."""
+    from tcg_bt.demonstrations import _listing
+    from tcg_bt.files import read_listed_text, read_text
+    folder = _demos(tmp_path / "demos", 2)
+    (folder / "link.txt").symlink_to(sorted(folder.iterdir())[0])
+    os.mkfifo(folder / "pipe.txt")
+    files, regular = _listing([folder])
+    assert dict(zip(map(os.path.basename, files), regular)) == {
+        "link.txt": False, "object_naming_000.txt": True, "object_naming_001.txt": True,
+        "pipe.txt": False}
+    first, second = files[1], files[2]
+    assert read_listed_text(first) == read_text(first)
+    os.replace(folder / "link.txt", second)             # now a link to the first file
+    assert read_listed_text(second) == read_text(first)
+    os.unlink(second)
+    os.mkfifo(second)
+    with pytest.raises(InputError, match="cannot read file: a FIFO, expected a regular file"):
+        read_listed_text(second)
+    os.unlink(second)
+    os.mkdir(second)
+    with pytest.raises(InputError, match="cannot read file: a folder, expected a regular file"):
+        read_listed_text(second)
+    os.rmdir(second)
+    with pytest.raises(InputError, match="cannot read file: No such file or directory"):
+        read_listed_text(second)
+
+
 def test_a_symlink_to_another_file_never_shows_its_content(tmp_path, capsys):
     secret = tmp_path / "secret"
     secret.write_text("hunter2 is the password\n")
