@@ -90,10 +90,28 @@ class _Shape:
         self.generic = False            # its files are counted one at a time
 
 
+class _PlanNotes:
+    """What counting remembers of one plan: its shape, how to put its times in the order of
+    its lines, and the decisions of its files whose times are *spaced* (in the order of the
+    lines, each more than the tolerance after the one before). Every comparison that counting
+    makes between two of a file's times (`_Counter.decide`) is then decided by their order,
+    which is the plan's: so all these files decide alike, and are decided once."""
+
+    __slots__ = ("shape", "in_line_order", "spaced")
+
+    def __init__(self, plan, shape: _Shape):
+        self.shape = shape
+        # the times of `starts + ends` as their lines come in the file (the plan's getters
+        # applied to the line numbers give each start's and end's line)
+        lines = plan.starts(range(2 * len(plan.labels))) + plan.ends(range(2 * len(plan.labels)))
+        self.in_line_order = _getter(sorted(range(len(lines)), key=lines.__getitem__))
+        self.spaced: tuple | None = None        # (outcome key, robot actions overlap)
+
+
 class _Counter:
     def __init__(self, stats: Statistics, checker: Checker | None, transitions: set[str]):
         self.stats, self.checker = stats, checker
-        self.shapes: dict[object, _Shape] = {}             # plan -> its shape
+        self.plans: dict[object, _PlanNotes] = {}          # plan -> what is known of it
         self.by_labels: dict[tuple[str, ...], _Shape] = {}  # the labels in action order -> shape
         self.tol = stats.tolerance
         self.point = stats.relations == "point"
@@ -118,66 +136,21 @@ class _Counter:
             source: str) -> bool:
         """Count a planned file (the fields of `Planned`); False (nothing counted) when it
         must go the generic way."""
-        shape = self.shapes.get(plan)
-        if shape is None:
-            # plans whose actions come in one order of labels (their lines interleave
-            # differently) share a shape: counting never reads the occurrence indices
-            shape = self.by_labels.get(plan.labels)
-            if shape is None:
-                shape = self.by_labels[plan.labels] = _Shape(plan, flags)
-            self.shapes[plan] = shape
-            # `_perception` takes it that responses merge only when close: so they do, with
-            # a positive dropout; else a shape with two responses of a label goes generic
-            shape.generic = bool(shape.pairs) and not self.dropout > 0
+        notes = self.plans.get(plan)
+        if notes is None:
+            notes = self._notes(plan, flags)
+        shape = notes.shape
         if shape.generic:
             return False
-        tol = self.tol
-        rs, re = shape.robot(starts), shape.robot(ends)
-        # the decisions (`Statistics.add`): trigger and relation of each
-        if shape.obs is not None:
-            os_, oe = shape.obs(starts), shape.obs(ends)
-            sig = []
-            overlap = False
-            ntol = -tol
-            by_signs = self.by_signs
-            for a_s, a_e, ns in zip(rs, re, rs[1:]):     # each robot action but the last
-                if ns < a_e - tol:
-                    overlap = True
-                j = bisect_left(os_, ns - tol) - 1
-                if j < 0:
-                    sig.append(-1)
-                    continue
-                ls, le = os_[j], oe[j]
-                # relation_of(ls, le, a_s, a_e, tol), written out (tol >= 0 here): the signs
-                # of ls - a_s, le - a_e, ls - a_e, le - a_s make the index into `by_signs`
-                d = ls - a_s
-                i = 54 if d > tol else 0 if d < ntol else 27
-                d = le - a_e
-                i += 18 if d > tol else 0 if d < ntol else 9
-                d = ls - a_e
-                i += 6 if d > tol else 0 if d < ntol else 3
-                d = le - a_s
-                r = by_signs[i + (2 if d > tol else 0 if d < ntol else 1)]
-                sig.append(r + 32 * j + 32 if ls >= a_s - tol else r)
-            a_s, a_e = rs[-1], re[-1]                       # the last: before it ended, + tol
-            j = bisect_left(os_, a_e + tol) - 1
-            if j < 0:
-                sig.append(-1)
-            else:
-                ls, le = os_[j], oe[j]
-                d = ls - a_s                                # as above
-                i = 54 if d > tol else 0 if d < ntol else 27
-                d = le - a_e
-                i += 18 if d > tol else 0 if d < ntol else 9
-                d = ls - a_e
-                i += 6 if d > tol else 0 if d < ntol else 3
-                d = le - a_s
-                r = by_signs[i + (2 if d > tol else 0 if d < ntol else 1)]
-                sig.append(r + 32 * j + 32 if ls >= a_s - tol else r)
-            key = tuple(sig)
-        else:                       # no response: every decision a timeout, no relation
-            overlap = any(map(lt, rs[1:], map(sub, re, repeat(tol))))
-            key = ()
+        both = starts + ends
+        times = notes.in_line_order(both)
+        if min(map(sub, times[1:], times)) > self.tol:
+            decided = notes.spaced             # decided by the plan's order: see _PlanNotes
+            if decided is None:
+                decided = notes.spaced = self.decide(shape, starts, ends)
+        else:
+            decided = self.decide(shape, starts, ends)
+        key, overlap = decided
         if overlap and self.checker is not None:
             return False            # robot actions overlap: the checker reports each one
         outcome = shape.outcomes.get(key)
@@ -187,8 +160,69 @@ class _Counter:
             outcome = shape.outcomes[key] = self._outcome(shape, key or shape.silent)
         # (the counts of files of a shape and of a class are made at the end: `finish`)
         outcome.n += 1
-        outcome.cls.raw.extend(starts + ends)
+        outcome.cls.raw.extend(both)
         return True
+
+    def _notes(self, plan, flags: tuple[bool, ...]) -> _PlanNotes:
+        # plans whose actions come in one order of labels (their lines interleave
+        # differently) share a shape: counting never reads the occurrence indices
+        shape = self.by_labels.get(plan.labels)
+        if shape is None:
+            shape = self.by_labels[plan.labels] = _Shape(plan, flags)
+            # `_perception` takes it that responses merge only when close: so they do, with
+            # a positive dropout; else a shape with two responses of a label goes generic
+            shape.generic = bool(shape.pairs) and not self.dropout > 0
+        notes = self.plans[plan] = _PlanNotes(plan, shape)
+        return notes
+
+    def decide(self, shape: _Shape, starts: tuple[float, ...], ends: tuple[float, ...]
+               ) -> tuple[tuple[int, ...], bool]:
+        """The decisions of a file (`Statistics.add`) as an outcome key (see `__init__`),
+        and whether its robot actions overlap."""
+        tol = self.tol
+        rs, re = shape.robot(starts), shape.robot(ends)
+        if shape.obs is None:       # no response: every decision a timeout, no relation
+            return (), any(map(lt, rs[1:], map(sub, re, repeat(tol))))
+        os_, oe = shape.obs(starts), shape.obs(ends)
+        sig = []
+        overlap = False
+        ntol = -tol
+        by_signs = self.by_signs
+        for a_s, a_e, ns in zip(rs, re, rs[1:]):     # each robot action but the last
+            if ns < a_e - tol:
+                overlap = True
+            j = bisect_left(os_, ns - tol) - 1
+            if j < 0:
+                sig.append(-1)
+                continue
+            ls, le = os_[j], oe[j]
+            # relation_of(ls, le, a_s, a_e, tol), written out (tol >= 0 here): the signs
+            # of ls - a_s, le - a_e, ls - a_e, le - a_s make the index into `by_signs`
+            d = ls - a_s
+            i = 54 if d > tol else 0 if d < ntol else 27
+            d = le - a_e
+            i += 18 if d > tol else 0 if d < ntol else 9
+            d = ls - a_e
+            i += 6 if d > tol else 0 if d < ntol else 3
+            d = le - a_s
+            r = by_signs[i + (2 if d > tol else 0 if d < ntol else 1)]
+            sig.append(r + 32 * j + 32 if ls >= a_s - tol else r)
+        a_s, a_e = rs[-1], re[-1]                       # the last: before it ended, + tol
+        j = bisect_left(os_, a_e + tol) - 1
+        if j < 0:
+            sig.append(-1)
+        else:
+            ls, le = os_[j], oe[j]
+            d = ls - a_s                                # as above
+            i = 54 if d > tol else 0 if d < ntol else 27
+            d = le - a_e
+            i += 18 if d > tol else 0 if d < ntol else 9
+            d = ls - a_e
+            i += 6 if d > tol else 0 if d < ntol else 3
+            d = le - a_s
+            r = by_signs[i + (2 if d > tol else 0 if d < ntol else 1)]
+            sig.append(r + 32 * j + 32 if ls >= a_s - tol else r)
+        return tuple(sig), overlap
 
     def _first(self, plan, source: str) -> None:
         """What the checker learns from the first file of a shape (the others add nothing

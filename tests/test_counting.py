@@ -88,3 +88,29 @@ def test_files_parsed_on_two_processes_count_alike(tmp_path):
         one = dumps(learn(stream, stream.transitions, keep_statistics=True))
         two = dumps(learn_parallel([tmp_path], HUMAN, jobs=2, keep_statistics=True))
     assert one == two
+
+
+@pytest.mark.parametrize("tolerance", [0.0, 0.05, 0.4])
+def test_files_of_one_plan_decided_once_only_when_their_times_are_spaced(tmp_path, tolerance):
+    """Files of one plan whose times are spaced (more than the tolerance apart, in the order
+    of their lines) decide alike and are decided once; the others, whose times come within
+    the tolerance of each other somewhere, are decided one by one. Both count as one at a
+    time: here every file has one plan, and its times move near to each other or apart."""
+    rng = random.Random(int(tolerance * 100))
+    base = [("COMMAND", 0.0, 2.0, False), ("CORRECT", 2.5, 3.1, True), ("PROMPT", 3.5, 5.0, False),
+            ("INCORRECT", 4.6, 5.4, True), ("REWARD", 6.0, 7.0, False)]
+    for i in range(120):
+        actions, t = [], 0.0
+        for label, s, e, tr in base:
+            # each end point moves a little, so some come within the tolerance of another
+            shift = rng.choice([0.0, 0.0, rng.uniform(-0.5, 0.5)])
+            actions.append(Action(label, round(s + shift, 3), round(e + shift, 3), tr))
+        demo = Demonstration(f"d{i:03d}", actions)
+        (tmp_path / f"d{i:03d}.txt").write_text(format_text(demo))
+    stream = iter_demonstrations([tmp_path], HUMAN)
+    c1, c2 = Checker(stream.transitions, tolerance), Checker(stream.transitions, tolerance)
+    planned = count_stream(stream, stream.transitions, tolerance, checker=c1)
+    one = count(_checked(list(stream), c2), stream.transitions, tolerance)
+    assert planned.to_dict() == one.to_dict()
+    assert [str(f) for f in c1.findings()] == [str(f) for f in c2.findings()]
+    assert len(one.sequences) > 3           # the files decide in several ways
