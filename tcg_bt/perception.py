@@ -50,8 +50,12 @@ model has these statistics):
 """
 from __future__ import annotations
 
+import heapq
 import math
+import operator
+from collections import Counter
 from dataclasses import dataclass, field
+from itertools import repeat
 from typing import Any, Callable, Iterable
 
 QUANTILES = (0.0, 0.1, 0.25, 0.5, 0.75, 0.9, 1.0)
@@ -296,8 +300,6 @@ class PerceptionCounts:
     def add_durations(self, label: str, durations) -> None:
         """`add`'s count of many responses of one label at once (`tcg_bt.counting`): the
         same counts, lowest, highest and histogram as adding them one by one."""
-        import heapq
-        from collections import Counter
         if not durations:
             return
         self.n[label] = self.n.get(label, 0) + len(durations)
@@ -305,9 +307,14 @@ class PerceptionCounts:
         high = max(durations)
         self.highest[label] = high if label not in self.highest else max(high, self.highest[label])
         h = self.hist.setdefault(label, {})
-        base, log_ratio, log, floor = self.BASE, math.log(self.RATIO), math.log, math.floor
-        for d, c in Counter(durations).items():      # each distinct duration binned once
-            b = -1 if d < base else int(floor(log(d / base) / log_ratio))
+        base, log_ratio = self.BASE, math.log(self.RATIO)
+        # `add`'s bin of each, log(d / base) / log_ratio floored, made by maps in C
+        bins = Counter(map(math.floor, map(operator.truediv, map(math.log, map(
+            operator.truediv, filter(base.__le__, durations), repeat(base))), repeat(log_ratio))))
+        below = sum(map(base.__gt__, durations))
+        if below:
+            bins[-1] = below
+        for b, c in bins.items():
             h[b] = h.get(b, 0) + c
 
     def merged(self, other: "PerceptionCounts") -> "PerceptionCounts":

@@ -526,3 +526,23 @@ def test_calibration_errors_name_the_problem(tmp_path, capsys):
     with pytest.raises(ModelError, match="calibrated"):
         from tcg_bt.model import from_dict
         from_dict(bad)
+
+
+def test_many_durations_at_once_count_as_one_by_one():
+    """`PerceptionCounts.add_durations` (how `tcg_bt.counting` hands a corpus's responses
+    over) gives the counts, extremes and histogram of adding them one at a time, zero and
+    sub-millisecond durations (the lowest bin) included."""
+    from array import array
+
+    from tcg_bt.perception import PerceptionCounts
+    rng = random.Random(4)
+    values = [0.0, 0.0, 0.0004, 0.001, 0.0011, 59.9] + [round(rng.uniform(0, 3), rng.choice([1, 3, 6]))
+                                                           for _ in range(500)]
+    at_once, one_by_one = PerceptionCounts(), PerceptionCounts()
+    at_once.add_durations("CORRECT", array("d", values[:250]))
+    at_once.add_durations("CORRECT", array("d", values[250:]))
+    for v in values:
+        one_by_one._duration("CORRECT", v)
+    assert (at_once.n, at_once.lowest, at_once.highest, at_once.hist) == \
+        (one_by_one.n, one_by_one.lowest, one_by_one.highest, one_by_one.hist)
+    assert -1 in at_once.hist["CORRECT"]

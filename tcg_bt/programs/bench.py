@@ -103,7 +103,7 @@ def bench_learning(sizes=SIZES, log=print, memory_sizes=None) -> dict[str, Any]:
                 for _ in iter_demonstrations([folder], trans):
                     pass
             read_only([folder])        # the files in the page cache for both, as for a user
-            repeats = 5 if n <= 1_000 else 3 if n <= 10_000 else 1
+            repeats = 5 if n <= 10_000 else 3
             learn_times, read_times, parse_times, model = [], [], [], None
             for _ in range(repeats):    # interleaved: a load on the machine hits all alike
                 read_times.append(_median_time(lambda: read_only([folder]), 1)[0])
