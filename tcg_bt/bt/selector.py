@@ -180,6 +180,7 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
             self.bb.register_key(key, access=Access.WRITE)
         self._observations_abs = py_trees.blackboard.Blackboard.absolute_name(
             self.bb.namespace, observations_key)
+        self._peek_name = _peek_name(self._observations_abs)
         self.guards: dict[str, Any] = {}
         self.session = 0
         self._queue: list[Any] = []
@@ -209,6 +210,7 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
         self.observations_key = key
         self._observations_abs = py_trees.blackboard.Blackboard.absolute_name(
             self.bb.namespace, key)
+        self._peek_name = _peek_name(self._observations_abs)
 
     def _reset(self) -> None:
         self.selected: str | None = None
@@ -273,12 +275,14 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
         self._take_observations()
         if self.external:
             self._check_guards_ticked()
-        self._decide(t)
+        if self.done and self.result is None:      # `_decide`'s own test, without its call
+            self._decide(t)
         for _ in range(2):     # at most one hand-over per tick: the next action starts at once
             if self.external or self.result is not None or self.done:
                 break
             child = self.actions[self.selected]
-            self._switch_to(child)
+            if self.current_child is not child:
+                self._switch_to(child)
             if not self.begun:
                 self.begin_action(self.selected)
             yield from child.tick()
@@ -433,12 +437,16 @@ class TCGSelector(PortsMixin, py_trees.composites.Selector):
 
     def _take_observations(self) -> None:
         if not self._queue:
-            # Nothing to take, most ticks: a look with py_trees' public static read (a fifth of
-            # a client read's cost); what is taken goes through the client below.
-            try:
-                peek = py_trees.blackboard.Blackboard.get(self._observations_abs)
-            except KeyError:
-                peek = _MISSING
+            # Nothing to take, most ticks: a look at the blackboard's storage (a plain key) or
+            # with py_trees' public static read (a nested one), a fraction of a client read's
+            # cost; what is taken goes through the client below.
+            if self._peek_name is not None:
+                peek = py_trees.blackboard.Blackboard.storage.get(self._peek_name, _MISSING)
+            else:
+                try:
+                    peek = py_trees.blackboard.Blackboard.get(self._observations_abs)
+                except KeyError:
+                    peek = _MISSING
             if type(peek) is list and not peek:
                 return
         try:                          # one read through the client when there is something
@@ -628,6 +636,12 @@ class TCGGuard(PortsMixin, py_trees.decorators.Decorator):
 
 
 _MISSING = object()
+
+
+def _peek_name(absolute: str) -> str | None:
+    """The blackboard storage key of a plain absolute name; None for a nested one
+    (`a.b`: an attribute of a stored value, read by `Blackboard.get`)."""
+    return None if "." in absolute else absolute
 
 
 def _norm(label: str) -> str:
