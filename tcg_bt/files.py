@@ -147,25 +147,17 @@ def read_text(path: str | os.PathLike, what: str = "file") -> str:
     """A regular UTF-8 text file, checked as `read_bytes` and `decode` say.
 
     The common case (a regular file that is not empty, within the limit, read whole in one
-    read, UTF-8) in one frame, as `read_bytes` reads it; anything else, or any OSError, goes
-    the careful way, which gives the error (demonstration sets are read file by file)."""
+    read, UTF-8) as `read_bytes` reads it, in one frame more (`_opened_text`); anything
+    else, or any OSError, goes the careful way, which gives the error (demonstration sets
+    are read file by file)."""
     p = os.fspath(path)
     try:
         st = os.stat(p)
-        size = st.st_size
-        if _S_ISREG(st.st_mode) and 0 < size <= MAX_FILE_BYTES:
-            fd = os.open(p, _OPEN_FLAGS)
-            try:
-                st = os.fstat(fd)
-                size = st.st_size
-                data = os.read(fd, size + 1) if _S_ISREG(st.st_mode) and 0 < size <= MAX_FILE_BYTES \
-                    else None
-            finally:
-                os.close(fd)
-            if data is not None and len(data) <= size:      # short of what was asked: all of it
-                text = data.decode("utf-8")
-                return text[1:] if text.startswith("\ufeff") else text
-    except (OSError, UnicodeDecodeError):
+        if _S_ISREG(st.st_mode) and 0 < st.st_size <= MAX_FILE_BYTES:
+            text = _opened_text(p, _OPEN_FLAGS)
+            if text is not None:
+                return text
+    except OSError:
         pass
     return decode(read_bytes(p, what), p)
 
@@ -179,8 +171,15 @@ def read_listed_text(path: str, what: str = "file") -> str:
     tell a device or a FIFO from it, and the listing did. Should the path have been replaced
     since, O_NOFOLLOW refuses a link, O_NONBLOCK does not hang on a FIFO, and the fstat
     after opening sees anything else: all of these go `read_text`'s careful way."""
+    text = _opened_text(path, _OPEN_LISTED)
+    return read_text(path, what) if text is None else text
+
+
+def _opened_text(p: str, flags: int) -> str | None:
+    """The text of a regular file that is not empty, within the limit, read whole in one
+    read and UTF-8, with `flags`; None for anything else (the caller goes the careful way)."""
     try:
-        fd = os.open(path, _OPEN_LISTED)
+        fd = os.open(p, flags)
         try:
             st = os.fstat(fd)
             size = st.st_size
@@ -193,7 +192,7 @@ def read_listed_text(path: str, what: str = "file") -> str:
             return text[1:] if text.startswith("\ufeff") else text
     except (OSError, UnicodeDecodeError):
         pass
-    return read_text(path, what)
+    return None
 
 
 # --- numbers -----------------------------------------------------------------------------------
