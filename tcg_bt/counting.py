@@ -5,14 +5,17 @@ demonstration at a time, at a fraction of the cost.
 Why it is faster: the files of a protocol repeat a few sequences of end-point keys, and
 everything that does not depend on the times follows from that sequence (its *plan*,
 `tcg_bt.demonstrations._Plan`): which actions are the robot's, their labels, the nodes and
-counters they go to. That is worked out once per plan (`_Shape`). Per file only the times
-are looked at: the decisions' triggers and relations (one short loop over the robot
-actions), whose outcome (the sequence of decisions, which response triggered each) is
-remembered per distinct outcome, and the times themselves go into one flat array per
-shape. At the end the values (durations, waits, onsets, gaps) are computed column by
-column (a column: one end point of every file of a shape) and handed to their totals.
-Sums are exact (`Total`), so the order in which values are added does not change them;
-counts are added up; maxima and minima are taken over the same values.
+counters they go to. That is worked out once per order of labels (`_Shape`). Per file only
+the times are looked at: the decisions' triggers and relations (one short loop over the
+robot actions, `_Counter.decide`), whose outcome (the sequence of decisions, which response
+triggered each) is remembered per distinct outcome, and the times themselves go into one
+flat array per class of files. A file whose times are spaced (`_PlanNotes`) decides as
+every other spaced file of its plan: the loop runs once per plan, and per file only the
+gaps between its times are checked. At the end the values (durations, waits, onsets,
+gaps) are computed column by column (a column: one end point of every file of a class)
+and handed to their totals. Sums are exact (`Total`), so the order in which values are
+added does not change them; counts are added up; maxima and minima are taken over the
+same values.
 
 Anything unusual in a file goes the way of a demonstration at a time (`Statistics.add`,
 `Checker.add`): robot actions that overlap (the checker reports them one by one), responses
@@ -185,13 +188,14 @@ class _Counter:
             return (), any(map(lt, rs[1:], map(sub, re, repeat(tol))))
         os_, oe = shape.obs(starts), shape.obs(ends)
         sig = []
-        overlap = False
         ntol = -tol
         by_signs = self.by_signs
-        for a_s, a_e, ns in zip(rs, re, rs[1:]):     # each robot action but the last
-            if ns < a_e - tol:
-                overlap = True
-            j = bisect_left(os_, ns - tol) - 1
+        # what triggered each decision: the latest response to begin before the next robot
+        # action began (- tol); for the last robot action, before it ended (+ tol)
+        bounds = [ns - tol for ns in rs[1:]]
+        bounds.append(re[-1] + tol)
+        for a_s, a_e, bound in zip(rs, re, bounds):
+            j = bisect_left(os_, bound) - 1
             if j < 0:
                 sig.append(-1)
                 continue
@@ -207,22 +211,7 @@ class _Counter:
             d = le - a_s
             r = by_signs[i + (2 if d > tol else 0 if d < ntol else 1)]
             sig.append(r + 32 * j + 32 if ls >= a_s - tol else r)
-        a_s, a_e = rs[-1], re[-1]                       # the last: before it ended, + tol
-        j = bisect_left(os_, a_e + tol) - 1
-        if j < 0:
-            sig.append(-1)
-        else:
-            ls, le = os_[j], oe[j]
-            d = ls - a_s                                # as above
-            i = 54 if d > tol else 0 if d < ntol else 27
-            d = le - a_e
-            i += 18 if d > tol else 0 if d < ntol else 9
-            d = ls - a_e
-            i += 6 if d > tol else 0 if d < ntol else 3
-            d = le - a_s
-            r = by_signs[i + (2 if d > tol else 0 if d < ntol else 1)]
-            sig.append(r + 32 * j + 32 if ls >= a_s - tol else r)
-        return tuple(sig), overlap
+        return tuple(sig), any(map(lt, rs[1:], map(sub, re, repeat(tol))))
 
     def _first(self, plan, source: str) -> None:
         """What the checker learns from the first file of a shape (the others add nothing
