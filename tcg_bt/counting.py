@@ -106,7 +106,8 @@ class _PlanNotes:
         self.shape = shape
         # the times of `starts + ends` as their lines come in the file (the plan's getters
         # applied to the line numbers give each start's and end's line)
-        lines = plan.starts(range(2 * len(plan.labels))) + plan.ends(range(2 * len(plan.labels)))
+        numbers = range(2 * len(plan.labels))
+        lines = plan.starts(numbers) + plan.ends(numbers)
         self.in_line_order = _getter(sorted(range(len(lines)), key=lines.__getitem__))
         self.spaced: tuple | None = None        # (outcome key, robot actions overlap)
 

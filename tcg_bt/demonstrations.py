@@ -601,14 +601,14 @@ def read_demonstrations(paths: Iterable[str | os.PathLike], transitions: Iterabl
     given = set(transitions)
     trans = set(given)
     demos: list[Demonstration] = []
-    text_files = []
-    for f in _files(paths):
+    text_files = []                     # (path, the listing saw a regular file)
+    for f, listed in zip(*_listing(paths)):
         if f.endswith((".yaml", ".yml")):
-            ds, t = parse_yaml(_read(f), f, given)
+            ds, t = parse_yaml(_read(f, listed), f, given)
             trans |= t
             demos.extend(ds)
         else:
-            text_files.append(f)
+            text_files.append((f, listed))
     # Text files learn their transitions from the command line and YAML files.
     demos.extend(_parse_many(text_files, trans))
     if not demos:
@@ -629,20 +629,21 @@ def read_demonstrations(paths: Iterable[str | os.PathLike], transitions: Iterabl
     return demos, trans
 
 
-def _read(f: Path | str) -> str:
+def _read(f: Path | str, listed: bool = False) -> str:
     """A regular UTF-8 file (`tcg_bt.files.read_text`): a FIFO, a device, an unreadable
-    file or bytes that are not UTF-8 are errors naming the file."""
-    return read_text(f, "file")
+    file or bytes that are not UTF-8 are errors naming the file. `listed`: a folder's
+    listing saw a regular file there (`tcg_bt.files.read_listed_text` spares a stat)."""
+    return read_listed_text(f, "file") if listed else read_text(f, "file")
 
 
-def _parse_many(paths: list[str], trans: set[str]) -> list[Demonstration]:
+def _parse_many(files: list[tuple[str, bool]], trans: set[str]) -> list[Demonstration]:
     # Serial on purpose: measured, a process pool loses more to pickling than it gains.
     # The cyclic garbage collector is paused meanwhile: these objects hold no cycles, and
     # its full passes over millions of young actions made reading grow faster than linearly.
     enabled = gc.isenabled()
     gc.disable()
     try:
-        return [parse_text(_read(p), p, trans) for p in paths]
+        return [parse_text(_read(p, listed), p, trans) for p, listed in files]
     finally:
         if enabled:
             gc.enable()
@@ -732,7 +733,8 @@ class DemonstrationStream:
         sinking = raw and sink is not None
         lt = operator.lt
         for p, stem, listed in zip(self._text, self._stems, self._regular):
-            text = read_listed_text(p, "file") if listed else read_text(p, "file")   # `_read`
+            # `_read(p, listed)` written out: one frame fewer per file
+            text = read_listed_text(p, "file") if listed else read_text(p, "file")
             found = _planned(text)
             if found is None:
                 yield _parse_text_careful(text, p, trans, stem), None

@@ -100,7 +100,7 @@ def test_files_of_one_plan_decided_once_only_when_their_times_are_spaced(tmp_pat
     base = [("COMMAND", 0.0, 2.0, False), ("CORRECT", 2.5, 3.1, True), ("PROMPT", 3.5, 5.0, False),
             ("INCORRECT", 4.6, 5.4, True), ("REWARD", 6.0, 7.0, False)]
     for i in range(120):
-        actions, t = [], 0.0
+        actions = []
         for label, s, e, tr in base:
             # each end point moves a little, so some come within the tolerance of another
             shift = rng.choice([0.0, 0.0, rng.uniform(-0.5, 0.5)])
