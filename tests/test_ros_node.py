@@ -320,6 +320,94 @@ def test_lifecycle_transitions(harness):
     assert "Traceback" not in h.output()
 
 
+# every transition id rcl knows (primary, the callbacks' results, create/destroy), and junk ids
+ALL_TRANSITIONS = [0, 1, 2, 3, 4, 5, 6, 7, 8, 10, 11, 12, 20, 21, 22, 30, 31, 32, 40, 41, 42,
+                   50, 51, 52, 60, 61, 62, 97, 98, 99, 200, 255]
+VALID = {1: {1, 5}, 2: {2, 3, 6}, 3: {4, 7}}      # primary state -> transitions valid from it
+
+
+class Lifecycle:
+    """Persistent ChangeState/GetState clients of the harness node (one discovery each)."""
+
+    def __init__(self, h):
+        from lifecycle_msgs.srv import ChangeState, GetState
+        self.h, self.ChangeState, self.GetState = h, ChangeState, GetState
+        self.change_client = h.node.create_client(ChangeState, f"{h.base}/change_state")
+        self.get_client = h.node.create_client(GetState, f"{h.base}/get_state")
+        h.spin(lambda: self.change_client.service_is_ready() and self.get_client.service_is_ready()
+               or h.proc.poll() is not None, 30)
+        assert h.proc.poll() is None, h.output()
+
+    def _call(self, client, request):
+        future = client.call_async(request)
+        self.h.spin(lambda: future.done() or self.h.proc.poll() is not None, 30)
+        assert self.h.proc.poll() is None, f"the node died:\n{self.h.output()}"
+        return future.result()
+
+    def change(self, tid=0, label=""):
+        from lifecycle_msgs.msg import Transition
+        return self._call(self.change_client, self.ChangeState.Request(
+            transition=Transition(id=tid, label=label))).success
+
+    def state(self):
+        return self._call(self.get_client, self.GetState.Request()).current_state.id
+
+
+def test_lifecycle_invalid_transitions_are_refused(harness):
+    """From each primary state, every transition that is not valid there (by id or by label)
+    is answered with success false and a warning; the node lives on in the same state, and
+    the valid ones still work: unconfigured -> inactive -> active -> inactive -> unconfigured
+    -> inactive -> finalized (exit 0)."""
+    h = harness("object_naming", speed=20.0, extra=["--lifecycle"],
+                params={"executor": "sim", "sessions": 0, "time_scale": 100.0})
+    h.clock_start()
+    lc = Lifecycle(h)
+
+    def refuse_all_invalid(state):
+        assert lc.state() == state
+        for tid in ALL_TRANSITIONS:
+            if tid not in VALID[state]:
+                assert not lc.change(tid), (state, tid)
+                assert lc.state() == state, (state, tid)
+        labels = {1: ("configure", "shutdown"), 2: ("cleanup", "activate", "shutdown"),
+                  3: ("deactivate", "shutdown")}[state]
+        for label in ("configure", "cleanup", "activate", "deactivate", "create", "destroy",
+                      "bogus", "transition_success", "x" * 300):
+            if label not in labels:
+                assert not lc.change(label=label), (state, label)
+                assert lc.state() == state, (state, label)
+
+    refuse_all_invalid(1)
+    assert lc.change(1) and lc.state() == 2                   # configure
+    refuse_all_invalid(2)
+    assert lc.change(label="activate") and lc.state() == 3
+    refuse_all_invalid(3)
+    h.spin(lambda: h.actions, 30)                              # active: it ticks
+    assert lc.change(4) and lc.state() == 2                   # deactivate
+    assert lc.change(label="cleanup") and lc.state() == 1
+    assert lc.change(1) and lc.state() == 2
+    assert lc.change(label="shutdown")                        # inactive -> finalized
+    assert h.wait_exit(20) == 0, h.output()
+    out = h.output()
+    assert "Traceback" not in out and "RCLError" not in out, out
+    assert "refused lifecycle transition '3': not valid from state 'unconfigured'" in out, out
+    assert "refused lifecycle transition 'bogus'" in out, out
+
+
+@pytest.mark.parametrize("steps", [(), (1,), (1, 3)], ids=["unconfigured", "inactive", "active"])
+def test_lifecycle_shutdown_from_every_state(harness, steps):
+    """The shutdown transition valid in each primary state finalizes the node: exit 0."""
+    h = harness("object_naming", speed=20.0, extra=["--lifecycle"],
+                params={"executor": "sim", "sessions": 0, "time_scale": 100.0})
+    h.clock_start()
+    lc = Lifecycle(h)
+    for tid in steps:
+        assert lc.change(tid)
+    assert lc.change({(): 5, (1,): 6, (1, 3): 7}[steps])
+    assert h.wait_exit(20) == 0, h.output()
+    assert "Traceback" not in h.output()
+
+
 # --- params files ---------------------------------------------------------------------------------
 @pytest.mark.parametrize("content, message", [
     (None, "cannot read params file"),

@@ -596,7 +596,41 @@ class TCGLifecycleNode(TCGNodeMixin, rclpy.lifecycle.LifecycleNode):
     def __init__(self, node_name: str = "tcg", overrides: dict | None = None, **kwargs: Any):
         super().__init__(node_name, parameter_overrides=[
             Parameter(k, value=v) for k, v in (overrides or {}).items()], **kwargs)
-        self._tcg_init()
+        try:
+            self._tcg_init()
+        except BaseException:
+            self.destroy_node()
+            raise
+        service = getattr(self, "_service_change_state", None)
+        if service is not None:       # rclpy's handler raises for a transition not valid now
+            self._rclpy_change_state, service.callback = service.callback, self._on_change_state
+
+    def _on_change_state(self, request, response):
+        """``~/change_state``, guarded: a transition that is not valid from the current state
+        (rclpy 7.1.6 lets rcl raise "Transition is not registered", which ends the process)
+        is answered with success false and a warning; the state does not change."""
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        sm = self._state_machine
+        state = sm.current_state[1]
+        valid = {t[0]: t[1] for t in sm.available_transitions}
+        tid, label = request.transition.id, request.transition.label
+        wanted = label or str(tid)
+        if label:
+            tid = next((i for i, lab in valid.items() if lab == label), None)
+        if tid not in valid:
+            self.get_logger().warning(
+                f"refused lifecycle transition {wanted!r}: not valid from state {state!r} "
+                f"(valid: {', '.join(f'{lab} ({i})' for i, lab in valid.items()) or 'none'})")
+            response.success = False
+            return response
+        request.transition.id, request.transition.label = tid, ""
+        try:
+            return self._rclpy_change_state(request, response)
+        except (_rclpy.RCLError, RuntimeError) as exc:     # never let a request end the node
+            self.get_logger().error(f"lifecycle transition {wanted!r} from state {state!r} "
+                                    f"failed: {exc}")
+            response.success = False
+            return response
 
     def _transition(self, name: str, fn) -> Any:
         from rclpy.lifecycle import TransitionCallbackReturn
