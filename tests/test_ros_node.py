@@ -125,6 +125,30 @@ def test_burst(harness, models):
     (["--model", "MODEL", "--tree", "nope"], "no such tree"),
     (["--model", "MODEL", "--ros-args", "-p", "fallback:=DANCE"], "fallback 'DANCE'"),
     (["--model", "MODEL", "--ros-args", "-p", "tick_hz:=0"], "tick_hz"),
+    # every number in its range (a rate whose period overflows a timer, NaN, inf, huge), and
+    # counts are integers (0.5 used to be read as 0: no limit)
+    (["--model", "MODEL", "--ros-args", "-p", "tick_hz:=1e-300"],
+     "'tick_hz': must be a number in [0.01, 1000] Hz, got 1e-300"),
+    (["--model", "MODEL", "--ros-args", "-p", "diagnostics_hz:=1e-300"],
+     "'diagnostics_hz': must be a number in [0.01, 100] Hz"),
+    (["--model", "MODEL", "--ros-args", "-p", "diagnostics_hz:=1e300"], "'diagnostics_hz'"),
+    (["--model", "MODEL", "--ros-args", "-p", "tick_hz:=.nan"], "'tick_hz': must be a number"),
+    (["--model", "MODEL", "--ros-args", "-p", "server_timeout:=.inf"], "'server_timeout'"),
+    (["--model", "MODEL", "--ros-args", "-p", "action_timeout:=1e300"],
+     "'action_timeout': must be a number in [0, 86400] s"),
+    (["--model", "MODEL", "--ros-args", "-p", "time_scale:=1e-300"], "'time_scale'"),
+    (["--model", "MODEL", "--ros-args", "-p", "silence_warning:=-1.0"], "'silence_warning'"),
+    (["--model", "MODEL", "--ros-args", "-p", "tolerance:=1e300"], "'tolerance'"),
+    (["--model", "MODEL", "--ros-args", "-p", "sessions:=0.5"],
+     "'sessions': must be an integer in [0, 1000000000] (a count), got 0.5"),
+    (["--model", "MODEL", "--ros-args", "-p", "sessions:=-1"], "'sessions'"),
+    (["--model", "MODEL", "--ros-args", "-p", "sessions:=1e300"], "'sessions'"),
+    # a parameter the node does not declare (rclpy would ignore it): the closest one named
+    (["--model", "MODEL", "--ros-args", "-p", "action_timout:=3.0"],
+     "unknown parameter 'action_timout' (did you mean 'action_timeout'?)"),
+    (["--model", "MODEL", "--lifecycle", "--ros-args", "-p", "tick_hertz:=5.0"],
+     "unknown parameter 'tick_hertz' (did you mean 'tick_hz'?)"),
+    (["--model", "MODEL", "--ros-args", "-p", "zzzz:=1"], "unknown parameter 'zzzz' (known: "),
 ])
 def test_bad_parameters_exit_2(ros, models, args, message):
     args = [str(models["object_naming"][0]) if a == "MODEL" else a for a in args]
@@ -426,6 +450,28 @@ def test_bad_params_file_exits_2_naming_it(ros, models, tmp_path, content, messa
     assert r.returncode == 2, r.stderr
     last = r.stderr.strip().splitlines()[-1]
     assert str(path) in last and message in last and "Traceback" not in r.stderr, r.stderr
+
+
+def test_unknown_parameter_in_params_file_exits_2(ros, models, tmp_path):
+    path = tmp_path / "params.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    exit_when_don: true\n")
+    r = subprocess.run([sys.executable, "-m", "tcg_bt.cli", "ros", "--model",
+                        str(models["object_naming"][0]), "--ros-args", "--params-file", str(path)],
+                       capture_output=True, text=True, cwd=ROOT, timeout=60,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert r.returncode == 2, r.stderr
+    assert "unknown parameter 'exit_when_don' (did you mean 'exit_when_done'?)" in r.stderr
+    assert "Traceback" not in r.stderr, r.stderr
+
+
+def test_integral_float_count_is_taken(harness):
+    """sessions:=2.0 is the count 2 (what a YAML file or a script may write)."""
+    h = harness("object_naming", speed=20.0,
+                params={"executor": "sim", "time_scale": 0.5, "sessions": 2.0,
+                        "exit_when_done": True})
+    h.start(driver=False)
+    assert h.wait_exit() == 0, h.output()
+    assert "session 2 ended: success" in h.output()
 
 
 def test_good_params_file(harness, tmp_path):

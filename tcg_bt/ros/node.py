@@ -66,7 +66,7 @@ from ..model import load
 from ..observation import Observation
 from .executor import RosClock, SimExecutor, TopicExecutor, Warnings
 from .levels import LevelTracker, Malformed, parse
-from .parameters import PARAMETERS, check
+from .parameters import PARAMETERS, check, unknown_parameters
 from .trees import build_tree, policy_of
 
 OUTCOME_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -83,6 +83,9 @@ class TCGNodeMixin:
     """The node's behaviour, shared by `TCGNode` and `TCGLifecycleNode` (mixed before the
     rclpy class). `configure` loads model, tree and executor; `activate` starts ticking;
     `deactivate` stops the session; `cleanup` releases the tree and the executor."""
+
+    # parameters a subclass declares itself (after construction): not reported as unknown
+    own_parameters: tuple[str, ...] = ()
 
     # --- construction (always) ---------------------------------------------------------------
     def _tcg_init(self) -> None:
@@ -138,6 +141,13 @@ class TCGNodeMixin:
                                        dynamic_typing=isinstance(default, (int, float))
                                        and not isinstance(default, bool))
             p[name] = self.declare_parameter(name, default, desc).value
+        # rclpy ignores an override the node does not declare: a misspelt name would run
+        # with the default, so it is an error naming the closest parameter (exit 2)
+        given = getattr(self, "_parameter_overrides", {}) or {}
+        unknown = unknown_parameters([n for n in given if not self.has_parameter(n)],
+                                     [*PARAMETERS, "use_sim_time", *self.own_parameters])
+        if unknown:
+            raise InputError("; ".join(unknown) + " (tcg-bt ros --help lists the parameters)")
         return check(p)
 
     @property

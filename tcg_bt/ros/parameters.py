@@ -59,19 +59,46 @@ PARAMETERS: dict[str, tuple[object, str]] = {
                               "/diagnostics warns that perception is silent; 0: never"),
 }
 
-_FLOATS = ("tick_hz", "tolerance", "action_timeout", "time_scale", "server_timeout",
-           "silence_warning", "diagnostics_hz")
+# Every number's allowed range: (low, high, unit). Rates are bounded below so that one
+# period fits a timer (1e-300 Hz would overflow rcl's nanoseconds), times above so that a
+# deadline stays a time (a day; a year for the silence warning); counts are integers.
+RANGES: dict[str, tuple[float, float, str]] = {
+    "tick_hz": (0.01, 1000.0, "Hz"),
+    "diagnostics_hz": (0.01, 100.0, "Hz"),
+    "tolerance": (-1e9, 3600.0, "s"),
+    "action_timeout": (0.0, 86400.0, "s"),
+    "server_timeout": (0.0, 86400.0, "s"),
+    "time_scale": (1e-6, 1e6, ""),
+    "silence_warning": (0.0, 31_536_000.0, "s"),
+    "sessions": (0, 1_000_000_000, ""),
+}
+_INTEGERS = ("sessions",)
+_FLOATS = tuple(n for n in RANGES if n not in _INTEGERS)
 _BOOLS = ("wait_for_driver", "exit_when_done", "autostart", "perception_model")
+
+
+def _number(name: str, v: Any) -> float | int:
+    """`v` checked against RANGES[name]: `InputError` naming the parameter and its range."""
+    lo, hi, unit = RANGES[name]
+    integer = name in _INTEGERS
+    what = "an integer" if integer else "a number"
+    span = (f"[{lo}, {hi}]" if integer else f"[{lo:g}, {hi:g}]") + (f" {unit}" if unit else "")
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise InputError(f"must be {what} in {span}, got {v!r}", field=name)
+    if not math.isfinite(v) or not lo <= v <= hi:
+        raise InputError(f"must be {what} in {span}, got {v!r}", field=name)
+    if integer:
+        if v != int(v):
+            raise InputError(f"must be {what} in {span} (a count), got {v!r}", field=name)
+        return int(v)
+    return float(v)
 
 
 def check(p: dict[str, Any]) -> dict[str, Any]:
     """The parameter values checked and converted; `InputError` naming the parameter."""
     p = dict(p)
-    for name in (*_FLOATS, "sessions"):
-        v = p[name]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise InputError(f"must be a number, got {v!r}", field=name)
-        p[name] = int(v) if name == "sessions" else float(v)
+    for name in RANGES:
+        p[name] = _number(name, p[name])
     for name in _BOOLS:
         if not isinstance(p[name], bool):
             raise InputError(f"must be true or false, got {p[name]!r}", field=name)
@@ -80,16 +107,6 @@ def check(p: dict[str, Any]) -> dict[str, Any]:
             raise InputError(f"must be a string, got {p[name]!r}", field=name)
     if not p["model"]:
         raise InputError("no model given: --model MODEL or -p model:=MODEL", field="model")
-    if not 0 < p["tick_hz"] <= 1000:
-        raise InputError(f"must be in (0, 1000], got {p['tick_hz']}", field="tick_hz")
-    if p["time_scale"] <= 0 or p["action_timeout"] < 0 or p["sessions"] < 0:
-        raise InputError("time_scale must be > 0, action_timeout and sessions >= 0",
-                         field="time_scale/action_timeout/sessions")
-    if not 0 < p["diagnostics_hz"] <= 100:
-        raise InputError(f"must be in (0, 100], got {p['diagnostics_hz']}", field="diagnostics_hz")
-    if p["server_timeout"] < 0 or p["silence_warning"] < 0:
-        raise InputError("server_timeout and silence_warning must be >= 0",
-                         field="server_timeout/silence_warning")
     if p["command_format"] not in ("label", "json"):
         raise InputError(f"must be label or json, got {p['command_format']!r}",
                          field="command_format")
@@ -106,6 +123,23 @@ def check(p: dict[str, Any]) -> dict[str, Any]:
         raise InputError(f"must be an absolute blackboard key (/...), got "
                          f"{p['observations_key']!r}", field="observations_key")
     return p
+
+
+def unknown_parameters(given, declared) -> list[str]:
+    """One message for each name in `given` (the overrides rclpy hands the node: ``-p`` and
+    params files) that is not in `declared`, naming the closest declared one. rclpy would
+    silently ignore them (allow_undeclared_parameters is false): a misspelt name would run
+    with the default. ``qos_overrides.*`` names belong to rclpy and are left alone."""
+    import difflib
+    declared = sorted(declared)
+    out = []
+    for name in sorted(given):
+        if name in declared or name.startswith("qos_overrides."):
+            continue
+        close = difflib.get_close_matches(name, declared, n=1, cutoff=0.6)
+        out.append(f"unknown parameter {name!r}" + (f" (did you mean {close[0]!r}?)" if close
+                                                    else f" (known: {', '.join(declared)})"))
+    return out
 
 
 def check_params_files(ros_args: Sequence[str]) -> None:
