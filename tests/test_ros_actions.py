@@ -232,7 +232,7 @@ def test_diagnostics_warn_when_a_server_is_gone(harness, server, tmp_path):
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     path = goals_file(tmp_path, {"default": {"server": server.name, "type": FIB,
                                              "goal": {"order": 1000}}})
-    h = harness("object_naming", speed=SPEED_SLOW, params=action_params(path))
+    h = harness("object_naming", speed=SPEED_SLOW, params=action_params(path, server_timeout=3.0))
     got = []
     h.node.create_subscription(DiagnosticArray, f"{h.ns}/diagnostics",
                                lambda m: got.extend(m.status), 10)
@@ -241,7 +241,12 @@ def test_diagnostics_warn_when_a_server_is_gone(harness, server, tmp_path):
     def values():
         return {kv.key: kv.value for kv in got[-1].values} if got else {}
     h.spin(lambda: values().get(f"server {server.name}") == "available", 60)
+    assert got[-1].level == DiagnosticStatus.OK, got[-1]
     server.close()
     h.spin(lambda: got and got[-1].level == DiagnosticStatus.WARN
            and f"action server {server.name} is gone" in got[-1].message, 60)
     assert values()[f"server {server.name}"] == "not available"
+    # gone for longer than server_timeout (3 s of steady time): the node cannot act, ERROR
+    h.spin(lambda: got[-1].level == DiagnosticStatus.ERROR, 60)
+    assert f"action server {server.name} is gone for" in got[-1].message, got[-1].message
+    assert "server_timeout 3 s" in got[-1].message, got[-1].message

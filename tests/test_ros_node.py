@@ -281,6 +281,45 @@ def test_diagnostics(harness):
     assert got[-1].name.startswith("tcg_bt: ") and got[-1].name.endswith("/tcg")
 
 
+def test_diagnostics_warn_while_waiting_for_clock(harness):
+    """use_sim_time and no /clock message yet: WARN saying so (not OK); once /clock runs and
+    the driver is there, OK."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    h = harness("object_naming", speed=SPEED, durations={"COMMAND": 600.0},
+                params={"action_timeout": 1200.0, "server_timeout": 600.0})
+    got = []
+    h.node.create_subscription(DiagnosticArray, f"{h.ns}/diagnostics",
+                               lambda m: got.extend(m.status), 10)
+    h.spin(lambda: len(got) >= 2 and h.ready(driver=True), 30)
+    assert got[-1].level == DiagnosticStatus.WARN, got[-1]
+    assert "waiting for /clock (use_sim_time)" in got[-1].message, got[-1].message
+    values = {kv.key: kv.value for kv in got[-1].values}
+    assert values["clock"] == "waiting for /clock", values
+    h.start()
+    h.spin(lambda: h.commands, 30)
+    n = len(got)
+    h.spin(lambda: len(got) > n + 1, 30)
+    assert got[-1].level == DiagnosticStatus.OK, got[-1]
+    assert {kv.key: kv.value for kv in got[-1].values}["clock"] == "sim time"
+
+
+def test_diagnostics_error_when_the_driver_is_missing_too_long(harness):
+    """No driver on the command topic: WARN at first, ERROR after server_timeout s."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    h = harness("object_naming", speed=SPEED, params={"server_timeout": 2.0})
+    got = []
+    h.node.create_subscription(DiagnosticArray, f"{h.ns}/diagnostics",
+                               lambda m: got.extend(m.status), 10)
+    h.start(driver=False)
+    h.spin(lambda: got and got[-1].level == DiagnosticStatus.ERROR, 30)
+    assert f"no driver on {h.base}/command for" in got[-1].message, got[-1].message
+    assert "(server_timeout 2 s)" in got[-1].message, got[-1].message
+    # before it (as far as this subscriber heard: discovery takes a moment), WARN, never OK
+    for status in got[:-1]:
+        assert status.level == DiagnosticStatus.WARN and "no driver on" in status.message, status
+    assert h.commands == [] and h.actions == []
+
+
 def test_clock_going_backwards_starts_a_fresh_session(harness):
     """/clock jumps back 500 s during the first session: a warning, the running action is
     stopped, outcome cut, and a fresh session runs to its end (it replaces the cut one)."""

@@ -94,6 +94,8 @@ class TCGNodeMixin:
         self.finished = False
         self.model = self.robot = self.tree = self.selector = None
         self.clock = RosClock(self)
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)     # how long things are missing
+        self._missing_since: dict[str, float] = {}
         self.period = 1.0 / self.p["tick_hz"]
         self.sessions, self.exit_when_done = self.p["sessions"], self.p["exit_when_done"]
         self.autostart = self.p["autostart"]
@@ -531,9 +533,19 @@ class TCGNodeMixin:
             return "finished"
         return "waiting" if self.want_start else "idle"
 
-    def health(self, now: float) -> tuple[list[str], dict[str, str]]:
-        """(warnings, key/values) for /diagnostics."""
-        warnings = []
+    def _missing_for(self, key: str, missing: bool) -> float:
+        """Steady seconds `key` (a driver, a server) has been missing; 0 when it is there."""
+        if not missing:
+            self._missing_since.pop(key, None)
+            return 0.0
+        now = self.steady.now().nanoseconds / 1e9
+        return now - self._missing_since.setdefault(key, now)
+
+    def health(self, now: float) -> tuple[list[str], list[str], dict[str, str]]:
+        """(errors, warnings, key/values) for /diagnostics. An error: the node cannot act (the
+        driver or an action server missing for longer than ``server_timeout`` s); a warning:
+        it waits for something (/clock under sim time, a driver) or perception is silent."""
+        errors, warnings = [], []
         values = {"state": self.state(), "session": str(self.session_no),
                   "sessions_done": str(self.done_sessions),
                   "last_outcome": self.last_outcome["outcome"] if self.last_outcome else "",
@@ -545,29 +557,50 @@ class TCGNodeMixin:
                                          if self.last_decision_at is not None else "")
         silent = now - self.last_message_at if self.last_message_at is not None else None
         values["perception_silent_s"] = f"{silent:.1f}" if silent is not None else ""
+        if self.use_sim_time:
+            values["clock"] = "waiting for /clock" if now <= 0 else "sim time"
+            if now <= 0:
+                warnings.append("waiting for /clock (use_sim_time): no time received yet")
         if self.running and self.p["silence_warning"] > 0 and silent is not None \
                 and silent > self.p["silence_warning"]:
             warnings.append(f"perception silent for {silent:.0f} s")
+        limit = self.p["server_timeout"]
         robot = self.robot
         if robot is not None:
             values.update(getattr(robot, "health", lambda: {})())
-            for server in getattr(robot, "servers_gone", lambda: [])():
-                warnings.append(f"action server {server} is gone")
-            if isinstance(robot, TopicExecutor) and not robot.driver_connected \
-                    and (self.running or self.p["wait_for_driver"]):
-                warnings.append(f"no driver on {robot.publisher.topic_name}")
+            gone = set(getattr(robot, "servers_gone", lambda: [])())
+            for server in getattr(robot, "servers", dict)():
+                away = self._missing_for(f"server {server}", server in gone)
+                if server not in gone:
+                    continue
+                if away > limit:
+                    errors.append(f"action server {server} is gone for {away:.0f} s "
+                                  f"(server_timeout {limit:g} s)")
+                else:
+                    warnings.append(f"action server {server} is gone")
+            if isinstance(robot, TopicExecutor):
+                topic = robot.publisher.topic_name
+                missing = not robot.driver_connected and (self.running or self.p["wait_for_driver"])
+                away = self._missing_for(f"driver {topic}", missing)
+                if missing and away > limit:
+                    errors.append(f"no driver on {topic} for {away:.0f} s "
+                                  f"(server_timeout {limit:g} s)")
+                elif missing:
+                    warnings.append(f"no driver on {topic}")
         if self.waiting:
             values["waiting_for"] = self.waiting
-        return warnings, values
+        return errors, warnings, values
 
     def _publish_diagnostics(self, now: float) -> None:
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-        warnings, values = self.health(now)
+        errors, warnings, values = self.health(now)
         name = self.get_fully_qualified_name()
+        level = DiagnosticStatus.ERROR if errors else \
+            DiagnosticStatus.WARN if warnings else DiagnosticStatus.OK
+        problems = errors + warnings
         status = DiagnosticStatus(
-            level=DiagnosticStatus.WARN if warnings else DiagnosticStatus.OK,
-            name=f"tcg_bt: {name}", hardware_id=name,
-            message="; ".join(warnings) if warnings else f"{values['state']}, session "
+            level=level, name=f"tcg_bt: {name}", hardware_id=name,
+            message="; ".join(problems) if problems else f"{values['state']}, session "
                                                          f"{self.session_no}",
             values=[KeyValue(key=k, value=v) for k, v in values.items()])
         msg = DiagnosticArray(status=[status])

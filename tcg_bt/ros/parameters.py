@@ -41,7 +41,9 @@ PARAMETERS: dict[str, tuple[object, str]] = {
     "action_goals": ("", "action executor: YAML file mapping each robot action (and default) "
                          "to {server, type, goal}"),
     "server_timeout": (5.0, "action executor: s to wait for an action server when its goal "
-                            "is due before the action fails"),
+                            "is due before the action fails, and for the server to accept a "
+                            "sent goal; both executors: s the driver or a server may be "
+                            "missing before /diagnostics reports ERROR"),
     "time_scale": (1.0, "sim executor: action durations are the model's means times this"),
     "wait_for_driver": (True, "topics executor: start the session only once a driver "
                               "subscribes to the command topic"),
