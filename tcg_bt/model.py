@@ -17,7 +17,7 @@ from .context import END, FEATURES
 from .intervals import COMPARISON_NAMES, COMPARISONS
 from .errors import InputError, ModelError
 from .files import atomic_write, load_yaml, read_text, token
-from .schema import check_model
+from .schema import check_consistency, check_model
 
 FORMAT = "tcg-bt/1"
 # libyaml's C dumper when present: same output, several times faster (loading: tcg_bt.files).
@@ -442,12 +442,14 @@ def _from_dict(d: Any) -> TCGModel:
     fallback = d.get("fallback")
     if fallback is not None and fallback not in nodes:
         raise ModelError(f"fallback {fallback!r} is not a node", field="fallback")
+    statistics = _statistics(d.get("statistics"))
+    check_consistency(d)
     return TCGModel(nodes=nodes, edges=edges, groups=groups,
                     transitions=tuple(_need(d, "transitions", list, "")),
                     tolerance=_need(d, "tolerance", float, ""),
                     relations=_need(d, "relations", str, ""), fallback=fallback,
                     max_wait=_need(d, "max_wait", float, ""), summary=dict(d.get("summary") or {}),
-                    statistics=_statistics(d.get("statistics")),
+                    statistics=statistics,
                     perception=_perception_from_dict(d))
 
 
@@ -461,12 +463,12 @@ def _factor_maps(d: dict, where: str) -> dict[str, dict[str, str]]:
 
 
 def _statistics(d: Any) -> dict[str, Any] | None:
-    """Kept statistics are checked where they are read (`Statistics.from_dict`); here only
-    their shape, so that a model without them or with them loads the same."""
+    """Kept statistics, checked as strictly as the model (`tcg_bt.statistics.check_statistics`):
+    a model whose block `tcg-bt learn --update` could not merge and fit does not load."""
     if d is None:
         return None
-    if not isinstance(d, dict):
-        raise ModelError("expected a mapping", field="statistics")
+    from .statistics import check_statistics
+    check_statistics(d)
     return d
 
 

@@ -9,6 +9,7 @@ know are left to `from_dict` (so optional fields can be added there freely).
 """
 from __future__ import annotations
 
+import re
 from typing import Any
 
 from .context import END, FEATURES, TIMEOUT
@@ -20,7 +21,12 @@ START = "START"
 RESERVED_ACTIONS = (END, START)         # the model's own markers: no robot action may be named so
 RESERVED_TRANSITIONS = (TIMEOUT,)       # the trigger of a timeout: no transition may be named so
 MAX_DURATION = 2 * MAX_SECONDS          # a difference of two demonstration times
+# Robot actions in one demonstration, and so `summary.longest`: the selector ends a session
+# after 2 x longest + 2 actions (`PolicySelector.max_actions`), so a session of any model
+# that loads takes at most 2 x MAX_ACTIONS + 2 actions, whatever its file says.
+MAX_ACTIONS = 10_000
 _SCALARS = (str, int, float)
+_OCCURRENCE = re.compile(r"[1-9][0-9]{0,5}")
 
 
 def _num(d: dict, key: str, where: str, lo: float, hi: float) -> float:
@@ -90,7 +96,7 @@ def check_model(d: dict) -> None:
         _flat_map(summary, "summary")
         for key, lo in (("longest", 1), ("demonstrations", 0)):     # read by the policy, describe
             if key in summary:
-                integer(summary[key], f"summary.{key}", lo, 10**6 if key == "longest" else
+                integer(summary[key], f"summary.{key}", lo, MAX_ACTIONS if key == "longest" else
                         10**MAX_INT_DIGITS - 1, error=ModelError)
     nodes = _typed(d, "nodes", dict, "", "a mapping")
     for label, nd in nodes.items():
@@ -195,3 +201,133 @@ def _features(v: list, fld: str) -> None:
             raise ModelError(f"unknown context feature {token(f)}", field=fld)
     if len(set(v)) != len(v):
         raise ModelError("a feature is listed twice", field=fld)
+
+
+def check_consistency(d: dict) -> None:
+    """Raise `ModelError(field=...)` where the fields of a model (each of them valid, as
+    `check_model` and `model.from_dict` check) disagree with each other, as no learned
+    model does: the groups partition the nodes and each node's `group` is its group's
+    index; some node starts and some node ends a session, and every node reaches a
+    terminal node through the edges (no cycle without end); a node's count is its edges'
+    counts plus its endings; starts = endings = `summary.demonstrations`; each group's
+    tables use its features, count as many decisions as its members occurred, and use
+    every factor id of their maps and no other; K values are occurrence numbers
+    1 .. `MAX_ACTIONS`; the kept statistics, if any, agree with the summary."""
+    nodes, groups, edges = d["nodes"], d["groups"], d["edges"]
+    owner: dict[str, int] = {}
+    for i, gd in enumerate(groups):
+        if not gd["members"]:
+            raise ModelError("a group without members", field=f"groups[{i}].members")
+        for m in gd["members"]:
+            if m in owner:
+                raise ModelError(f"node {token(m)} is a member of groups[{owner[m]}] and of "
+                                 f"groups[{i}]", field=f"groups[{i}].members")
+            owner[m] = i
+    for label, nd in nodes.items():
+        if label not in owner:
+            raise ModelError(f"the node is a member of no group (its group says {nd['group']})",
+                             field=f"nodes.{label}.group")
+        if nd["group"] != owner[label]:
+            raise ModelError(f"group {nd['group']}, but the node is a member of "
+                             f"groups[{owner[label]}]", field=f"nodes.{label}.group")
+    starts = sum(nd["start"] for nd in nodes.values())
+    ends = sum(nd["terminal"] for nd in nodes.values())
+    if not starts:
+        raise ModelError("no start node (every node has start 0): a session could not begin",
+                         field="nodes")
+    if not ends:
+        raise ModelError("no terminal node (every node has terminal 0): a session could never "
+                         "end", field="nodes")
+    if starts != ends:
+        raise ModelError(f"counts disagree: the nodes' starts add up to {starts}, their endings "
+                         f"to {ends}", field="nodes")
+    summary = d.get("summary") or {}
+    if "demonstrations" in summary and summary["demonstrations"] != starts:
+        raise ModelError(f"counts disagree: {summary['demonstrations']} demonstrations, the "
+                         f"nodes' starts add up to {starts}", field="summary.demonstrations")
+    out = dict.fromkeys(nodes, 0)
+    seen: dict[tuple[str, str, str], int] = {}
+    for i, ed in enumerate(edges):
+        key = (ed["origin"], ed["destination"], ed["trigger"])
+        if key in seen:
+            raise ModelError(f"edge {key[0]} -> {key[1]} on {key[2]} is also edges[{seen[key]}]",
+                             field=f"edges[{i}]")
+        seen[key] = i
+        out[ed["origin"]] += ed["count"]
+    for label, nd in nodes.items():
+        if out[label] + nd["terminal"] != nd["count"]:
+            raise ModelError(f"counts disagree: the edges from {label} count {out[label]} and it "
+                             f"ended {nd['terminal']} demonstrations, so count should be "
+                             f"{out[label] + nd['terminal']}, got {nd['count']}",
+                             field=f"nodes.{label}.count")
+    into: dict[str, set[str]] = {}
+    for ed in edges:
+        into.setdefault(ed["destination"], set()).add(ed["origin"])
+    reach = [label for label, nd in nodes.items() if nd["terminal"]]
+    ending = set(reach)
+    while reach:
+        for o in into.get(reach.pop(), ()):
+            if o not in ending:
+                ending.add(o)
+                reach.append(o)
+    for label in nodes:
+        if label not in ending:
+            raise ModelError("no path from this node to a terminal node: a session that gets "
+                             "here could never end", field=f"nodes.{label}")
+    for i, gd in enumerate(groups):
+        _check_tables(gd, nodes, f"groups[{i}].")
+    stats = d.get("statistics")
+    if isinstance(stats, dict):
+        for key in ("longest", "demonstrations"):
+            if key in summary and key in stats and summary[key] != stats[key]:
+                raise ModelError(f"counts disagree: summary {summary[key]}, statistics "
+                                 f"{token(stats[key])}", field=f"summary.{key}")
+
+
+def _check_tables(gd: dict, nodes: dict, w: str) -> None:
+    feats = gd["features"]
+    factors = gd["factors"]
+    for f in factors:
+        if f not in feats:
+            raise ModelError(f"factors of {f!r}, a feature the group does not use",
+                             field=f"{w}factors.{f}")
+    if "K" in factors:
+        _check_occurrences(factors["K"], f"{w}factors.K")
+    decisions = sum(nodes[m]["count"] for m in gd["members"])
+    for j, td in enumerate(gd["tables"]):
+        tw = f"{w}tables[{j}]."
+        if j == 0 and list(td["features"]) != list(feats):
+            raise ModelError(f"the first table's features are {'+'.join(td['features']) or '(none)'}, "
+                             f"the group's {'+'.join(feats) or '(none)'}", field=f"{tw}features")
+        own = td.get("factors")
+        if own is not None and "K" in own:
+            _check_occurrences(own["K"], f"{tw}factors.K")
+        total = 0
+        used: list[set[str]] = [set() for _ in td["features"]]
+        for k, c in td["counts"].items():
+            total += sum(c.values())
+            parts = () if str(k) == "()" else tuple(str(k).split("|"))
+            for p, part in enumerate(parts[:len(used)]):
+                used[p].add(part)
+        if total != decisions:
+            raise ModelError(f"counts disagree: the table counts {total} decisions, the group's "
+                             f"members occurred {decisions} times", field=f"{tw}counts")
+        for p, f in enumerate(td["features"]):
+            where = f"{tw}factors.{f}" if own is not None and f in own else f"{w}factors.{f}"
+            ids = {str(v) for v in (own if own is not None and f in own else factors)[f].values()}
+            unused = sorted(ids - used[p])
+            if unused:
+                raise ModelError(f"factor id(s) {', '.join(map(token, unused[:3]))} of {f} that no "
+                                 f"context of {tw[:-1]} uses", field=where)
+            unknown = sorted(used[p] - ids)
+            if unknown:
+                raise ModelError(f"context value {token(unknown[0])} of {f} is no factor id of "
+                                 f"{where}", field=f"{tw}counts")
+
+
+def _check_occurrences(kmap: dict, fld: str) -> None:
+    for k in kmap:
+        text = str(k)
+        if isinstance(k, bool) or not _OCCURRENCE.fullmatch(text) or int(text) > MAX_ACTIONS:
+            raise ModelError(f"K values are occurrence numbers 1 to {MAX_ACTIONS}, got {token(k)}",
+                             field=fld)

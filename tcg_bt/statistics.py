@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import heapq
 import math
+import re
 from array import array
 from bisect import bisect_left
 from collections import Counter, defaultdict
@@ -19,11 +20,14 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any, Iterable
 
-from .context import NONE, TIMEOUT
+from .context import END, FEATURES, NONE, TIMEOUT
 from .demonstrations import Demonstration
 from .errors import InputError, ModelError
-from .intervals import POINT, relation_of
-from .perception import PerceptionCounts
+from .files import MAX_INT_DIGITS, MAX_SECONDS, integer, number, token
+from .intervals import POINT, RELATIONS, relation_of
+from .perception import LOW, PerceptionCounts
+from .schema import MAX_ACTIONS, MAX_DURATION, RELATIONS as RELATION_SETS, RESERVED_ACTIONS, \
+    RESERVED_TRANSITIONS
 
 Step = tuple[str, str, str, str]      # (action, trigger T, relation R, next action or END)
 MAX_SOURCES = 20
@@ -220,9 +224,9 @@ class Statistics:
 
     @classmethod
     def from_dict(cls, d: Any) -> "Statistics":
+        """The statistics of a kept block, checked first (`check_statistics`)."""
         where = "statistics"
-        if not isinstance(d, dict):
-            raise ModelError("expected a mapping", field=where)
+        check_statistics(d, where)
         try:
             s = cls(float(d["tolerance"]), str(d["relations"]), set(map(str, d["transitions"])),
                     int(d["demonstrations"]), int(d["longest"]), float(d["longest_response"]),
@@ -268,3 +272,307 @@ def count(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance:
             seen.add(d.source)
     stats.sources = heapq.nsmallest(MAX_SOURCES, given or seen)    # sorted()[:MAX_SOURCES]
     return stats
+
+
+# --- a kept block, checked as strictly as a model (`tcg-bt learn --update` reads it) ---------
+_FRACTION = re.compile(r"(-?[0-9]{1,4000})/([0-9]{1,4000})\Z")
+_STAT_KEYS = ("tolerance", "relations", "transitions", "demonstrations", "longest",
+              "longest_response", "sources", "nodes", "edges", "sequences")
+_NODE_COUNTS = ("start", "terminal", "overlapped", "triggered", "late")
+_BIG = 10**MAX_INT_DIGITS - 1
+_SPAN = int(MAX_DURATION)        # a value counted in a sum: a difference of two times
+
+
+def check_statistics(d: Any, where: str = "statistics") -> None:
+    """Raise `ModelError(field=...)` on the first field of a kept statistics block that is
+    wrong, so that whatever passes can be merged and fitted into a model that loads.
+
+    Types and ranges (finite numbers, sums "NUM/DEN" of at most `_SPAN` per value,
+    non-negative durations and counts, at most `MAX_ACTIONS` decisions in a sequence);
+    every name known (nodes are not END, START or a transition; edges, sequences and
+    perception counts name known nodes, triggers and relations; histogram bins lie
+    between the shortest and the longest duration); and counts that agree with each
+    other as counting makes them (a node's occurrences = its steps in the sequences = its
+    gaps + its endings; its gaps = its edges' counts = its timeouts + its triggered
+    steps; the edges = the sequences' steps; starts = endings = sequences = demonstrations;
+    `longest` = the longest sequence)."""
+    if not isinstance(d, dict):
+        raise ModelError(f"expected a mapping, got {type(d).__name__}", field=where)
+    for key in _STAT_KEYS:
+        if key not in d:
+            raise ModelError("missing field", field=f"{where}.{key}")
+    number(d["tolerance"], f"{where}.tolerance", 0.0, MAX_SECONDS, error=ModelError)
+    relations = d["relations"]
+    if relations not in RELATION_SETS:
+        raise ModelError(f"unknown relations {token(relations)}, expected one of "
+                         f"{', '.join(RELATION_SETS)}", field=f"{where}.relations")
+    names = set(RELATIONS if relations == "allen" else POINT.values()) | {NONE}
+    transitions = _label_list(d["transitions"], f"{where}.transitions")
+    for t in transitions:
+        if t in RESERVED_TRANSITIONS:
+            raise ModelError(f"{t!r} is reserved (the trigger of a timeout) and cannot be a "
+                             "transition", field=f"{where}.transitions")
+    triggers = set(transitions) | {TIMEOUT}
+    demos = integer(d["demonstrations"], f"{where}.demonstrations", 1, _BIG, error=ModelError)
+    longest = integer(d["longest"], f"{where}.longest", 1, MAX_ACTIONS, error=ModelError)
+    number(d["longest_response"], f"{where}.longest_response", 0.0, MAX_DURATION, error=ModelError)
+    sources = d["sources"]
+    if not isinstance(sources, list) or len(sources) > MAX_SOURCES \
+            or not all(isinstance(x, str) for x in sources):
+        raise ModelError(f"expected a list of at most {MAX_SOURCES} names", field=f"{where}.sources")
+
+    nodes = d["nodes"]
+    if not isinstance(nodes, dict) or not nodes:
+        raise ModelError("expected a mapping of the nodes' counts, with one node at least",
+                         field=f"{where}.nodes")
+    occurrences, gaps, timeouts = {}, {}, {}
+    for label, nd in nodes.items():
+        w = f"{where}.nodes.{label}"
+        if not isinstance(label, str) or not label:
+            raise ModelError(f"a node label must be text, got {type(label).__name__}",
+                             field=f"{where}.nodes")
+        if label in RESERVED_ACTIONS:
+            raise ModelError(f"{label!r} is reserved (the model's own marker) and cannot be an "
+                             "action", field=w)
+        if label in triggers:
+            raise ModelError(f"{label!r} is both an action and a transition", field=w)
+        if not isinstance(nd, dict):
+            raise ModelError(f"expected a mapping, got {type(nd).__name__}", field=w)
+        for key in ("duration", "timeout", "gap", *_NODE_COUNTS, "onset"):
+            if key not in nd:
+                raise ModelError("missing field", field=f"{w}.{key}")
+        n = _total(nd["duration"], f"{w}.duration", 0, 1, least=1)
+        gap = _total(nd["gap"], f"{w}.gap", -1, 1)
+        timeout = _total(nd["timeout"], f"{w}.timeout", -1, 1)
+        c = {k: integer(nd[k], f"{w}.{k}", 0, n, error=ModelError) for k in _NODE_COUNTS}
+        if gap + c["terminal"] != n:
+            raise ModelError(f"counts disagree: {gap} gaps + {c['terminal']} endings, expected "
+                             f"{n} (the node's occurrences)", field=f"{w}.gap")
+        if timeout + c["triggered"] != gap:
+            raise ModelError(f"counts disagree: {timeout} timeouts + {c['triggered']} triggered, "
+                             f"expected {gap} (the node's gaps)", field=f"{w}.triggered")
+        for key in ("overlapped", "late"):
+            if c[key] > c["triggered"]:
+                raise ModelError(f"must be at most {c['triggered']} (triggered), got {c[key]}",
+                                 field=f"{w}.{key}")
+        onset = nd["onset"]
+        if (onset is None) != (c["triggered"] == 0):
+            raise ModelError("must be null exactly when the node was never triggered",
+                             field=f"{w}.onset")
+        if onset is not None:
+            number(onset, f"{w}.onset", -MAX_DURATION, MAX_DURATION, error=ModelError)
+        occurrences[label], gaps[label], timeouts[label] = n, gap, timeout
+    for key, what in (("start", "starts"), ("terminal", "endings")):
+        total = sum(nd[key] for nd in nodes.values())
+        if total != demos:
+            raise ModelError(f"counts disagree: the nodes' {what} add up to {total}, expected "
+                             f"{demos} (demonstrations)", field=f"{where}.nodes")
+
+    edges = d["edges"]
+    if not isinstance(edges, list):
+        raise ModelError(f"expected a list, got {type(edges).__name__}", field=f"{where}.edges")
+    edge_counts: dict[tuple[str, str, str], int] = {}
+    for i, row in enumerate(edges):
+        w = f"{where}.edges[{i}]"
+        if not isinstance(row, list) or len(row) != 5:
+            raise ModelError('expected [origin, destination, trigger, "NUM/DEN", count]', field=w)
+        o, dst, t = row[:3]
+        for x, what in ((o, "origin"), (dst, "destination")):
+            if not isinstance(x, str) or x not in nodes:
+                raise ModelError(f"unknown node {token(x)} as {what}", field=w)
+        if not isinstance(t, str) or t not in triggers:
+            raise ModelError(f"trigger {token(t)} is neither a transition nor {TIMEOUT}", field=w)
+        if (o, dst, t) in edge_counts:
+            raise ModelError(f"edge {o} -> {dst} on {t} is listed twice", field=w)
+        edge_counts[(o, dst, t)] = _total(row[3:], w, -1, 1, least=1)
+    per = {label: [0, 0] for label in nodes}         # edges out of a node: all, timeouts
+    for (o, _, t), n in edge_counts.items():
+        per[o][0] += n
+        if t == TIMEOUT:
+            per[o][1] += n
+    for label, (n_out, n_timeout) in per.items():
+        if n_out != gaps[label]:
+            raise ModelError(f"counts disagree: the edges from {label} count {n_out}, the "
+                             f"node's gaps {gaps[label]}", field=f"{where}.nodes.{label}.gap")
+        if n_timeout != timeouts[label]:
+            raise ModelError(f"counts disagree: the timeout edges from {label} count {n_timeout}, "
+                             f"the node's timeouts {timeouts[label]}",
+                             field=f"{where}.nodes.{label}.timeout")
+
+    sequences = d["sequences"]
+    if not isinstance(sequences, list):
+        raise ModelError(f"expected a list, got {type(sequences).__name__}",
+                         field=f"{where}.sequences")
+    seen_steps: dict[tuple[str, str, str], int] = {}
+    steps_of = dict.fromkeys(nodes, 0)
+    starts, ends = dict.fromkeys(nodes, 0), dict.fromkeys(nodes, 0)
+    total, most = 0, 0
+    for i, item in enumerate(sequences):
+        w = f"{where}.sequences[{i}]"
+        if not isinstance(item, list) or len(item) != 2 or not isinstance(item[1], list) \
+                or not item[1]:
+            raise ModelError("expected [count, [[action, trigger, relation, next], ...]]", field=w)
+        times = integer(item[0], f"{w}[0]", 1, _BIG, error=ModelError)
+        seq = item[1]
+        if len(seq) > longest:
+            raise ModelError(f"{len(seq)} decisions, more than longest ({longest})", field=w)
+        last = len(seq) - 1
+        for j, step in enumerate(seq):
+            sw = f"{w}[1][{j}]"
+            if not isinstance(step, list) or len(step) != 4 or \
+                    not all(isinstance(x, str) for x in step):
+                raise ModelError("expected [action, trigger, relation, next]", field=sw)
+            a, t, r, nxt = step
+            if a not in nodes:
+                raise ModelError(f"unknown node {token(a)}", field=sw)
+            if t not in triggers:
+                raise ModelError(f"trigger {token(t)} is neither a transition nor {TIMEOUT}",
+                                 field=sw)
+            if r not in names:
+                raise ModelError(f"unknown relation {token(r)} for relations {relations!r}",
+                                 field=sw)
+            if t != TIMEOUT and r == NONE:
+                raise ModelError(f"a step triggered by {t} needs a relation, got {NONE!r}", field=sw)
+            want = seq[j + 1][0] if j < last and isinstance(seq[j + 1], list) and seq[j + 1] \
+                else END
+            if nxt != want:
+                raise ModelError(f"next action {token(nxt)}, expected {token(want)} "
+                                 f"({'the end' if j == last else 'the following step'})", field=sw)
+            steps_of[a] += times
+            if j < last:
+                key = (a, nxt, t)
+                seen_steps[key] = seen_steps.get(key, 0) + times
+        starts[seq[0][0]] += times
+        ends[seq[-1][0]] += times
+        total += times
+        most = max(most, len(seq))
+    if total != demos:
+        raise ModelError(f"counts disagree: the sequences count {total} demonstrations, expected "
+                         f"{demos}", field=f"{where}.sequences")
+    if most != longest:
+        raise ModelError(f"counts disagree: the longest sequence has {most} decisions, "
+                         f"expected {longest}", field=f"{where}.longest")
+    for label, nd in nodes.items():
+        for got, want, what in ((steps_of[label], occurrences[label], "occurrences"),
+                                (starts[label], nd["start"], "starts"),
+                                (ends[label], nd["terminal"], "endings")):
+            if got != want:
+                raise ModelError(f"counts disagree: the sequences have {got} {what} of {label}, "
+                                 f"the node {want}", field=f"{where}.nodes.{label}")
+    if seen_steps != edge_counts:
+        key = min(set(seen_steps) ^ set(edge_counts) or
+                  {k for k in seen_steps if seen_steps[k] != edge_counts[k]})
+        raise ModelError(f"counts disagree: the sequences step {key[0]} -> {key[1]} on {key[2]} "
+                         f"{seen_steps.get(key, 0)} times, the edges {edge_counts.get(key, 0)}",
+                         field=f"{where}.edges")
+    _check_perception_counts(d.get("perception"), set(transitions), f"{where}.perception")
+    _check_options(d.get("options"), nodes, f"{where}.options")
+
+
+def _total(v: Any, fld: str, lo: int, hi: int, least: int = 0) -> int:
+    """A kept sum ["NUM/DEN", n] of n >= `least` values, each in [lo, hi] x `_SPAN`; returns n."""
+    if not isinstance(v, list) or len(v) != 2:
+        raise ModelError('expected ["NUM/DEN", count]', field=fld)
+    text, n = v
+    m = _FRACTION.match(text) if isinstance(text, str) else None
+    if m is None:
+        raise ModelError(f'expected a sum "NUM/DEN", got {token(text)}', field=fld)
+    n = integer(n, fld, least, _BIG, error=ModelError)
+    num, den = int(m[1]), int(m[2])
+    if den == 0:
+        raise ModelError("a sum with denominator 0", field=fld)
+    if not lo * _SPAN * n * den <= num <= hi * _SPAN * n * den:
+        what = "no values" if n == 0 else f"{n} values" + (" of at least 0" if lo == 0 else "")
+        raise ModelError(f"a sum out of range for {what} (each within +-{MAX_DURATION:g} s)",
+                         field=fld)
+    return n
+
+
+def _label_list(v: Any, fld: str) -> list[str]:
+    if not isinstance(v, list) or not all(isinstance(x, str) and x for x in v):
+        raise ModelError("expected a list of labels", field=fld)
+    if len(set(v)) != len(v):
+        raise ModelError("a label is listed twice", field=fld)
+    return v
+
+
+def _check_perception_counts(p: Any, transitions: set[str], where: str) -> None:
+    """What `PerceptionCounts.from_dict` reads, checked: numbers finite and in range, one
+    to `LOW` lowest durations, the bins of the histogram between those of the shortest
+    and the longest duration, adding up to the count."""
+    if p is None:
+        return
+    if not isinstance(p, dict):
+        raise ModelError(f"expected a mapping, got {type(p).__name__}", field=where)
+    for key in ("max_dropout", "complete", "labels"):
+        if key not in p:
+            raise ModelError("missing field", field=f"{where}.{key}")
+    number(p["max_dropout"], f"{where}.max_dropout", 0.0, MAX_DURATION, error=ModelError)
+    if not isinstance(p["complete"], bool):
+        raise ModelError(f"expected bool, got {type(p['complete']).__name__}",
+                         field=f"{where}.complete")
+    if p.get("any_gap") is not None:
+        number(p["any_gap"], f"{where}.any_gap", 0.0, MAX_DURATION, error=ModelError)
+    labels = p["labels"]
+    if not isinstance(labels, dict):
+        raise ModelError(f"expected a mapping, got {type(labels).__name__}", field=f"{where}.labels")
+    counts = PerceptionCounts()
+    for label, ld in labels.items():
+        w = f"{where}.labels.{label}"
+        if label not in transitions:
+            raise ModelError(f"{token(label)} is not a transition", field=w)
+        if not isinstance(ld, dict):
+            raise ModelError(f"expected a mapping, got {type(ld).__name__}", field=w)
+        for key in ("n", "lowest", "highest", "hist"):
+            if key not in ld:
+                raise ModelError("missing field", field=f"{w}.{key}")
+        n = integer(ld["n"], f"{w}.n", 1, _BIG, error=ModelError)
+        low = ld["lowest"]
+        if not isinstance(low, list) or len(low) != min(n, LOW):
+            raise ModelError(f"expected a list of the {min(n, LOW)} shortest durations",
+                             field=f"{w}.lowest")
+        for k, x in enumerate(low):
+            number(x, f"{w}.lowest[{k}]", 0.0, MAX_DURATION, error=ModelError)
+        if low != sorted(low):
+            raise ModelError("the shortest durations must be in increasing order", field=f"{w}.lowest")
+        high = number(ld["highest"], f"{w}.highest", float(low[-1]), MAX_DURATION, error=ModelError)
+        if ld.get("gap") is not None:
+            number(ld["gap"], f"{w}.gap", 0.0, MAX_DURATION, error=ModelError)
+        hist = ld["hist"]
+        if not isinstance(hist, list):
+            raise ModelError("expected a list of [bin, count]", field=f"{w}.hist")
+        lo_bin, hi_bin = counts._bin(float(low[0])), counts._bin(high)
+        bins, total = set(), 0
+        for k, item in enumerate(hist):
+            hw = f"{w}.hist[{k}]"
+            if not isinstance(item, list) or len(item) != 2:
+                raise ModelError("expected [bin, count]", field=hw)
+            b = integer(item[0], hw, lo_bin, hi_bin, error=ModelError) if not isinstance(
+                item[0], bool) and isinstance(item[0], int) else None
+            if b is None:
+                raise ModelError(f"expected an integer bin, got {type(item[0]).__name__}", field=hw)
+            if b in bins:
+                raise ModelError(f"bin {b} is listed twice", field=hw)
+            bins.add(b)
+            total += integer(item[1], hw, 1, _BIG, error=ModelError)
+        if total != n:
+            raise ModelError(f"counts disagree: the histogram counts {total}, expected {n}",
+                             field=f"{w}.hist")
+
+
+def _check_options(o: Any, nodes: dict, where: str) -> None:
+    """How the model was fitted (`learning.update` fits the merged statistics alike)."""
+    if o is None:
+        return
+    if not isinstance(o, dict):
+        raise ModelError(f"expected a mapping, got {type(o).__name__}", field=where)
+    feats = o.get("features", list(FEATURES))
+    if not isinstance(feats, list) or not all(isinstance(f, str) and f in FEATURES for f in feats) \
+            or len(set(feats)) != len(feats):
+        raise ModelError(f"expected a list of context features ({', '.join(FEATURES)})",
+                         field=f"{where}.features")
+    fallback = o.get("fallback", "auto")
+    if fallback is not None and (not isinstance(fallback, str) or
+                                 (fallback != "auto" and fallback not in nodes)):
+        raise ModelError(f"fallback {token(fallback)} is not a node, auto or null",
+                         field=f"{where}.fallback")

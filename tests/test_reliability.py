@@ -352,3 +352,91 @@ def test_params_and_goal_files_are_read_with_the_limits(tmp_path, kind):
         with pytest.raises(InputError) as info:
             call()
         assert str(path) in str(info.value) and says in str(info.value)
+
+
+# --- issue 23: any edit of a kept statistics block: a clear error, or a model that loads --------
+def _stat_paths(d, prefix=()):
+    if isinstance(d, dict):
+        items = d.items()
+    elif isinstance(d, list):
+        items = enumerate(d)
+    else:
+        return
+    for k, v in items:
+        yield prefix + (k,)
+        yield from _stat_paths(v, prefix + (k,))
+
+
+def _kept_base():
+    from tcg_bt.model import to_dict
+    demos = generate("object_naming", 4, seed=3)
+    return to_dict(learn(demos, TRANSITIONS["object_naming"], keep_statistics=True))
+
+
+STAT_BASE = _kept_base()
+STAT_PATHS = sorted(set(_stat_paths(STAT_BASE["statistics"])), key=repr)
+
+
+def _stat_values():
+    from hypothesis import strategies as st
+    names = ["END", "START", "TIMEOUT", "ABORT", "COMMAND", "PROMPT", "REWARD", "CORRECT",
+             "INCORRECT", "none", "b", "auto", "0/1", "-1/1", "1/0", "3/2", "9" * 30 + "/1"]
+    return st.one_of(st.none(), st.booleans(), st.integers(-10**20, 10**20),
+                     st.sampled_from([0, -1, 1, 2, 6, 7, 10**14, 10**15, 400, -2]),
+                     st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=4),
+                     st.sampled_from(names), st.lists(st.integers(-2, 80), max_size=3),
+                     st.lists(st.sampled_from(names), max_size=4),
+                     st.dictionaries(st.sampled_from(names), st.integers(-1, 3), max_size=2))
+
+
+def test_any_edit_of_kept_statistics_is_an_input_error_or_a_model_that_loads(tmp_path_factory):
+    """A property over the statistics `learn --update` reads: 1-3 fields of a real block set
+    to any value (or deleted); the update either stops with an `InputError` naming a field,
+    or gives a model whose saved file loads (and nothing else is written)."""
+    import copy
+    import math
+    from datetime import timedelta
+    from hypothesis import HealthCheck, event, given, settings
+    from hypothesis import strategies as st
+    from tcg_bt.learning import update
+    from tcg_bt.model import from_dict
+
+    base = from_dict(STAT_BASE)
+    new = generate("object_naming", 2, seed=9)
+    out_dir = tmp_path_factory.mktemp("fuzz")
+
+    @settings(max_examples=400, deadline=timedelta(seconds=20), database=None,
+              suppress_health_check=[HealthCheck.too_slow])
+    @given(st.lists(st.tuples(st.sampled_from(STAT_PATHS), _stat_values(), st.booleans()),
+                    min_size=1, max_size=3))
+    def check(edits):
+        stats = copy.deepcopy(STAT_BASE["statistics"])
+        for path, value, delete in edits:
+            parent = stats
+            try:
+                for k in path[:-1]:
+                    parent = parent[k]
+                if delete and isinstance(parent, dict):
+                    parent.pop(path[-1], None)
+                else:
+                    parent[path[-1]] = value
+            except (KeyError, IndexError, TypeError):
+                continue
+        model = copy.copy(base)
+        model.statistics = stats
+        out = out_dir / "m.yaml"
+        try:
+            merged = update(model, new, TRANSITIONS["object_naming"], check=False)
+            save(merged, out)
+        except InputError as exc:
+            event("refused")
+            assert exc.field or exc.path, exc
+            assert not out.exists()
+            return
+        event("updated")
+        again = load(out)
+        assert again == merged
+        assert all(math.isfinite(n.duration) and n.duration >= 0 for n in again.nodes.values())
+        out.unlink()
+
+    check()
