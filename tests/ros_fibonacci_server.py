@@ -4,8 +4,12 @@ as a separate process: ``python tests/ros_fibonacci_server.py SERVER_NAME``.
 What it does depends on the goal's order, so a test picks the server's answer:
 99 rejects the goal, 100 aborts it after one feedback, 1000 and more run until
 canceled, anything else succeeds after `order` steps of 20 ms (one feedback a step).
+Within 1000 and more: 2000+n takes n/10 s to end once canceled (a slow cancel);
+3000+n refuses to be canceled and succeeds after n/10 s; 4000+n answers the goal
+request only after n/10 s (then runs until canceled).
 It prints one line per event (``goal order=N``, ``canceled order=N``, ``succeeded
-order=N``...) to stdout, and exits 0 on SIGINT/SIGTERM.
+order=N``, ``cancel refused order=N``...) to stdout, ``overlap active=K`` whenever a goal
+starts while another one still runs, and exits 0 on SIGINT/SIGTERM.
 """
 import signal
 import sys
@@ -31,19 +35,42 @@ def main(name):
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("fibonacci_server")
 
+    active = [0]
+    lock = threading.Lock()
+
     def on_goal(goal):
+        if 4000 <= goal.order < 5000:
+            time.sleep((goal.order - 4000) / 10)
         say(f"goal order={goal.order}")
         return GoalResponse.REJECT if goal.order == 99 else GoalResponse.ACCEPT
 
-    def on_cancel(_handle):
+    def on_cancel(handle):
+        if 3000 <= handle.request.order < 4000:
+            say(f"cancel refused order={handle.request.order}")
+            return CancelResponse.REJECT
         return CancelResponse.ACCEPT
 
     def execute(handle):
+        with lock:
+            active[0] += 1
+            if active[0] > 1:
+                say(f"overlap active={active[0]}")
+        try:
+            return run(handle)
+        finally:
+            with lock:
+                active[0] -= 1
+
+    def run(handle):
         order = handle.request.order
         seq = [0, 1]
         steps = 10 ** 9 if order >= 1000 else max(order, 1)
+        if 3000 <= order < 4000:
+            steps = (order - 3000) * 5
         for i in range(steps):
             if handle.is_cancel_requested:
+                if 2000 <= order < 3000:
+                    time.sleep((order - 2000) / 10)
                 handle.canceled()
                 say(f"canceled order={order}")
                 return Fibonacci.Result(sequence=seq)

@@ -144,6 +144,75 @@ def test_stop_and_shutdown_cancel_the_goal(harness, server, tmp_path):
 SPEED_SLOW = 2.0
 
 
+def test_no_goal_overlap_after_stop_with_a_slow_cancel(harness, server, tmp_path):
+    """~/stop then ~/start at once, four times, against a server that takes 1 s to end a
+    canceled goal: each next goal is sent only once the previous one has ended (the server
+    never runs two at once)."""
+    from std_srvs.srv import Trigger
+    path = goals_file(tmp_path, {"default": {"server": server.name, "type": FIB,
+                                             "goal": {"order": 2010}}})
+    h = harness("object_naming", speed=SPEED_SLOW,
+                params=action_params(path, sessions=0, cancel_timeout=60.0))
+    h.start(driver=False)
+    for i in range(1, 5):
+        h.spin(lambda: server.log().count("goal order=2010") == i, 60)
+        assert h.call(Trigger, "stop").success
+        assert h.call(Trigger, "start").success
+    h.spin(lambda: server.log().count("goal order=2010") == 5, 60)
+    log = server.log()
+    assert "overlap" not in log, log
+    events = [line.split()[0] for line in log.splitlines() if "order=2010" in line]
+    assert events == ["goal", "canceled"] * 4 + ["goal"], log
+    assert "COMMAND waits for the goal of COMMAND on " + server.name in h.output()
+    assert "Traceback" not in h.output()
+
+
+def test_refused_cancel_is_an_error_and_blocks_the_server(harness, server, tmp_path):
+    """A server that refuses the cancel: logged as an error; the next session's goal waits
+    cancel_timeout, then fails naming the server (nothing is sent to it); /diagnostics
+    says ERROR."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from std_srvs.srv import Trigger
+    path = goals_file(tmp_path, {"default": {"server": server.name, "type": FIB,
+                                             "goal": {"order": 3600}}})      # 60 s, uncancelable
+    h = harness("object_naming", speed=SPEED_SLOW,
+                params=action_params(path, sessions=0, cancel_timeout=2.0))
+    got = []
+    h.node.create_subscription(DiagnosticArray, f"{h.ns}/diagnostics",
+                               lambda m: got.extend(m.status), 10)
+    h.start(driver=False)
+    h.spin(lambda: "goal order=3600" in server.log(), 60)
+    assert h.call(Trigger, "stop").success
+    h.spin(lambda: "cancel refused order=3600" in server.log(), 30)
+    assert h.call(Trigger, "start").success
+    h.spin(lambda: len(h.outcomes) >= 2, 60)
+    o = h.outcomes[1]
+    assert o["outcome"] == "failed" and server.name in o["reason"], o
+    assert "refused the cancel" in o["reason"] and "cancel_timeout 2 s" in o["reason"], o
+    h.spin(lambda: got and got[-1].level == DiagnosticStatus.ERROR, 30)
+    assert f"action server {server.name} refused to cancel the goal of COMMAND" \
+        in got[-1].message, got[-1].message
+    out = h.output()
+    assert f"action server {server.name} refused to cancel the goal of COMMAND" in out, out
+    assert server.log().count("goal order=3600") == 1 and "overlap" not in server.log()
+
+
+def test_unanswered_goal_fails_at_server_timeout(harness, server, tmp_path):
+    """A server that does not answer the goal request: the action fails at server_timeout,
+    not at action_timeout."""
+    path = goals_file(tmp_path, {"default": {"server": server.name, "type": FIB,
+                                             "goal": {"order": 4060}}})      # answers after 6 s
+    h = harness("object_naming", speed=SPEED_SLOW,
+                params=action_params(path, exit_when_done=True, server_timeout=2.0))
+    h.start(driver=False)
+    assert h.wait_exit(60) == 0, h.output()
+    h.spin(lambda: h.outcomes, 10)
+    o = h.outcomes[0]
+    assert o["outcome"] == "failed", o
+    assert f"action server {server.name} did not answer the goal of COMMAND within " \
+        "server_timeout 2 s" in o["reason"], o
+
+
 def test_action_timeout_cancels_the_goal(harness, server, tmp_path):
     path = goals_file(tmp_path, {"default": {"server": server.name, "type": FIB,
                                              "goal": {"order": 1000}}})

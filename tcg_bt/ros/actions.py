@@ -210,23 +210,46 @@ def load_goals(source: str | Path | Mapping, actions) -> dict[str, GoalSpec]:
     return out
 
 
+@dataclass
+class _Ending:
+    """A goal this executor gave up on (stopped, timed out, unanswered) that its server has
+    not finished yet: no other goal goes to that server until it ends or `cancel_timeout`
+    passes."""
+
+    label: str
+    token: int
+    since: float                 # ROS time the goal was given up
+    handle: Any = None           # None until the server answers the goal request
+    refused: bool = False        # the server refused to cancel it
+    reported: bool = False       # the action that waited for it failed
+    lost: bool = False           # the server went away meanwhile (its goals with it)
+
+
 class ActionExecutor:
     """A `tcg_bt.bt.Executor` sending one action goal per robot action (see the module doc).
 
     `goals` maps each action label to a `GoalSpec` (`load_goals`). `timeout_for(command)`
     (or a number) gives the seconds within which a result must come; `server_timeout`
-    how long a goal waits for its server. `on_done` is called when a result (or a
-    rejection) arrives, so the caller can tick at once.
+    how long a goal waits for its server, and for the server to answer the goal request.
+    **One goal at a time per server**: a goal that was canceled (stopped, preempted, timed
+    out) keeps its server until its result comes or the cancel is answered as done; the
+    next goal for that server waits for it, at most `cancel_timeout` s after the cancel;
+    past that the action fails with a reason naming the server, and so does every goal
+    for that server until the old goal ends. A refused cancel is logged as an error and
+    reported by `problems`. `on_done` is called when a result (or a rejection) arrives,
+    and when a server becomes free, so the caller can tick at once.
     """
 
     def __init__(self, node, goals: Mapping[str, GoalSpec], clock=None,
                  server_timeout: float = 5.0,
                  timeout_for: Callable[[Any], float] | float = 60.0,
-                 on_done: Callable[[], None] | None = None) -> None:
+                 on_done: Callable[[], None] | None = None,
+                 cancel_timeout: float = 5.0) -> None:
         from rclpy.action import ActionClient
         self.node, self.goals = node, dict(goals)
         self.clock = clock or RosClock(node)
         self.server_timeout = float(server_timeout)
+        self.cancel_timeout = float(cancel_timeout)
         self.timeout_for = timeout_for if callable(timeout_for) else (lambda _c, t=timeout_for: t)
         self.on_done = on_done
         self.types = {s.type: import_action_type(s.type) for s in self.goals.values()}
@@ -235,6 +258,7 @@ class ActionExecutor:
             if (s.server, s.type) not in self.clients:
                 self.clients[(s.server, s.type)] = ActionClient(node, self.types[s.type], s.server)
         self._seen_ready: set[tuple[str, str]] = set()
+        self.ending: dict[tuple[str, str], _Ending] = {}     # server -> the goal it still ends
         self.label: str | None = None
         self.result: Status | None = None
         self.reason: str | None = None
@@ -243,19 +267,28 @@ class ActionExecutor:
         self._token = 0
         self._goal = None
         self._handle = None
-        self._sent = False
+        self._sent = self._acked = False
+        self._key: tuple[str, str] | None = None
         self._started_at = 0.0
-        self._server_deadline = self._deadline = self._timeout = 0.0
+        self._server_deadline = self._deadline = self._ack_deadline = self._timeout = 0.0
         self.counts = {"started": 0, "succeeded": 0, "failed": 0, "rejected": 0, "aborted": 0,
-                       "canceled": 0, "no_server": 0, "timeouts": 0, "cancelled": 0}
+                       "canceled": 0, "no_server": 0, "timeouts": 0, "cancelled": 0,
+                       "unanswered": 0, "cancel_refused": 0, "cancel_waits": 0,
+                       "cancel_timeouts": 0}
 
     # --- what the node asks ------------------------------------------------------------------
     @property
     def pending(self) -> float | None:
-        """When the running action times out (server or result), for the node's scheduling."""
+        """When the running action times out (server, answer, result, a previous goal's
+        cancel), for the node's scheduling."""
         if self.label is None or self.result is not None:
             return None
-        return self._deadline if self._sent else self._server_deadline
+        if self._sent:
+            return self._deadline if self._acked else min(self._deadline, self._ack_deadline)
+        ending = self.ending.get(self._key)
+        if ending is not None:
+            return min(self._server_deadline, ending.since + self.cancel_timeout)
+        return self._server_deadline
 
     def servers(self) -> dict[str, bool]:
         """Each server: whether it is available now."""
@@ -271,9 +304,26 @@ class ActionExecutor:
                 out.append(key[0])
         return out
 
+    def problems(self, now: float | None = None) -> tuple[list[str], list[str]]:
+        """(errors, warnings) for /diagnostics: a server still running a goal past
+        `cancel_timeout` after its cancel (no goal is sent to it), a refused cancel."""
+        now = self.clock.now() if now is None else now
+        errors, warnings = [], []
+        for (server, _t), e in self.ending.items():
+            late = now - e.since >= self.cancel_timeout
+            what = (f"action server {server} {'refused to cancel' if e.refused else 'has not ended'}"
+                    f" the goal of {e.label}")
+            if late:
+                errors.append(f"{what} {now - e.since:.0f} s after its cancel (cancel_timeout "
+                              f"{self.cancel_timeout:g} s): no goal is sent to it")
+            elif e.refused:
+                warnings.append(what)
+        return errors, warnings
+
     def health(self) -> dict[str, str]:
         return {**{f"server {s}": "available" if ok else "not available"
                    for s, ok in self.servers().items()},
+                **{f"server {k[0]} ending": e.label for k, e in self.ending.items()},
                 **{f"actions_{k}": str(v) for k, v in self.counts.items()}}
 
     def destroy(self) -> None:
@@ -288,13 +338,14 @@ class ActionExecutor:
         self._token += 1
         self.label, self.result, self.reason, self.ended_at = command.action, None, None, None
         self._goal = self._handle = None
-        self._sent = False
+        self._sent = self._acked = False
         self._started_at = now
         self.counts["started"] += 1
         if spec is None:
+            self._key = None
             self._finish(Status.FAILURE, f"no action goal for {command.action}", now)
             return
-        self._spec = spec
+        self._spec, self._key = spec, (spec.server, spec.type)
         try:
             self._goal = goal_message(self.types[spec.type], spec, command)
         except InputError as exc:     # checked at load time; a command field of another type
@@ -302,6 +353,12 @@ class ActionExecutor:
             return
         self._server_deadline = now + self.server_timeout
         self._timeout = float(self.timeout_for(command))
+        if self._key in self.ending:
+            self.counts["cancel_waits"] += 1
+            e = self.ending[self._key]
+            self.node.get_logger().info(
+                f"{command.action} waits for the goal of {e.label} on {spec.server} to end "
+                f"(canceled; at most cancel_timeout {self.cancel_timeout:g} s)")
         self._try_send(now)
 
     def poll(self, now: float) -> Status:
@@ -310,70 +367,171 @@ class ActionExecutor:
         if self.result is None and not self._sent:
             self._try_send(now)
         if self.result is None:
-            if not self._sent and now >= self._server_deadline:
+            ending = self.ending.get(self._key)
+            if not self._sent and ending is not None:
+                if now - ending.since >= self.cancel_timeout:
+                    self.counts["cancel_timeouts"] += 1
+                    ending.reported = True
+                    self._finish(Status.FAILURE, self._blocked(ending, now), now)
+            elif not self._sent and now >= self._server_deadline:
                 self.counts["no_server"] += 1
                 self._finish(Status.FAILURE, f"action server {self._spec.server} not available "
                                              f"within {self.server_timeout:g} s", now)
+            elif self._sent and not self._acked and now >= self._ack_deadline:
+                self.counts["unanswered"] += 1
+                self._give_up(now)
+                self._finish(Status.FAILURE, f"action server {self._spec.server} did not answer "
+                                             f"the goal of {self.label} within server_timeout "
+                                             f"{self.server_timeout:g} s", now)
             elif self._sent and now >= self._deadline:
                 self.counts["timeouts"] += 1
-                self._cancel_goal()
-                self._token += 1      # a goal accepted from now on is canceled at once
+                self._give_up(now)
                 self._finish(Status.FAILURE, f"no result from {self._spec.server} for "
                                              f"{self.label} within {self._timeout:.2f} s: goal "
                                              "canceled", now)
         return self.result or Status.RUNNING
 
     def cancel(self, now: float) -> None:
-        """The tree stopped the action: cancel its goal (now, or as soon as it is accepted)."""
+        """The tree stopped the action: cancel its goal (now, or as soon as it is accepted);
+        the server takes no other goal of this executor until this one has ended."""
         if self.label is not None and self.result is None:
             self.counts["cancelled"] += 1
-            self._cancel_goal()
+            if self._sent:
+                self._give_up(now)
         self._token += 1          # late callbacks of this goal are ignored
         self.label = None
 
     # --- internals ----------------------------------------------------------------------------
     def _client(self):
-        return self.clients[(self._spec.server, self._spec.type)]
+        return self.clients[self._key]
+
+    def _blocked(self, e: _Ending, now: float) -> str:
+        why = (f"the previous goal ({e.label}) on action server {self._spec.server} has not "
+               f"ended {now - e.since:.1f} s after its cancel"
+               f"{' (the server refused the cancel)' if e.refused else ''}, past cancel_timeout "
+               f"{self.cancel_timeout:g} s: no new goal is sent to it until it ends")
+        return why
 
     def _try_send(self, now: float) -> None:
         client = self._client()
-        if not client.server_is_ready():
+        ready = client.server_is_ready()
+        e = self.ending.get(self._key)
+        if e is not None:                 # one goal at a time per server
+            if not ready:
+                e.lost = True
+            elif e.lost:                  # it went away and came back: its old goal is gone
+                self.node.get_logger().warning(
+                    f"action server {self._key[0]} went away and is back: the goal of "
+                    f"{e.label} it had not ended is taken as gone")
+                del self.ending[self._key]
+            if self._key in self.ending:
+                return
+        if not ready:
             return
         self._sent = True
         self._deadline = now + self._timeout
-        token, label = self._token, self.label
+        self._ack_deadline = now + self.server_timeout
+        token, label, key = self._token, self.label, self._key
         future = client.send_goal_async(
             self._goal, feedback_callback=lambda fb: self._on_feedback(token, label, fb))
-        future.add_done_callback(lambda f: self._on_goal(token, f))
+        future.add_done_callback(lambda f: self._on_goal(token, key, f))
 
-    def _on_goal(self, token: int, future) -> None:
+    def _give_up(self, now: float) -> None:
+        """The sent goal of the running action is abandoned: cancel it (now, or when the server
+        answers the request) and keep its server until it has ended."""
+        e = self.ending[self._key] = _Ending(self.label, self._token, now, self._handle)
+        self._handle = None
+        self._token += 1              # its callbacks no longer concern the running action
+        if e.handle is not None:
+            self._request_cancel(self._key, e)
+
+    def _request_cancel(self, key, e: _Ending) -> None:
+        try:
+            future = e.handle.cancel_goal_async()
+        except Exception as exc:      # noqa: BLE001 - a broken client must not raise in a tick
+            self.node.get_logger().error(f"canceling the goal of {e.label} on {key[0]} failed: "
+                                         f"{exc}")
+            return
+        future.add_done_callback(lambda f: self._on_cancel(key, e, f))
+
+    def _on_cancel(self, key, e: _Ending, future) -> None:
+        from action_msgs.srv import CancelGoal
+        try:
+            response = future.result()
+            code = response.return_code
+            mine = bytes(list(e.handle.goal_id.uuid))
+            canceling = any(bytes(list(g.goal_id.uuid)) == mine for g in response.goals_canceling)
+        except Exception as exc:      # noqa: BLE001
+            self.node.get_logger().error(f"no answer to the cancel of {e.label} from {key[0]}: "
+                                         f"{exc}")
+            return
+        # rclpy's server answers a refused cancel with ERROR_NONE and without the goal
+        if code == CancelGoal.Response.ERROR_REJECTED or \
+                code == CancelGoal.Response.ERROR_NONE and not canceling:
+            e.refused = True
+            self.counts["cancel_refused"] += 1
+            self.node.get_logger().error(
+                f"action server {key[0]} refused to cancel the goal of {e.label}: no goal is "
+                f"sent to it until that one ends (at most cancel_timeout "
+                f"{self.cancel_timeout:g} s for the next action)")
+        elif code in (CancelGoal.Response.ERROR_UNKNOWN_GOAL_ID,
+                      CancelGoal.Response.ERROR_GOAL_TERMINATED):
+            self._ended(key, e.token)           # the server runs it no longer
+
+    def _ended(self, key, token: int) -> None:
+        """The abandoned goal `token` on `key` has ended: the server is free."""
+        e = self.ending.get(key)
+        if e is None or e.token != token:
+            return
+        del self.ending[key]
+        if e.reported or e.refused:
+            self.node.get_logger().info(f"the goal of {e.label} on {key[0]} has ended")
+        if self.label is not None and self.result is None and not self._sent \
+                and self._key == key:
+            now = self.clock.now()
+            self._server_deadline = max(self._server_deadline, now + self.server_timeout)
+            if self.on_done is not None:
+                self.on_done()        # the waiting goal can go now
+
+    def _on_goal(self, token: int, key, future) -> None:
         try:
             handle = future.result()
         except Exception as exc:      # noqa: BLE001 - a broken server must not raise in spin
             if token == self._token:
-                self._finish(Status.FAILURE, f"sending the goal to {self._spec.server} failed: "
+                self._finish(Status.FAILURE, f"sending the goal to {key[0]} failed: "
                                              f"{exc}", self.clock.now(), notify=True)
+            self._ended(key, token)
             return
-        if token != self._token:      # stopped before the server answered: cancel it now
-            if handle is not None and handle.accepted:
+        accepted = handle is not None and handle.accepted
+        if accepted:                  # whatever happens next, its end frees the server
+            handle.get_result_async().add_done_callback(
+                lambda f: self._on_result(token, key, f))
+        if token != self._token:      # given up before the server answered: cancel it now
+            e = self.ending.get(key)
+            if not accepted:
+                self._ended(key, token)
+            elif e is not None and e.token == token:
+                e.handle = handle
+                self._request_cancel(key, e)
+            else:
                 handle.cancel_goal_async()
             return
-        if handle is None or not handle.accepted:
+        if not accepted:
             self.counts["rejected"] += 1
-            self._finish(Status.FAILURE, f"goal for {self.label} rejected by {self._spec.server}",
+            self._finish(Status.FAILURE, f"goal for {self.label} rejected by {key[0]}",
                          self.clock.now(), notify=True)
             return
-        self._handle = handle
-        handle.get_result_async().add_done_callback(lambda f: self._on_result(token, f))
+        self._handle, self._acked = handle, True
 
-    def _on_result(self, token: int, future) -> None:
+    def _on_result(self, token: int, key, future) -> None:
+        self._ended(key, token)
         if token != self._token or self.result is not None:
             return
         from action_msgs.msg import GoalStatus
         try:
             status = future.result().status
         except Exception as exc:      # noqa: BLE001
-            self._finish(Status.FAILURE, f"no result from {self._spec.server}: {exc}",
+            self._finish(Status.FAILURE, f"no result from {key[0]}: {exc}",
                          self.clock.now(), notify=True)
             return
         now = max(self.clock.now(), self._started_at)
@@ -385,7 +543,7 @@ class ActionExecutor:
                     GoalStatus.STATUS_CANCELED: "canceled"}.get(status, f"ended with status {status}")
             if kind in self.counts:
                 self.counts[kind] += 1
-            self._finish(Status.FAILURE, f"goal for {self.label} {kind} by {self._spec.server}",
+            self._finish(Status.FAILURE, f"goal for {self.label} {kind} by {key[0]}",
                          now, notify=True)
 
     def _on_feedback(self, token: int, label: str, feedback) -> None:
@@ -395,11 +553,6 @@ class ActionExecutor:
         self.node.get_logger().info(f"{label} feedback from {self._spec.server}: "
                                     f"{_short(feedback.feedback)}",
                                     throttle_duration_sec=FEEDBACK_PERIOD)
-
-    def _cancel_goal(self) -> None:
-        if self._handle is not None:
-            self._handle.cancel_goal_async()
-            self._handle = None
 
     def _finish(self, status: Status, reason: str | None, now: float, notify: bool = False) -> None:
         self.result, self.reason, self.ended_at = status, reason, now

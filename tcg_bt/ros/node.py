@@ -173,7 +173,8 @@ class TCGNodeMixin:
             from .actions import ActionExecutor, load_goals
             goals = load_goals(p["action_goals"], self.model.actions)
             return ActionExecutor(self, goals, self.clock, server_timeout=p["server_timeout"],
-                                  timeout_for=timeout_for, on_done=self._tick)
+                                  timeout_for=timeout_for, on_done=self._tick,
+                                  cancel_timeout=p["cancel_timeout"])
         return SimExecutor(p["time_scale"])
 
     def make_tree(self):
@@ -578,6 +579,9 @@ class TCGNodeMixin:
                                   f"(server_timeout {limit:g} s)")
                 else:
                     warnings.append(f"action server {server} is gone")
+            more_errors, more_warnings = getattr(robot, "problems", lambda: ([], []))()
+            errors += more_errors
+            warnings += more_warnings
             if isinstance(robot, TopicExecutor):
                 topic = robot.publisher.topic_name
                 missing = not robot.driver_connected and (self.running or self.p["wait_for_driver"])

@@ -44,6 +44,9 @@ PARAMETERS: dict[str, tuple[object, str]] = {
                             "is due before the action fails, and for the server to accept a "
                             "sent goal; both executors: s the driver or a server may be "
                             "missing before /diagnostics reports ERROR"),
+    "cancel_timeout": (5.0, "action executor: s a canceled goal (stopped, preempted, timed "
+                            "out) may take to end before the next goal for its server fails "
+                            "instead of waiting (one goal at a time per server)"),
     "time_scale": (1.0, "sim executor: action durations are the model's means times this"),
     "wait_for_driver": (True, "topics executor: start the session only once a driver "
                               "subscribes to the command topic"),
@@ -70,6 +73,7 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "tolerance": (-1e9, 3600.0, "s"),
     "action_timeout": (0.0, 86400.0, "s"),
     "server_timeout": (0.0, 86400.0, "s"),
+    "cancel_timeout": (0.0, 86400.0, "s"),
     "time_scale": (1e-6, 1e6, ""),
     "silence_warning": (0.0, 31_536_000.0, "s"),
     "sessions": (0, 1_000_000_000, ""),
