@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import heapq
 import math
+from bisect import bisect_right
 from dataclasses import asdict, dataclass, field
 from typing import Iterable, Sequence
 
@@ -66,20 +67,28 @@ def anchored_responses(demo: Demonstration, tol: float) -> dict[int, list[tuple[
     """k -> (label, start offset, end offset) of the responses to the k-th robot action
     (the latest one started before the response began)."""
     robot = demo.robot_actions
+    starts = [a.start for a in robot]
+    ordered = all(x <= y for x, y in zip(starts, starts[1:]))    # as recorded: one search each
     out: dict[int, list[tuple[str, float, float]]] = {}
     for o in demo.transitions:
-        k = 0
-        for i, a in enumerate(robot):
-            if a.start <= o.start + tol:
-                k = i
+        if ordered:
+            k = max(0, bisect_right(starts, o.start + tol) - 1)
+        else:
+            k = 0
+            for i, a in enumerate(robot):
+                if a.start <= o.start + tol:
+                    k = i
         out.setdefault(k, []).append((o.label, o.start - robot[k].start, o.end - robot[k].start))
     return out
 
 
-def replay_duration(model: TCGModel, demo: Demonstration, k: int, label: str) -> float:
+def replay_duration(model: TCGModel, demo: Demonstration, k: int, label: str,
+                    robot: Sequence | None = None) -> float:
     """How long the k-th replayed action lasts: as recorded when the labels agree, else the
-    model's mean duration."""
-    robot = demo.robot_actions
+    model's mean duration. `robot`: `demo.robot_actions`, when the caller has it (a replay
+    asks once per action: without it, a replay would be quadratic in the recording)."""
+    if robot is None:
+        robot = demo.robot_actions
     if 0 <= k < len(robot) and robot[k].label == label:
         return robot[k].duration
     return model.nodes[label].duration
@@ -132,6 +141,13 @@ def mismatch_reason(recorded: Sequence[str], produced: Sequence[str], outcome: s
     return f"session ended by {outcome}" if outcome != "success" else ""
 
 
+def max_replayed(recorded: int) -> int:
+    """The most actions a replay of a recording of `recorded` robot actions produces before
+    it is cut (the selector's own bound, `PolicySelector.max_actions`, follows the model's
+    longest demonstration, at most 2 x `tcg_bt.schema.MAX_ACTIONS` + 2)."""
+    return 2 * recorded + 2
+
+
 def replay_one(model: TCGModel, demo: Demonstration, selector: PolicySelector | None = None,
                perception=None, horizon: float | None = None) -> ReplayResult:
     """Replay one demonstration closed-loop through a `PolicySelector`.
@@ -160,7 +176,7 @@ def replay_one(model: TCGModel, demo: Demonstration, selector: PolicySelector | 
         k = len(produced)
         produced.append(label)
         sel.action_started(label, t)
-        duration = replay_duration(model, demo, k, label)
+        duration = replay_duration(model, demo, k, label, robot)
         push(t + duration, "end", label)
         responses = [(lab, t + s, t + e) for lab, s, e in anchored.get(k, ())]
         if perception is not None:
@@ -178,6 +194,9 @@ def replay_one(model: TCGModel, demo: Demonstration, selector: PolicySelector | 
     begin(first.action, t0)
     reason = ""
     t = t0
+    # the work of one session is bounded by the recording, whatever the model says: actions
+    # and waits of zero length let no simulated time pass, so the horizon alone would not end it
+    limit = max_replayed(len(recorded))
     while not sel.ended:
         deadline = sel.deadline
         nxt = events[0][0] if events else math.inf
@@ -188,6 +207,9 @@ def replay_one(model: TCGModel, demo: Demonstration, selector: PolicySelector | 
                 break
             d = sel.step(t)
             if d is not None and d.action is not None:
+                if len(produced) >= limit:
+                    reason = f"cut: more than {limit} actions (twice the recording's, and 2)"
+                    break
                 begin(d.action, t)
             continue
         if not events:

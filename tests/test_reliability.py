@@ -440,3 +440,56 @@ def test_any_edit_of_kept_statistics_is_an_input_error_or_a_model_that_loads(tmp
         out.unlink()
 
     check()
+
+
+# --- issue 23: what a small valid model can ask for is bounded ----------------------------------
+LOOP_MODEL = """\
+format: tcg-bt/1
+tolerance: 0.05
+relations: allen
+fallback: null
+max_wait: 5.0
+transitions: [OK]
+nodes:
+  A: {{duration: 0.0, timeout: 0.0, count: {n}, terminal: 1, start: 1, waits: true, group: 0}}
+edges:
+- {{origin: A, destination: A, trigger: TIMEOUT, wait: 0.0, count: {loops}}}
+groups:
+- members: [A]
+  features: []
+  factors: {{}}
+  tables:
+  - features: []
+    counts:
+      (): {{A: {loops}, END: 1}}
+summary: {{demonstrations: 1, longest: {longest}}}
+"""
+
+
+def _loop_model(longest: int):
+    """Zero-length actions that always choose themselves again (an ending is possible but
+    never the likeliest): no simulated time passes, only the bounds end a session."""
+    return loads(LOOP_MODEL.format(n=10**6 + 1, loops=10**6, longest=longest))
+
+
+def test_a_huge_longest_is_refused_and_the_largest_allowed_bounds_a_session():
+    from tcg_bt.demonstrations import Action, Demonstration
+    from tcg_bt.policy import PolicySelector
+    from tcg_bt.replay import max_replayed, replay_one
+    from tcg_bt.schema import MAX_ACTIONS
+    with pytest.raises(InputError, match=r"field 'summary.longest': must be at most 10000, got 1000000"):
+        _loop_model(10**6)
+    model = _loop_model(MAX_ACTIONS)
+    sel = PolicySelector(model)
+    assert sel.max_actions == 2 * MAX_ACTIONS + 2
+    # a short recording: the replay stops at twice its actions (and 2), with the reason
+    short = Demonstration("short", [Action("A", 0.0, 0.0, False)], "short.txt")
+    r = replay_one(model, short)
+    assert len(r.produced) == max_replayed(1) == 4
+    assert r.reason == "cut: more than 4 actions (twice the recording's, and 2)"
+    # a recording longer than the model's longest: the selector's own bound ends the session
+    long = Demonstration("long", [Action("A", 0.0, 0.0, False)] * (MAX_ACTIONS + 1), "long.txt")
+    r = replay_one(model, long, selector=sel)
+    assert len(r.produced) <= 2 * MAX_ACTIONS + 2
+    assert len(sel.decisions) <= 2 * MAX_ACTIONS + 3      # and the one that ended it
+    assert not r.match
