@@ -203,6 +203,7 @@ class Harness:
             return
         if label.startswith("{"):
             label = json.loads(label)["action"]
+        label = label.split("#")[0]          # command_format label_id: LABEL#ID
         dur = self.durations.get(label, self.model_duration(label))
         if self.driver:
             def done(label=label):

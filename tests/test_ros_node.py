@@ -262,6 +262,59 @@ def test_start_and_stop_services(harness):
     assert "SIGINT" in h.outcomes[1]["reason"]
 
 
+def test_done_report_forms():
+    from tcg_bt.ros.executor import BadReport, parse_done
+    assert parse_done("COMMAND") == ("COMMAND", False, None)
+    assert parse_done(" !PROMPT ") == ("PROMPT", True, None)
+    assert parse_done("COMMAND#12") == ("COMMAND", False, 12)
+    assert parse_done("!PROMPT#3") == ("PROMPT", True, 3)
+    assert parse_done('{"action": "A", "id": 4}') == ("A", False, 4)
+    assert parse_done('{"action": "A", "failed": true}') == ("A", True, None)
+    for bad in ["A#x", "A#\u00b2", "A#" + "9" * 30, '{"action": 1}', '{"action": "A", "id": true}',
+                '{"action": "A", "id": 1e400}', '{"action": "A", "more": 1}', "{bad",
+                '{"action": "A", "id": ' + "9" * 5000 + "}", "x" * 5000]:
+        with pytest.raises(BadReport):
+            parse_done(bad)
+
+
+@pytest.mark.parametrize("fmt", ["json", "label_id"])
+def test_late_done_of_a_stopped_action_is_ignored(harness, fmt):
+    """Commands carry an action id; a driver that echoes it has a stopped action's late done
+    report (session 1's COMMAND) ignored although session 2's COMMAND runs; the report with
+    the running action's id ends it."""
+    from std_srvs.srv import Trigger
+    h = harness("object_naming", speed=SPEED, driver=False,
+                params={"autostart": False, "sessions": 0, "action_timeout": 1200.0,
+                        "command_format": fmt})
+
+    def ids():
+        out = []
+        for _, c in h.commands:
+            if c:
+                out.append(json.loads(c)["id"] if fmt == "json" else int(c.split("#")[1]))
+        return out
+
+    def report(aid, label="COMMAND"):
+        h.done_pub.publish(h.String(data=json.dumps({"action": label, "id": aid})
+                                    if fmt == "json" else f"{label}#{aid}"))
+    h.start()
+    assert h.call(Trigger, "start").success
+    h.spin(lambda: len(ids()) == 1, 20)
+    assert h.call(Trigger, "stop").success
+    assert h.call(Trigger, "start").success
+    h.spin(lambda: len(ids()) == 2, 20)
+    first, second = ids()
+    assert second > first
+    report(first)                                           # session 1's late report
+    t = h.now()
+    h.spin(lambda: h.log_has("ignored done report") and h.now() > t + 2.0, 20)
+    assert h.sequence == ["COMMAND", "COMMAND"], h.output()   # session 2's COMMAND runs on
+    assert f"action {first} is not running (COMMAND#{second} is)" in h.output()
+    report(second)                                          # its own report ends it
+    h.spin(lambda: len(h.sequence) >= 3, 30)
+    assert h.sequence[2] == "PROMPT", h.sequence
+
+
 def test_diagnostics(harness):
     """/diagnostics at 1 Hz: state, counts, decision age; a warning when perception is silent."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus

@@ -18,7 +18,18 @@ behind ROS topics:
 
 With ``command_format="json"`` the command is the whole `tcg_bt.bt.Command`
 (action, robot, phrase, gesture, motion, duration, index) as JSON instead of the
-bare label, for a driver that wants the phrase or the motion name.
+bare label, for a driver that wants the phrase or the motion name, plus ``id``.
+With ``command_format="label_id"`` it is ``LABEL#ID``.
+
+**Action ids.** Every started action gets an id (an integer, increasing, never reused in
+one process). The json and label_id commands carry it; a driver that echoes it in its
+report (``LABEL#ID``, ``!LABEL#ID``, or ``{"action": LABEL, "id": ID, "failed": false}``)
+has its report matched by id: a late report of a stopped or timed-out action (of this
+session or an earlier one) is counted as stale and ignored, even when an action of the
+same label runs now. A report without an id (``LABEL``, ``!LABEL``: what a label
+driver sends) is matched by label, as before: such a driver must not report actions it
+was told to stop, because its late report cannot be told from the next same-label
+action's.
 
 A done report for an action that is not running (late, or for a stopped action)
 is counted and ignored; the warnings about them are rate-limited (`Warnings`), so
@@ -27,10 +38,51 @@ a flood of bogus reports cannot flood the log.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 from typing import Any, Callable
 
 from py_trees.common import Status
+
+
+COMMAND_FORMATS = ("label", "label_id", "json")
+MAX_DONE = 4096                # characters of a done report; longer ones are ignored
+_IDS = itertools.count(1)      # action ids: never reused in one process
+
+
+class BadReport(ValueError):
+    """A done report that is neither ``[!]LABEL[#ID]`` nor a JSON report."""
+
+
+def parse_done(data: str) -> tuple[str, bool, int | None]:
+    """(label, failed, id or None) of a done report: ``LABEL``, ``!LABEL``, ``LABEL#ID``,
+    ``!LABEL#ID`` or ``{"action": LABEL, "id": ID, "failed": BOOL}`` (id and failed
+    optional). `BadReport` for anything else; nothing in a report can raise otherwise."""
+    data = data.strip()
+    if len(data) > MAX_DONE:
+        raise BadReport(f"longer than {MAX_DONE} characters")
+    if data.startswith("{"):
+        try:
+            obj = json.loads(data)
+        except (ValueError, RecursionError) as exc:
+            raise BadReport(f"not JSON: {exc}") from None
+        if not isinstance(obj, dict) or set(obj) - {"action", "id", "failed"}:
+            raise BadReport("a JSON report has action, id and failed only")
+        label, aid, failed = obj.get("action"), obj.get("id"), obj.get("failed", False)
+        if not isinstance(label, str) or not isinstance(failed, bool) or \
+                aid is not None and (isinstance(aid, bool) or not isinstance(aid, int)):
+            raise BadReport("action is a string, id an integer, failed true or false")
+        return label.strip(), failed, aid
+    failed = data.startswith("!")
+    label = data[1:].strip() if failed else data
+    aid = None
+    if "#" in label:
+        label, _, tail = label.rpartition("#")
+        tail = tail.strip()
+        if not (tail.isascii() and tail.isdigit()) or len(tail) > 18:
+            raise BadReport(f"the id after # is not a number: {tail[:20]!r}")
+        aid, label = int(tail), label.strip()
+    return label, failed, aid
 
 
 class RosClock:
@@ -81,8 +133,9 @@ class TopicExecutor:
                  on_done: Callable[[], None] | None = None, command_format: str = "label",
                  qos_depth: int = 10, timeout_means: str = "failed") -> None:
         from std_msgs.msg import String
-        if command_format not in ("label", "json"):
-            raise ValueError(f"command_format must be label or json, got {command_format!r}")
+        if command_format not in COMMAND_FORMATS:
+            raise ValueError(f"command_format must be one of {', '.join(COMMAND_FORMATS)}, "
+                             f"got {command_format!r}")
         if timeout_means not in ("failed", "done"):
             raise ValueError(f"timeout_means must be failed or done, got {timeout_means!r}")
         self._String = String
@@ -96,6 +149,7 @@ class TopicExecutor:
         self.subscription = node.create_subscription(String, done_topic, self._on_done, qos_depth)
         self.warnings = Warnings(node.get_logger(), first=10)
         self.label: str | None = None
+        self.action_id: int | None = None         # the id of the running (last) action
         self.deadline: float | None = None
         self.started_at: float | None = None
         self.ended_at: float | None = None
@@ -103,7 +157,7 @@ class TopicExecutor:
         self.reason: str | None = None
         self._had_driver = False
         self.counts = {"started": 0, "done": 0, "failed": 0, "timeouts": 0, "cancelled": 0,
-                       "ignored": 0, "driver_lost": 0}
+                       "ignored": 0, "stale": 0, "driver_lost": 0}
 
     @property
     def driver_connected(self) -> bool:
@@ -133,8 +187,14 @@ class TopicExecutor:
         self.deadline = now + self.timeout_for(command)
         self.counts["started"] += 1
         self._had_driver = self.driver_connected
-        data = command.action if self.command_format == "label" else \
-            json.dumps(dataclasses.asdict(command), sort_keys=True)
+        self.action_id = next(_IDS)
+        if self.command_format == "label":
+            data = command.action
+        elif self.command_format == "label_id":
+            data = f"{command.action}#{self.action_id}"
+        else:
+            data = json.dumps({**dataclasses.asdict(command), "id": self.action_id},
+                              sort_keys=True)
         self.publisher.publish(self._String(data=data))
 
     def poll(self, now: float) -> Status:
@@ -172,11 +232,22 @@ class TopicExecutor:
     # --- the driver's reports ----------------------------------------------------------------
     def _on_done(self, msg) -> None:
         data = msg.data.strip()
-        failed = data.startswith("!")
-        label = data[1:].strip() if failed else data
-        if self.label is None or label != self.label or self.result is not None:
+        running = f"{self.label}#{self.action_id}" if self.label is not None \
+            and self.result is None else None
+        try:
+            label, failed, aid = parse_done(data)
+        except BadReport as exc:
             self.counts["ignored"] += 1
-            running = self.label if self.label is not None and self.result is None else None
+            self.warnings.warn("ignored_done", f"ignored done report {data[:60]!r}: {exc}")
+            return
+        if aid is not None and (running is None or aid != self.action_id):
+            self.counts["stale"] += 1       # a stopped, timed-out or earlier action's report
+            self.warnings.warn("ignored_done", f"ignored done report {data[:60]!r}: action "
+                               f"{aid} is not running (" + (f"{running} is)" if running
+                                                             else "none is)"))
+            return
+        if running is None or label != self.label:
+            self.counts["ignored"] += 1
             self.warnings.warn("ignored_done", f"ignored done report {data[:60]!r}: " + (
                 f"{running} is running" if running else "no action is running"))
             return

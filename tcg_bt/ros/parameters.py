@@ -31,8 +31,11 @@ PARAMETERS: dict[str, tuple[object, str]] = {
                            "or sim (the model's mean duration times time_scale on the clock)"),
     "command_topic": ("~/command", "topic the action label is sent on to start it ('' stops it)"),
     "done_topic": ("~/done", "topic the driver reports LABEL (done) or !LABEL (failed) on"),
-    "command_format": ("label", "what the command topic carries: label, or json (the whole "
-                                "command: action, robot, phrase, gesture, motion, duration)"),
+    "command_format": ("label", "what the command topic carries: label, label_id (LABEL#ID), "
+                                "or json (the whole command: action, robot, phrase, gesture, "
+                                "motion, duration, id); a driver that echoes the id in its done "
+                                "report (LABEL#ID) never has a stopped action's late report "
+                                "taken for the next one's"),
     "action_timeout": (0.0, "s after which an action with no done report (topics) or no "
                             "result (action) fails; 0: twice the model's mean duration plus 2 s"),
     "action_timeout_means": ("failed", "topics executor: what an action_timeout means: failed "
@@ -113,8 +116,8 @@ def check(p: dict[str, Any]) -> dict[str, Any]:
             raise InputError(f"must be a string, got {p[name]!r}", field=name)
     if not p["model"]:
         raise InputError("no model given: --model MODEL or -p model:=MODEL", field="model")
-    if p["command_format"] not in ("label", "json"):
-        raise InputError(f"must be label or json, got {p['command_format']!r}",
+    if p["command_format"] not in ("label", "label_id", "json"):
+        raise InputError(f"must be label, label_id or json, got {p['command_format']!r}",
                          field="command_format")
     if p["executor"] not in EXECUTORS:
         raise InputError(f"must be one of {', '.join(EXECUTORS)}, got {p['executor']!r}",
