@@ -229,7 +229,8 @@ def test_action_timeout_cancels_the_goal(harness, server, tmp_path):
 @pytest.mark.realtime
 def test_python_tree_preemption_cancels(ros, server):
     """The executor from a Python tree in this process: a leaf's goal succeeds; a preempted
-    leaf (stopped by its parent) cancels its goal on the server."""
+    leaf (stopped by its parent) cancels its goal on the server, and the next leaf's goal for
+    that server is sent only once the canceled one has ended."""
     import py_trees
     from py_trees.common import Status
 
@@ -241,7 +242,7 @@ def test_python_tree_preemption_cancels(ros, server):
     ex.add_node(node)
     try:
         goals = load_goals({"default": {"server": server.name, "type": FIB, "goal": {"order": 3}},
-                            "PROMPT": {"goal": {"order": 1000}}}, ["COMMAND", "PROMPT"])
+                            "PROMPT": {"goal": {"order": 2005}}}, ["COMMAND", "PROMPT"])
         robot = ActionExecutor(node, goals, server_timeout=60.0, timeout_for=120.0)
         clock = RosClock(node)
 
@@ -256,14 +257,17 @@ def test_python_tree_preemption_cancels(ros, server):
         run(command, lambda: command.status == Status.SUCCESS)
         assert robot.last_feedback is not None and list(robot.last_feedback.sequence)[:3] == [0, 1, 1]
         prompt = NaoAction("PROMPT", clock=clock, executor=robot)
-        run(prompt, lambda: "goal order=1000" in server.log() and robot._handle is not None)
+        run(prompt, lambda: "goal order=2005" in server.log() and robot._handle is not None)
         assert prompt.status == Status.RUNNING
-        prompt.stop(Status.INVALID)                     # preempted
-        end = time.monotonic() + 60
-        while "canceled order=1000" not in server.log():
-            assert time.monotonic() < end, server.log()
-            ex.spin_once(timeout_sec=0.02)
-        assert robot.counts["cancelled"] == 1 and robot.counts["succeeded"] == 1
+        prompt.stop(Status.INVALID)                     # preempted (its cancel takes 0.5 s)
+        again = NaoAction("COMMAND", clock=clock, executor=robot)    # the same server at once
+        run(again, lambda: again.status == Status.SUCCESS)
+        assert "canceled order=2005" in server.log()
+        events = [line for line in server.log().splitlines() if "order=" in line]
+        assert events.index("canceled order=2005") < events.index("goal order=3", 1), events
+        assert "overlap" not in server.log(), server.log()
+        assert robot.counts["cancelled"] == 1 and robot.counts["succeeded"] == 2
+        assert robot.counts["cancel_waits"] == 1
         del py_trees
     finally:
         ex.shutdown()
