@@ -29,6 +29,21 @@ def _check_output(path: str, flag: str) -> None:
 
 
 def _cmd_learn(args) -> int:
+    """`learn`; with `--update M -o OUT`, one writer of OUT at a time (an advisory lock beside
+    it, `tcg_bt.files.exclusive_lock`): a second update waits, then reads what the first wrote,
+    so no demonstration is lost."""
+    for flag, value in (("-o", args.output), ("--update", args.update)):
+        if value is not None and not value:
+            raise InputError("an empty file name", field=flag)
+    if not (args.update and args.output):
+        return _learn(args)
+    from .files import exclusive_lock
+    with exclusive_lock(args.output, "model",
+                        waiting=lambda msg: print(f"tcg-bt learn: {msg}", file=sys.stderr)):
+        return _learn(args)
+
+
+def _learn(args) -> int:
     from .demonstrations import iter_demonstrations
     from .learning import learn
     from .files import MAX_SECONDS
@@ -143,7 +158,11 @@ def format_report(report) -> str:
 
 
 def _cmd_demos(args) -> int:
+    """`demos TASK OUT`: written into a temporary folder beside OUT, then moved into place
+    (`tcg_bt.files.staged_folder`): an OS error is exit 2 naming OUT, nothing half-written."""
     from sim_humans.operator import TRANSITIONS, generate, write_set
+    from .files import check_folder_target, staged_folder
+    check_folder_target(args.out, "demonstrations", "OUT")     # before the sessions are made
     if args.n < 1:
         raise InputError(f"--n must be at least 1, got {args.n}", field="--n")
     if args.split is not None and not 0 < args.split < args.n:
@@ -159,16 +178,18 @@ def _cmd_demos(args) -> int:
     try:
         demos = generate(args.task, args.n, args.seed, max_prompts=args.max_prompts, items=args.items,
                          population=args.population, **extra)
-    except ValueError as exc:
+    except (ValueError, RuntimeError) as exc:   # RuntimeError: no session of those options
         raise InputError(str(exc)) from None
     trans = TRANSITIONS[args.task]
     if args.perception:
         demos = _perceived_demos(demos, args.perception, args.seed, trans)
-    if args.split is None:
-        write_set(demos, args.out, fmt=args.format, transitions=trans)
-    else:
-        write_set(demos[:args.split], Path(args.out) / "train", fmt=args.format, transitions=trans)
-        write_set(demos[args.split:], Path(args.out) / "validation", fmt=args.format, transitions=trans)
+    with staged_folder(args.out, "demonstrations", "OUT") as out:
+        if args.split is None:
+            write_set(demos, out, fmt=args.format, transitions=trans)
+        else:
+            write_set(demos[:args.split], Path(out) / "train", fmt=args.format, transitions=trans)
+            write_set(demos[args.split:], Path(out) / "validation", fmt=args.format,
+                      transitions=trans)
     print(f"wrote {len(demos)} {args.task} demonstrations to {args.out}", file=sys.stderr)
     return 0
 
@@ -274,9 +295,36 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+MIN_HZ = 0.01      # `run --hz`: at least one tick every 100 simulated seconds
+
+
 def _cmd_run(args) -> int:
     from .programs.run import run_command
+    _check_run_numbers(args)
     return run_command(args)
+
+
+def _check_run_numbers(args) -> None:
+    """`run --hz` not below `MIN_HZ`; the numbers of a `--human` script (durations,
+    delay:duration) finite and at most a simulated day. A file or folder is read as such."""
+    import math
+    import os
+    import re
+    from .programs.run import MAX_SIM_SECONDS
+    if math.isfinite(args.hz) and 0 < args.hz < MIN_HZ:
+        raise InputError(f"--hz must be at least {MIN_HZ:g} (a tick every {1 / MIN_HZ:g} s), "
+                         f"got {args.hz:g}", field="--hz")
+    spec = args.human
+    if not spec or os.path.exists(spec):
+        return
+    for piece in re.split(r"[\s,:@]+", spec):
+        try:
+            value = float(piece)
+        except ValueError:
+            continue
+        if not math.isfinite(value) or abs(value) > MAX_SIM_SECONDS:
+            raise InputError(f"{piece!r} is not a number of seconds (finite, at most "
+                             f"{MAX_SIM_SECONDS:g})", field="--human")
 
 
 def _cmd_ros(args) -> int:

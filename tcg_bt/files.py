@@ -26,17 +26,28 @@ file or absent (a symlink, a folder or a device is refused), its mode is kept,
 any OS error (missing or read-only folder, disk full) is an `InputError` and
 leaves no temporary file behind. Several writers at once: the last complete
 one wins, readers see the old file or a new complete one.
+
+Folders (`staged_folder`): the files are written into a hidden temporary folder
+beside the target, then moved into place (a folder that did not exist appears
+whole, with one rename); any OS error removes the temporary folder and is an
+`InputError` naming the target: nothing half-written is left behind.
+
+One writer at a time (`exclusive_lock`): an advisory `fcntl.flock` on a hidden
+lock file beside a path, for read-modify-write cycles such as `learn --update M
+-o M`; a second writer waits for the first, then reads what it wrote.
 """
 from __future__ import annotations
 
+import contextlib
 import errno
 import math
 import os
 import re
+import shutil
 import stat
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, Iterator
 
 import yaml
 
@@ -453,3 +464,134 @@ def atomic_write(path: str | os.PathLike, data: str | bytes, what: str = "file")
                 os.unlink(tmp)
             except OSError:
                 pass
+
+
+def _os_reason(exc: OSError) -> str:
+    return "disk full" if exc.errno == errno.ENOSPC else (exc.strerror or str(exc))
+
+
+def check_folder_target(path: str | os.PathLike, what: str = "folder", fld: str | None = None) -> None:
+    """An `InputError` unless `path` is an existing folder or could be made one: not empty,
+    not a file, not under a file, a name the file system takes."""
+    p = os.fspath(path)
+    if not p:
+        raise InputError(f"cannot write {what}: an empty folder name", field=fld)
+    _anchor(p, what)
+
+
+def _anchor(p: str, what: str) -> tuple[str, list[str]]:
+    """The nearest existing folder at or above `p`, and the names below it to be made."""
+    missing: list[str] = []
+    here = os.path.abspath(p)
+    while True:
+        try:
+            st = os.stat(here)
+        except (FileNotFoundError, NotADirectoryError):      # missing, or under a file
+            parent, name = os.path.split(here)
+            if not name or parent == here:
+                raise InputError(f"cannot write {what}: no folder to write into", p) from None
+            missing.append(name)
+            here = parent
+            continue
+        except OSError as exc:          # a name too long, a loop of links, no permission
+            raise InputError(f"cannot write {what}: {_os_reason(exc)}", p) from None
+        if not stat.S_ISDIR(st.st_mode):
+            kind = "a file" if stat.S_ISREG(st.st_mode) else _kind(st.st_mode)
+            if not missing:
+                raise InputError(f"cannot write {what}: it is {kind}, expected a folder", p)
+            raise InputError(f"cannot write {what}: {here} is {kind}, not a folder", p)
+        return here, missing[::-1]
+
+
+@contextlib.contextmanager
+def staged_folder(path: str | os.PathLike, what: str = "folder", fld: str | None = None
+                  ) -> Iterator[str]:
+    """Yield a temporary folder to write the content of folder `path` into; on success its
+    files are moved into `path` (made if need be), on any failure it is removed. An OS
+    error on the way is an `InputError` naming `path` and the reason."""
+    p = os.fspath(path)
+    check_folder_target(p, what, fld)
+    anchor, missing = _anchor(p, what)
+    try:
+        tmp = tempfile.mkdtemp(prefix=".tcg-bt-", suffix=".tmp", dir=anchor)
+    except OSError as exc:
+        raise InputError(f"cannot write {what}: {_os_reason(exc)}", p) from None
+    try:
+        staging = os.path.join(tmp, *missing)
+        os.makedirs(staging, exist_ok=True)
+        yield staging
+        if missing:
+            top = os.path.join(anchor, missing[0])
+            if not os.path.lexists(top):
+                os.rename(os.path.join(tmp, missing[0]), top)      # the new folder, whole
+            else:                                                   # made meanwhile: merge
+                _merge(os.path.join(tmp, missing[0]), top)
+        else:
+            _merge(tmp, anchor)
+    except OSError as exc:
+        raise InputError(f"cannot write {what}: {_os_reason(exc)}", p) from None
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _merge(src: str, dst: str) -> None:
+    """Move the entries of folder `src` into folder `dst` (files replace files of their name)."""
+    for entry in sorted(os.listdir(src)):
+        a, b = os.path.join(src, entry), os.path.join(dst, entry)
+        if os.path.isdir(a) and not os.path.islink(a):
+            if os.path.lexists(b):
+                if not os.path.isdir(b):
+                    raise OSError(errno.EEXIST, f"{b} exists and is not a folder")
+                _merge(a, b)
+            else:
+                os.rename(a, b)
+        else:
+            if os.path.isdir(b):
+                raise OSError(errno.EISDIR, f"{b} is a folder")
+            os.replace(a, b)
+
+
+@contextlib.contextmanager
+def exclusive_lock(path: str | os.PathLike, what: str = "file",
+                   waiting: Callable[[str], None] | None = None) -> Iterator[None]:
+    """Hold an exclusive advisory lock for `path` (`fcntl.flock` on the hidden file
+    `.NAME.lock` beside it) while the body runs: another holder waits until it is released.
+    `waiting(message)` is called once when the lock is held by someone else. The lock file
+    is removed on release; a waiter that then holds a removed file's lock tries again, so
+    two holders never overlap. An OS error is an `InputError` naming `path`."""
+    import fcntl
+    p = os.fspath(path)
+    folder, name = os.path.split(os.path.abspath(p))
+    lock = os.path.join(folder, f".{name}.lock")
+    told = False
+    while True:
+        try:
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o644)
+        except OSError as exc:
+            raise InputError(f"cannot lock {what}: {_os_reason(exc)}", p) from None
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                if waiting is not None and not told:
+                    waiting(f"{p}: waiting for another writer of this {what} to finish")
+                    told = True
+                fcntl.flock(fd, fcntl.LOCK_EX)
+            try:
+                same = os.path.samestat(os.fstat(fd), os.stat(lock))
+            except FileNotFoundError:
+                same = False
+        except OSError as exc:
+            os.close(fd)
+            raise InputError(f"cannot lock {what}: {_os_reason(exc)}", p) from None
+        if same:
+            break
+        os.close(fd)            # the holder before removed this lock file: take the new one
+    try:
+        yield
+    finally:
+        try:
+            os.unlink(lock)
+        except OSError:
+            pass
+        os.close(fd)

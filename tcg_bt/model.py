@@ -330,13 +330,55 @@ def _perception_from_dict(d: dict) -> Any:
 
 def save(model: TCGModel, path: str | Path) -> None:
     """Write the model atomically (`tcg_bt.files.atomic_write`): the path holds the old file or
-    the complete new one, whatever happens and however many writers; an OS error is an `InputError`."""
-    atomic_write(path, dumps(model), "model")
+    the complete new one, whatever happens and however many writers; an OS error is an `InputError`.
+
+    The text is loaded back first: a model that `load` would refuse is never written (a
+    `ModelError` naming the path and the field instead)."""
+    text = dumps(model)
+    where = str(path)
+    try:
+        loads(text, where)
+    except ModelError as exc:
+        raise ModelError(f"not written, it would not load: {exc.reason}", where, exc.line,
+                         exc.field) from None
+    atomic_write(path, text, "model")
 
 
 def dumps(model: TCGModel) -> str:
-    return yaml.dump(to_dict(model), Dumper=_PlainDumper, sort_keys=False, default_flow_style=None,
-                     width=100)
+    """The model file's text. A name that is not UTF-8 (a file name read with Python's
+    surrogate escapes, such as b'x\\xff.txt') is written with backslash escapes ('x\\xff.txt')."""
+    d = to_dict(model)
+    try:
+        return _dump(d)
+    except UnicodeEncodeError:
+        return _dump(_escaped(d))
+
+
+def _dump(d: dict) -> str:
+    text = yaml.dump(d, Dumper=_PlainDumper, sort_keys=False, default_flow_style=None, width=100)
+    text.encode("utf-8")        # the pure-Python emitter leaves surrogates for the writer to find
+    return text
+
+
+def _escaped(v: Any) -> Any:
+    """`v` with every text that cannot be UTF-8 (lone surrogates) in backslash escapes."""
+    if isinstance(v, str):
+        try:
+            v.encode("utf-8")
+            return v
+        except UnicodeEncodeError:
+            return v.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace") \
+                if _bytes_only(v) else v.encode("utf-8", "backslashreplace").decode("utf-8")
+    if isinstance(v, dict):
+        return {_escaped(k): _escaped(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_escaped(x) for x in v]
+    return v
+
+
+def _bytes_only(text: str) -> bool:
+    """Its surrogates are all escapes of single bytes (U+DC80..U+DCFF, from surrogateescape)."""
+    return all(not 0xD800 <= ord(c) <= 0xDFFF or 0xDC80 <= ord(c) <= 0xDCFF for c in text)
 
 
 def _need(d: dict, key: str, kind, where: str):

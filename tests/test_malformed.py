@@ -179,6 +179,16 @@ ARG_CASES = [
     (["learn", str(HERE.parent.parent / "tcg_bt" / "data" / "packaging" / "train"), "--transitions", "INS",
       "-o", "{out}", "--perception-from", str(HERE / "text_bad_suffix.txt")],
      "cannot read end point 'COMMAND_0_x'"),
+    # issue 23: empty names, numbers that are not seconds, a tick rate that never ticks
+    (["learn", str(HERE.parent.parent / "tcg_bt" / "data" / "packaging" / "train"), "--transitions", "INS",
+      "-o", ""], "field '-o': an empty file name"),
+    (["learn", "--update", "", str(HERE.parent.parent / "tcg_bt" / "data" / "packaging" / "train")],
+     "field '--update': an empty file name"),
+    (["demos", "object_naming", ""], "field 'OUT': cannot write demonstrations: an empty folder name"),
+    (["run", "object_naming", "--hz", "1e-300"], "field '--hz': --hz must be at least 0.01 (a tick every 100 s), got 1e-300"),
+    (["run", "packaging", "--human", "nan:1"], "field '--human': 'nan' is not a number of seconds (finite, at most 86400)"),
+    (["run", "packaging", "--human", "inf"], "field '--human': 'inf' is not a number of seconds"),
+    (["run", "packaging", "--human", "5, 2.5, 0.4:1e300"], "field '--human': '1e300' is not a number of seconds"),
 ]
 
 

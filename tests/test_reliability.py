@@ -493,3 +493,199 @@ def test_a_huge_longest_is_refused_and_the_largest_allowed_bounds_a_session():
     assert len(r.produced) <= 2 * MAX_ACTIONS + 2
     assert len(sel.decisions) <= 2 * MAX_ACTIONS + 3      # and the one that ended it
     assert not r.match
+
+
+# --- issue 23: `tcg-bt demos` and OS errors: exit 2 naming the folder, nothing half-written ------
+def _demos_cli(capsys, out, *extra) -> tuple[int, str]:
+    rc = main(["demos", "object_naming", str(out), "--n", "3", *map(str, extra)])
+    return rc, capsys.readouterr().err
+
+
+def test_demos_into_a_file_or_under_a_file_is_exit_2(tmp_path, capsys):
+    f = tmp_path / "f"
+    f.write_text("keep me")
+    rc, err = _demos_cli(capsys, f)
+    assert rc == 2 and f"{f}: cannot write demonstrations: it is a file, expected a folder" in err
+    rc, err = _demos_cli(capsys, f / "sub" / "set")
+    assert rc == 2 and f"{f / 'sub' / 'set'}: cannot write demonstrations: {f} is a file, not a folder" in err
+    assert f.read_text() == "keep me" and [p.name for p in tmp_path.iterdir()] == ["f"]
+
+
+def test_demos_with_a_name_too_long_is_exit_2(tmp_path, capsys):
+    rc, err = _demos_cli(capsys, tmp_path / ("x" * 300) / "set")
+    assert rc == 2 and "cannot write demonstrations: File name too long" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_demos_into_a_read_only_folder_is_exit_2(tmp_path, capsys, monkeypatch):
+    import tempfile
+
+    def read_only(*a, **k):              # as on a read-only file system (we may be root)
+        raise OSError(errno.EROFS, os.strerror(errno.EROFS))
+
+    monkeypatch.setattr(tempfile, "mkdtemp", read_only)
+    rc, err = _demos_cli(capsys, tmp_path / "set")
+    assert rc == 2 and f"{tmp_path / 'set'}: cannot write demonstrations: {os.strerror(errno.EROFS)}" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into any folder")
+def test_demos_into_a_folder_without_write_permission_is_exit_2(tmp_path, capsys):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        rc, err = _demos_cli(capsys, ro / "set")
+    finally:
+        ro.chmod(0o755)
+    assert rc == 2 and "cannot write demonstrations: Permission denied" in err
+    assert list(ro.iterdir()) == []
+
+
+@pytest.mark.parametrize("existing", [False, True])
+def test_demos_on_a_full_disk_leave_nothing_behind(tmp_path, capsys, monkeypatch, existing):
+    out = tmp_path / "set"
+    if existing:
+        out.mkdir()
+        (out / "mine.txt").write_text("keep me")
+    real = Path.write_text
+    calls = []
+
+    def full_after_two(self, *a, **k):
+        calls.append(self)
+        if len(calls) > 2:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(Path, "write_text", full_after_two)
+    rc, err = _demos_cli(capsys, out, "--split", 2)
+    monkeypatch.undo()
+    assert rc == 2 and f"{out}: cannot write demonstrations: disk full" in err
+    assert len(calls) == 3
+    assert sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*")) == \
+        (["set", "set/mine.txt"] if existing else [])
+
+
+def test_demos_are_moved_into_place_beside_what_is_there(tmp_path, capsys):
+    out = tmp_path / "a" / "b"
+    rc, err = _demos_cli(capsys, out, "--split", 2)
+    assert rc == 0, err
+    assert sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*")) == [
+        "a", "a/b", "a/b/train", "a/b/train/object_naming_000.txt", "a/b/train/object_naming_001.txt",
+        "a/b/validation", "a/b/validation/object_naming_002.txt"]
+    (out / "train" / "mine.txt").write_text("keep me")
+    rc, err = _demos_cli(capsys, out, "--split", 1)
+    assert rc == 0, err
+    assert sorted(p.name for p in (out / "train").iterdir()) == ["mine.txt", "object_naming_000.txt",
+                                                                 "object_naming_001.txt"]
+    assert (out / "train" / "mine.txt").read_text() == "keep me"
+    assert not [p for p in tmp_path.rglob(".*")]          # no temporary folder left
+
+
+# --- issue 23: names that are not UTF-8, and a model that would not load is never written ------
+def test_a_file_name_that_is_not_utf8_is_written_escaped(tmp_path, capsys):
+    folder = _demos(tmp_path / "demos", 2)
+    odd = os.fsdecode(os.fsencode(str(folder)) + b"/x\xff.txt")
+    os.rename(sorted(folder.iterdir())[0], odd)
+    out = tmp_path / "m.yaml"
+    rc, err = _learn(capsys, odd, "--transitions", T, "--keep-statistics", "-o", out)
+    assert rc == 0, err
+    m = load(out)
+    assert m.summary["sources"] == [os.fsencode(odd).decode("utf-8", "backslashreplace")]
+    assert m.summary["sources"][0].endswith("x\\xff.txt")
+    rc, err = _learn(capsys, "--update", out, folder, "-o", out)      # its statistics name it too
+    assert rc == 0, err
+    assert load(out).summary["demonstrations"] == 3
+    rc = main(["show", str(out)])
+    assert rc == 0 and "3 demonstrations" in capsys.readouterr().out
+
+
+def test_save_never_writes_a_model_that_would_not_load(tmp_path, model):
+    import copy
+    from tcg_bt.errors import ModelError
+    bad = copy.deepcopy(model)
+    bad.nodes["PROMPT"].group = 1                  # a member of groups[0] that says 1
+    out = tmp_path / "m.yaml"
+    with pytest.raises(ModelError, match=r"m.yaml, field 'nodes.PROMPT.group': not written, it would "
+                                         r"not load: group 1, but the node is a member of groups\[0\]"):
+        save(bad, out)
+    assert list(tmp_path.iterdir()) == []
+
+
+# --- issue 23: one writer per model: two `learn --update M -o M` lose nothing --------------------
+UPDATE = textwrap.dedent("""
+    import sys
+    from tcg_bt.cli import main
+    sys.exit(main(["learn", "--update", sys.argv[1], sys.argv[2], "-o", sys.argv[1]]))
+""")
+
+
+def test_two_updates_of_one_model_at_once_both_count(tmp_path, capsys):
+    from tcg_bt.files import exclusive_lock
+    m = tmp_path / "m.yaml"
+    rc, err = _learn(capsys, _demos(tmp_path / "first", 3), "--transitions", T, "--keep-statistics",
+                     "-o", m)
+    assert rc == 0, err
+    more = []
+    for i in range(2):
+        folder = tmp_path / f"more{i}"
+        write_set(generate("object_naming", 4, seed=10 + i), folder, fmt="text",
+                  transitions=TRANSITIONS["object_naming"])
+        more.append(folder)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    before = m.read_bytes()
+    with exclusive_lock(m, "model"):         # as a first update still running: both must wait
+        procs = [subprocess.Popen([sys.executable, "-c", UPDATE, str(m), str(f)], env=env,
+                                  stderr=subprocess.PIPE, text=True) for f in more]
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not all(
+                p.poll() is not None or _said_waiting(p) for p in procs):
+            time.sleep(0.1)
+        assert [p.poll() for p in procs] == [None, None]
+        assert m.read_bytes() == before
+    errs = []
+    for p in procs:
+        _, rest = p.communicate(timeout=600)
+        errs.append(p.waited + rest)
+        assert p.returncode == 0, errs[-1]
+    assert all("m.yaml: waiting for another writer of this model to finish" in e for e in errs)
+    assert load(m).summary["demonstrations"] == 3 + 4 + 4
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["first", "m.yaml", "more0", "more1"]
+
+
+def _said_waiting(proc) -> bool:
+    """Whether `proc` has written its waiting line to stderr (read without blocking)."""
+    import selectors
+    if not hasattr(proc, "waited"):
+        proc.waited = ""
+        os.set_blocking(proc.stderr.fileno(), False)
+    sel = selectors.DefaultSelector()
+    sel.register(proc.stderr, selectors.EVENT_READ)
+    if sel.select(timeout=0):
+        chunk = proc.stderr.read()
+        proc.waited += chunk or ""
+    sel.close()
+    return "waiting for another writer" in proc.waited
+
+
+def test_the_lock_excludes_a_second_holder_and_leaves_no_file(tmp_path):
+    from tcg_bt.files import exclusive_lock
+    m = tmp_path / "m.yaml"
+    probe = textwrap.dedent("""
+        import fcntl, os, sys
+        fd = os.open(sys.argv[1], os.O_RDWR)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            print("free")
+        except BlockingIOError:
+            print("held")
+    """)
+    with exclusive_lock(m):
+        lock = tmp_path / ".m.yaml.lock"
+        assert lock.exists()
+        out = subprocess.run([sys.executable, "-c", probe, str(lock)], capture_output=True, text=True)
+        assert out.stdout.strip() == "held"
+    assert list(tmp_path.iterdir()) == []
+    with exclusive_lock(m):                 # and it can be taken again
+        pass
+    assert list(tmp_path.iterdir()) == []
