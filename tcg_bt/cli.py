@@ -109,8 +109,8 @@ def _learn(args) -> int:
         print(f"learned {len(model.nodes)} nodes, {len(model.edges)} edges from "
               f"{n} demonstrations -> {args.output}", file=sys.stderr)
     else:
-        from .model import dumps
-        sys.stdout.write(dumps(model))
+        from .model import checked_dumps
+        sys.stdout.write(checked_dumps(model, "<stdout>"))
     return 0
 
 

@@ -334,14 +334,19 @@ def save(model: TCGModel, path: str | Path) -> None:
 
     The text is loaded back first: a model that `load` would refuse is never written (a
     `ModelError` naming the path and the field instead)."""
+    atomic_write(path, checked_dumps(model, str(path)), "model")
+
+
+def checked_dumps(model: TCGModel, where: str = "<model>") -> str:
+    """`dumps`, loaded back first: a `ModelError` naming `where` and the field if `load`
+    would refuse the text (`save`, and `tcg-bt learn` printing the model)."""
     text = dumps(model)
-    where = str(path)
     try:
         loads(text, where)
     except ModelError as exc:
         raise ModelError(f"not written, it would not load: {exc.reason}", where, exc.line,
                          exc.field) from None
-    atomic_write(path, text, "model")
+    return text
 
 
 def dumps(model: TCGModel) -> str:

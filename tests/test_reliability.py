@@ -689,3 +689,19 @@ def test_the_lock_excludes_a_second_holder_and_leaves_no_file(tmp_path):
     with exclusive_lock(m):                 # and it can be taken again
         pass
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_demonstration_longer_than_the_bound_is_learned_but_never_written(tmp_path, capsys):
+    from tcg_bt.schema import MAX_ACTIONS
+    demo = tmp_path / "long.txt"
+    demo.write_text("".join(f"A_{i}_s {0.6 * i:.1f}\nA_{i}_e {0.6 * i + 0.5:.1f}\n"
+                            for i in range(MAX_ACTIONS + 1)))
+    out = tmp_path / "m.yaml"
+    for argv in ([demo, "-o", out], [demo]):
+        rc = main(["learn", *map(str, argv)])
+        captured = capsys.readouterr()
+        assert rc == 2 and captured.out == ""
+        where = str(out) if "-o" in argv else "<stdout>"
+        assert (f"{where}, field 'summary.longest': not written, it would not load: must be at most "
+                f"10000, got 10001") in captured.err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["long.txt"]
