@@ -142,9 +142,10 @@ def mismatch_reason(recorded: Sequence[str], produced: Sequence[str], outcome: s
 
 
 def max_replayed(recorded: int) -> int:
-    """The most actions a replay of a recording of `recorded` robot actions produces before
-    it is cut (the selector's own bound, `PolicySelector.max_actions`, follows the model's
-    longest demonstration, at most 2 x `tcg_bt.schema.MAX_ACTIONS` + 2)."""
+    """The most actions a replay of a recording of `recorded` robot actions begins at one
+    simulated instant before it is cut (zero-length actions and waits). A session's actions
+    are bounded in any case by the selector (`PolicySelector.max_actions`, from the model's
+    longest demonstration: at most 2 x `tcg_bt.schema.MAX_ACTIONS` + 2)."""
     return 2 * recorded + 2
 
 
@@ -194,9 +195,10 @@ def replay_one(model: TCGModel, demo: Demonstration, selector: PolicySelector | 
     begin(first.action, t0)
     reason = ""
     t = t0
-    # the work of one session is bounded by the recording, whatever the model says: actions
-    # and waits of zero length let no simulated time pass, so the horizon alone would not end it
+    # actions and waits of zero length let no simulated time pass, so the horizon would not
+    # end such a session: the actions begun at one instant are bounded by the recording
     limit = max_replayed(len(recorded))
+    instant, at_instant = t0, 1
     while not sel.ended:
         deadline = sel.deadline
         nxt = events[0][0] if events else math.inf
@@ -207,8 +209,10 @@ def replay_one(model: TCGModel, demo: Demonstration, selector: PolicySelector | 
                 break
             d = sel.step(t)
             if d is not None and d.action is not None:
-                if len(produced) >= limit:
-                    reason = f"cut: more than {limit} actions (twice the recording's, and 2)"
+                instant, at_instant = (instant, at_instant + 1) if t == instant else (t, 1)
+                if at_instant > limit:
+                    reason = (f"cut: more than {limit} actions at one instant (twice the "
+                              f"recording's, and 2)")
                     break
                 begin(d.action, t)
             continue

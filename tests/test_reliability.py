@@ -486,7 +486,7 @@ def test_a_huge_longest_is_refused_and_the_largest_allowed_bounds_a_session():
     short = Demonstration("short", [Action("A", 0.0, 0.0, False)], "short.txt")
     r = replay_one(model, short)
     assert len(r.produced) == max_replayed(1) == 4
-    assert r.reason == "cut: more than 4 actions (twice the recording's, and 2)"
+    assert r.reason == "cut: more than 4 actions at one instant (twice the recording's, and 2)"
     # a recording longer than the model's longest: the selector's own bound ends the session
     long = Demonstration("long", [Action("A", 0.0, 0.0, False)] * (MAX_ACTIONS + 1), "long.txt")
     r = replay_one(model, long, selector=sel)
