@@ -160,6 +160,8 @@ def format_report(report) -> str:
 def _cmd_demos(args) -> int:
     """`demos TASK OUT`: written into a temporary folder beside OUT, then moved into place
     (`tcg_bt.files.staged_folder`): an OS error is exit 2 naming OUT, nothing half-written."""
+    if args.task == "random":
+        return _cmd_demos_random(args)
     from sim_humans.operator import TRANSITIONS, generate, write_set
     from .files import check_folder_target, staged_folder
     check_folder_target(args.out, "demonstrations", "OUT")     # before the sessions are made
@@ -191,6 +193,29 @@ def _cmd_demos(args) -> int:
             write_set(demos[args.split:], Path(out) / "validation", fmt=args.format,
                       transitions=trans)
     print(f"wrote {len(demos)} {args.task} demonstrations to {args.out}", file=sys.stderr)
+    return 0
+
+
+def _cmd_demos_random(args) -> int:
+    """`tcg-bt demos random OUT --seed S`: a random protocol (`sim_humans.random_tasks`),
+    its training pool (OUT/train, --split sessions), held-out sessions covering its steps
+    (OUT/validation) and OUT/protocol.yaml: the rules, the transitions, which held-out
+    sessions the pool can teach."""
+    from sim_humans import random_tasks
+    n = args.n if args.n != 20 else 100          # the default: 100 sessions, 70 to train
+    split = args.split if args.split is not None else int(0.7 * n)
+    if not 1 <= n <= 100_000 or not 0 < split < n:
+        raise InputError(f"--n must be 1 to 100000 and --split between 1 and {n - 1}, "
+                         f"got {n} and {split}", field="--split")
+    task = random_tasks.draw_task(args.seed)
+    train = random_tasks.generate(task, split, 1)
+    held = random_tasks.heldout(task, n - split, 2)
+    random_tasks.write(task, train, held, args.out)
+    learnable = sum(random_tasks.learnable(train, held))
+    print(f"wrote random task {task.name} ({len(task.actions)} actions, transitions "
+          f"{','.join(task.transitions)}): {split} training and {n - split} held-out sessions "
+          f"({learnable} learnable) to {args.out}; rules in {Path(args.out) / 'protocol.yaml'}",
+          file=sys.stderr)
     return 0
 
 
@@ -395,7 +420,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("demos", help="write a simulated demonstration set")
     from sim_humans.operator import TASKS as SIM_TASKS   # the simulator's task table
-    s.add_argument("task", choices=list(SIM_TASKS))
+    s.add_argument("task", choices=list(SIM_TASKS) + ["random"],
+                   help="a simulated task, or random: a protocol drawn from --seed")
     s.add_argument("out")
     s.add_argument("--n", type=int, default=20)
     s.add_argument("--seed", type=int, default=0)

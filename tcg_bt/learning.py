@@ -25,7 +25,7 @@ from .demonstrations import Demonstration, check_label
 from .files import MAX_SECONDS
 from .errors import InputError
 from .intervals import COMPARISONS, signs
-from .model import Edge, Group, Node, Table, TCGModel, allowed_destinations
+from .model import Edge, Group, Node, Table, TCGModel, allowed_destinations, mates
 from .statistics import Statistics, count
 
 MAX_CONTEXT = 4
@@ -184,7 +184,7 @@ def fit(stats: Statistics, features: Sequence[str] = FEATURES, fallback: str | N
 
     def allowed(label: str, trigger: str, group: Group) -> dict[str, int]:
         return allowed_destinations(label, trigger, group.members, group.shares, edge_counts,
-                                    triggers, terminals)
+                                    triggers, terminals, mates(group, label))
 
     # --- 2. decision contexts -----------------------------------------------------------
     examples: list[Counter] = [Counter() for _ in roots]  # per group: (feature tuple, target) -> n

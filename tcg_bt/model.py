@@ -158,7 +158,8 @@ class TCGModel:
         members = group.members if group is not None else (label,)
         out = allowed_destinations(label, trigger, members, group is not None and group.shares,
                                    self.edge_counts, self.triggers,
-                                   {n: x.terminal for n, x in self.nodes.items()})
+                                   {n: x.terminal for n, x in self.nodes.items()},
+                                   mates(group, label) if group is not None else ())
         self._allowed[key] = out
         return out
 
@@ -240,9 +241,20 @@ class TCGModel:
         return {k for k, v in dests.items() if len(v) > 1}
 
 
+def mates(group: "Group", label: str) -> tuple[str, ...]:
+    """The members of `group` that ITR factoring merged with `label` (one factor of L):
+    they behave alike in every context they share, so they share their edges too."""
+    lmap = group.factors.get("L")
+    if not lmap or label not in lmap:
+        return ()
+    return tuple(m for m in group.members if m != label and lmap.get(m) == lmap[label])
+
+
 def allowed_destinations(label: str, trigger: str, members: tuple[str, ...], shared: bool,
-                         edge_counts: dict, triggers: dict, terminal: dict[str, int]) -> dict[str, int]:
-    """See `TCGModel.allowed`: one rule for learning (model selection) and acting."""
+                         edge_counts: dict, triggers: dict, terminal: dict[str, int],
+                         alike: tuple[str, ...] = ()) -> dict[str, int]:
+    """See `TCGModel.allowed`: one rule for learning (model selection) and acting. `alike`:
+    the members merged with `label` by ITR factoring (`mates`), whose edges it shares."""
     def union(labels, every: bool) -> dict[str, int]:
         out: dict[str, int] = {}
         for m in labels:
@@ -253,6 +265,11 @@ def allowed_destinations(label: str, trigger: str, members: tuple[str, ...], sha
 
     own = members if shared else (label,)
     out = union(own, False)
+    if out and alike:
+        # ...and the edges of its ITR-factor mates for a trigger it has edges for itself
+        # (never a new trigger: a node that never timed out takes no mate's TIMEOUT edge)
+        for dst, n in union(alike, False).items():
+            out[dst] = out.get(dst, 0) + n
     ends = sum(terminal.get(m, 0) for m in own)
     if ends:
         out[END] = ends     # an ending is an own continuation: a terminal node's are known

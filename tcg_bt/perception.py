@@ -65,6 +65,10 @@ LOW = 5                # the lowest durations whose spacing sets the margin
 CONFIDENT = 0.75       # however confident perception is, a detection lasts this share of the gate
 SPREAD = 1.75          # a new person's shortest response may fall this many sd of the training
                        # log-durations below the shortest seen (people differ in pace)
+PACE = 4.0             # room for a person three times quicker than the quickest in training, whose
+                       # shortest response falls below the shortest seen (a sample's minimum is
+                       # above its population's): no gate is above the shortest seen / PACE
+DOUBTFUL = 0.5         # a short response is weak only when perception doubted it this much
 MIN_GATED = 20         # fewer responses of a label than this: a new one falls below the shortest
                        # with probability 1/(n + 1) or more, so the label is not gated
 
@@ -84,8 +88,10 @@ class LabelPerception:
 
     @property
     def gate(self) -> float:
-        """A detection counts as a response once it has lasted this long."""
-        return max(0.0, self.minimum - self.margin)
+        """A detection counts as a response once it has lasted this long: the minimum less
+        the margin, and never more than the minimum / `PACE` (a person three times quicker
+        than the quickest in training is still heard)."""
+        return max(0.0, min(self.minimum - self.margin, self.minimum / PACE))
 
     @property
     def doubt(self) -> float:
@@ -100,7 +106,8 @@ class LabelPerception:
         if confidence is None or not math.isfinite(confidence):
             return self.gate
         c = min(1.0, max(0.0, confidence))
-        return max(CONFIDENT * self.gate, self.minimum - 2.0 * c * self.margin)
+        return min(max(CONFIDENT * self.gate, self.minimum - 2.0 * c * self.margin),
+                   self.minimum / PACE if c >= 0.5 else math.inf)
 
     def merge_below(self, max_dropout: float = MAX_DROPOUT) -> float:
         """Same-label pieces closer than this are pieces of one response."""
@@ -524,11 +531,16 @@ class PerceptionFilter:
         return "updated", r
 
     def weak(self, r: Any) -> bool:
-        """A finished response shorter than its label's lower quartile in training. Most
-        spurious fragments that pass the gate are weak, few real responses are, so a weak
-        trigger keeps the node listening for its whole window and yields to a response
-        that is not weak (`PolicySelector`)."""
+        """A finished response shorter than its label's lower quartile in training *that
+        perception doubted* (a confidence below `DOUBTFUL`). Most spurious fragments that
+        pass the gate are weak, so a weak trigger keeps the node listening for its whole
+        window and yields to a response that is not weak (`PolicySelector`). Duration
+        alone never makes a response weak: a quick person's genuine short answer, or a
+        second response during another one, is as short as a fragment."""
         if r.end is None:
+            return False
+        conf = getattr(r, "confidence", None)
+        if conf is None or not conf < DOUBTFUL:
             return False
         stats = self.model.get(r.label)
         return stats is not None and r.end - r.start < stats.doubt

@@ -8,6 +8,7 @@ discarded and counted.
 """
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -53,6 +54,26 @@ class Decision:
         if self.reason:
             text += f" ({self.reason})"
         return text
+
+
+def listens_for(model: TCGModel) -> dict[str, frozenset[str]]:
+    """Per node, the responses that can trigger a transition from it: its own triggers and
+    those of the other members of its role group. A response seen in training only after
+    some of a group's actions (a rare safety response) is heard after all of them: the
+    group's edges for it say where it leads (`TCGModel.allowed`)."""
+    hit = model._caches.get("listens")
+    if hit is not None:
+        return hit
+    out: dict[str, frozenset[str]] = {}
+    for label, node in model.nodes.items():
+        group = model.groups[node.group] if 0 <= node.group < len(model.groups) else None
+        members = group.members if group is not None else (label,)
+        heard = set(model.triggers.get(label, ()))
+        for m in members:
+            heard |= model.triggers.get(m, set())
+        out[label] = frozenset(heard)
+    model.cache("listens").update(out)
+    return model._caches["listens"]
 
 
 PREDICTIONS = 4096   # distinct contexts remembered per model (a session sees a few dozen)
@@ -127,6 +148,11 @@ def _infer(model: TCGModel, ctx: dict[str, str]) -> Decision | None:
             if between:
                 notes.append(f"relation {ctx['R']} unseen, between {', '.join(near)}")
     for level, table in enumerate(group.tables):
+        if level == 1:       # the learned context is unseen: its sub-contexts that keep what
+            #                  matters for this trigger come before the fixed back-off chain
+            d = _lattice(model, group, ctx, allowed, between, notes)
+            if d is not None:
+                return d
         key = []
         for f in table.features:
             v = table.factor_map(group, f).get(ctx[f])
@@ -154,6 +180,91 @@ def _infer(model: TCGModel, ctx: dict[str, str]) -> Decision | None:
                             candidates={a: n / total for a, n in counts.items()},
                             context=ctx, features=table.features,
                             order=len(table.features) + 1, backoff=level, reason="; ".join(notes))
+    return None
+
+
+def _relevant(group, trigger_id: str | None) -> tuple[str, ...]:
+    """The features of the group's context that decide the training decisions taken after
+    this trigger (factor id of T): the fewest of them, by the learner's preference order, at
+    which the learned table's rows of that trigger agree. Computed from the table itself."""
+    main = group.tables[0]
+    if "T" not in main.features or trigger_id is None:
+        return ()
+    cache = group.__dict__.setdefault("_relevant", {})
+    hit = cache.get(trigger_id)
+    if hit is not None:
+        return hit
+    j = main.features.index("T")
+    rest = [f for f in main.features if f != "T"]
+    rows = [(key, counts) for key, counts in main.counts.items() if key[j] == trigger_id]
+    best: tuple[str, ...] = tuple(rest)
+    for size in range(len(rest) + 1):
+        found = None
+        for subset in itertools.combinations(sorted(rest, key=_PREFERENCE.index), size):
+            idx = [main.features.index(f) for f in subset]
+            agree: dict[tuple, set[str]] = {}
+            for key, counts in rows:
+                top = max(counts.values())
+                agree.setdefault(tuple(key[i] for i in idx), set()).update(
+                    a for a, n in counts.items() if n == top)
+            if all(len(v) == 1 for v in agree.values()):
+                found = subset
+                break
+        if found is not None:
+            best = found
+            break
+    cache[trigger_id] = best
+    return best
+
+
+_PREFERENCE = ("L", "T", "K", "R", "H")
+
+
+def _lattice(model: TCGModel, group, ctx: dict[str, str], allowed: dict[str, int],
+             between: set[str], notes: list[str]) -> Decision | None:
+    """Back-off for an unseen context, from the learned table itself: its projections onto
+    fewer features, keeping the trigger and the features that decide after that trigger,
+    largest first (a counting rule keeps K, a timing rule R, whatever the other features
+    of the group's context are). None when no such projection has seen the context."""
+    main = group.tables[0]
+    if "T" not in main.features:
+        return None
+    ids = {}
+    for f in main.features:
+        v = group.factors.get(f, {}).get(ctx.get(f))
+        if v is not None:
+            ids[f] = v
+    if "T" not in ids:
+        return None
+    need = [f for f in _relevant(group, ids["T"]) if f in ids]
+    optional = [f for f in main.features if f in ids and f != "T" and f not in need]
+    for size in range(len(optional) - 1 if len(need) + 1 + len(optional) == len(main.features)
+                      else len(optional), -1, -1):
+        for extra in itertools.combinations(optional, size):
+            feats = [f for f in main.features if f == "T" or f in need or f in extra]
+            idx = [main.features.index(f) for f in feats]
+            want = tuple(ids[f] for f in feats)
+            counts: dict[str, int] = {}
+            for key, row in main.counts.items():
+                if tuple(key[i] for i in idx) == want:
+                    for a, n in row.items():
+                        if a in allowed:
+                            counts[a] = counts.get(a, 0) + n
+            if between and "R" not in feats:
+                counts = {a: n for a, n in counts.items() if a in between} or counts
+            if not counts:
+                continue
+            total = sum(counts.values())
+            top = max(counts.values())
+            tied = [a for a, n in counts.items() if n == top]
+            best = tied[0] if len(tied) == 1 else \
+                max(tied, key=lambda a: _evidence(model, group, 1, ctx, allowed, a))
+            notes.append("unseen context: backed off to " + "+".join(feats))
+            return Decision(time=math.nan, origin=ctx["L"], action=None if best == END else best,
+                            probability=counts[best] / total,
+                            candidates={a: n / total for a, n in counts.items()},
+                            context=ctx, features=tuple(feats), order=len(feats) + 1,
+                            backoff=1, reason="; ".join(notes))
     return None
 
 
@@ -364,7 +475,7 @@ class PolicySelector:
                 self.counts["duplicates"] += 1
                 return False
         current = self.current
-        valid = current is not None and label in self.model.triggers.get(current, ())
+        valid = current is not None and label in listens_for(self.model).get(current, ())
         if not valid:
             self.counts["invalid"] += 1
             self.counts["discarded"] += 1
@@ -380,7 +491,7 @@ class PolicySelector:
         """An observation through the perception filter: only responses it accepted (merged,
         long enough) reach `self.observations`, the list decisions are computed from."""
         current = self.current
-        valid = current is not None and label in self.model.triggers.get(current, ())
+        valid = current is not None and label in listens_for(self.model).get(current, ())
         what, r = self.perception.report(label, start, end, conf, ident, valid)
         if what == "duplicate":
             self.counts["duplicates"] += 1
@@ -408,7 +519,7 @@ class PolicySelector:
         label, start, end = self.actions[-1]
         node = Span(label, start, end)
         g = self.model.nodes[label].group
-        valid = self.model.triggers.get(label, ()).__contains__
+        valid = listens_for(self.model).get(label, frozenset()).__contains__
         spans = self._spans()
         found = []
         for extra in ([], [Span(r.label, r.start)]):
@@ -428,7 +539,7 @@ class PolicySelector:
         """The latest valid response since the current action began (`context.trigger_of`);
         with weak responses among them (`PerceptionFilter.weak`), the latest that is not."""
         label, start, _ = self.actions[-1]
-        triggers = self.model.triggers.get(label, ())
+        triggers = listens_for(self.model).get(label, ())
         if self._weak_seen:
             return self._weighed(Span(label, start), math.inf)[0]
         return trigger_of(Span(label, start), self.observations, math.inf, self.tol,
@@ -439,7 +550,7 @@ class PolicySelector:
         while a response that is not weak triggers: a spurious fragment seldom lasts as
         long as most real responses do, so it never outweighs one."""
         lo, weak = node.start - self.tol, self.perception.weak
-        triggers = self.model.triggers.get(node.label, ())
+        triggers = listens_for(self.model).get(node.label, ())
         found = {False: [None, None], True: [None, None]}    # weak? -> [trigger, latest]
         for o in self.observations:
             s = o.start
@@ -469,7 +580,10 @@ class PolicySelector:
         deadline = end + node.timeout
         if node.waits:
             trig = self._trigger()
-            if trig is not None and trig.start <= deadline:
+            # a response heard only through the node's role group (`listens_for`) triggers,
+            # but the node waits only for the responses it was seen waiting for
+            if trig is not None and trig.start <= deadline \
+                    and trig.label in self.model.triggers.get(label, ()):
                 # wait for the response to end, but not for ever
                 cap = max(end, trig.start) + node.timeout + self.max_wait
                 if trig.end is None:
@@ -557,7 +671,7 @@ class PolicySelector:
         """The values of `_context_of`, in the order of FEATURES (the prediction cache's key)."""
         tol = self.tol
         before, lo = t - tol, start - tol
-        triggers = self.model.triggers.get(label, ())
+        triggers = listens_for(self.model).get(label, ())
         trig = last = None
         if self._weak_seen:
             trig, last = self._weighed(Span(label, start, end), before)

@@ -20,7 +20,7 @@ from .context import END, Span, context, step_token
 from .demonstrations import Demonstration
 from .model import TCGModel
 from .observation import Observation
-from .policy import PolicySelector, predict
+from .policy import PolicySelector, listens_for, predict
 
 
 @dataclass
@@ -116,7 +116,7 @@ def decision_log(model: TCGModel, demo: Demonstration, observations: Sequence[Sp
             break
         occurrence[node.group] = occurrence.get(node.group, 0) + 1
         before = robot[i + 1].start - tol if i + 1 < len(robot) else math.inf
-        triggers = model.triggers.get(a.label, set())
+        triggers = listens_for(model).get(a.label, frozenset())
         ctx = context(a, occurrence[node.group], previous, obs, before, tol, model.relations,
                       valid=triggers.__contains__)
         d = predict(model, ctx)

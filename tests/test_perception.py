@@ -15,7 +15,7 @@ from tcg_bt.cli import main
 from tcg_bt.demonstrations import Action, read_demonstrations
 from tcg_bt.errors import ModelError
 from tcg_bt.model import dumps, loads, to_dict
-from tcg_bt.perception import (LabelPerception, PerceptionFilter, PerceptionModel, filter_spans,
+from tcg_bt.perception import (PACE, LabelPerception, PerceptionFilter, PerceptionModel, filter_spans,
                                learn_perception)
 
 
@@ -107,13 +107,19 @@ def test_a_long_enough_detection_counts(packaging):
 
 
 def test_confidence_moves_the_gate():
-    p = LabelPerception(10, (1.0, 1.1, 1.2, 1.5, 2.0, 2.5, 3.0), margin=0.2)
-    assert p.required() == p.gate == pytest.approx(0.8)
-    assert p.required(0.5) == pytest.approx(0.8)
-    assert p.required(1.0) == pytest.approx(0.6) and p.required(0.0) == pytest.approx(1.0)
+    # a narrow spread: the gate is the minimum less the margin, below a third of the minimum
+    p = LabelPerception(10, (1.0, 1.1, 1.2, 1.5, 2.0, 2.5, 3.0), margin=0.85)
+    assert p.required() == p.gate == pytest.approx(0.15)
+    assert p.required(0.5) == pytest.approx(0.15)
+    assert p.required(1.0) == pytest.approx(0.1125) and p.required(0.0) == pytest.approx(1.0)
+    # a doubtful detection may be asked to last longer than a third of the minimum; a
+    # confident one never is (a person three times quicker than any seen is still heard)
+    q = LabelPerception(30, (1.0, 1.1, 1.2, 1.5, 2.0, 2.5, 3.0), margin=0.2)
+    assert q.gate == pytest.approx(1 / PACE) and q.required(1.0) <= 1 / PACE
+    assert q.required(0.1) > 1 / PACE
     # a wide margin (people of very different paces): a confident fragment is still a fragment
     wide = LabelPerception(30, (1.6, 2, 3, 5, 8, 10, 12), margin=1.0)
-    assert wide.gate == pytest.approx(0.6) and wide.required(1.0) == pytest.approx(0.45)
+    assert wide.gate == pytest.approx(0.4) and wide.required(1.0) == pytest.approx(0.3)
 
 
 # --- the merge -----------------------------------------------------------------------------
@@ -150,12 +156,13 @@ def test_a_decision_waits_for_a_young_detection_that_would_change_it(packaging):
     gate = packaging.perception.get("INS").gate
     sel = after_pick(packaging)
     base = sel.deadline
-    sel.observe(Observation("INS", 3.9, id=1))              # began just before the PICK ended
+    onset = base - gate / 2                                  # began just before the deadline
+    sel.observe(Observation("INS", onset, id=1))
     held = sel.deadline
     assert base < held <= base + packaging.perception.get("INS").margin
     assert sel.step(base) is None                            # not yet: too young to judge
     d = decide(sel)
-    assert d.time == pytest.approx(min(3.9 + gate, held))
+    assert d.time == pytest.approx(min(onset + gate, held))
     assert d.action == "P_BOX" and "held" in d.explain()     # still running: the box
 
 
@@ -200,9 +207,12 @@ def test_the_gate_leaves_room_for_a_quicker_person():
     narrow = [0.9 + 0.3 * i / 39 for i in range(40)]
     w = learn_perception(_inspections(wide), ["INS"]).get("INS")
     n = learn_perception(_inspections(narrow), ["INS"]).get("INS")
-    assert w.gate / w.minimum < 0.5 < 0.8 < n.gate / n.minimum
+    assert w.gate / w.minimum < 0.5 and n.gate / n.minimum <= 1 / PACE + 1e-9
     sd = math.log(8) / math.sqrt(12)       # of a log-uniform spread over 8-fold
-    assert w.gate == pytest.approx(w.minimum * math.exp(-1.75 * sd), rel=0.05)
+    assert w.gate == pytest.approx(min(w.minimum * math.exp(-1.75 * sd), w.minimum / PACE), rel=0.05)
+    # whatever the spread, a person three times quicker than the quickest seen passes
+    for stats in (w, n):
+        assert stats.gate <= stats.minimum / PACE + 1e-9 < stats.minimum / 3
 
 
 # --- weak responses ------------------------------------------------------------------------
@@ -215,36 +225,39 @@ def after_command(model, perception=True, end=2.5):
     return sel
 
 
-def test_weak_is_shorter_than_the_lower_quartile(naming):
+def test_weak_is_short_and_doubted(naming):
     stats = naming.perception.get("CORRECT")
     assert stats.gate < stats.doubt == stats.durations[2] < stats.durations[3]
     f = PerceptionFilter(naming.perception)
     short = stats.gate + 0.5 * (stats.doubt - stats.gate)
-    assert f.weak(Observation("CORRECT", 1.0, 1.0 + short))
-    assert not f.weak(Observation("CORRECT", 1.0, 1.0 + stats.doubt))
-    assert not f.weak(Observation("CORRECT", 1.0))            # still going on: not judged yet
+    assert f.weak(Observation("CORRECT", 1.0, 1.0 + short, confidence=0.3))
+    assert not f.weak(Observation("CORRECT", 1.0, 1.0 + stats.doubt, confidence=0.3))
+    assert not f.weak(Observation("CORRECT", 1.0, confidence=0.3))   # still going on
+    # duration alone never makes a response weak: a quick person's answer is as short
+    assert not f.weak(Observation("CORRECT", 1.0, 1.0 + short))
+    assert not f.weak(Observation("CORRECT", 1.0, 1.0 + short, confidence=0.9))
 
 
 def test_a_weak_response_yields_to_a_later_one_that_is_not(naming):
-    # a fragment heard as CORRECT as the COMMAND ends (long enough to pass the gate, shorter
-    # than most real answers), then the child's real INCORRECT, within the listening window
+    # a doubtful fragment heard as CORRECT as the COMMAND ends (long enough to pass the gate,
+    # shorter than most real answers), then the child's real INCORRECT, within the window
     sel = after_command(naming)
-    sel.observe(Observation("CORRECT", 2.6, 3.08, id=1))
+    sel.observe(Observation("CORRECT", 2.6, 3.08, confidence=0.3, id=1))
     assert sel.deadline > 3.08 + naming.trigger_wait[("COMMAND", "CORRECT")]   # keeps listening
-    sel.observe(Observation("INCORRECT", 4.0, id=2))
-    sel.observe(Observation("INCORRECT", 4.0, 4.9, id=2))
+    sel.observe(Observation("INCORRECT", 4.0, confidence=0.9, id=2))
+    sel.observe(Observation("INCORRECT", 4.0, 4.9, confidence=0.9, id=2))
     d = decide(sel)
     assert d.action == "PROMPT" and d.context["T"] == "INCORRECT"
     assert "set aside weak CORRECT 2.60-3.08" in d.explain()
     # without the perception model the fragment triggers at once
     plain = after_command(naming, perception=False)
-    plain.observe(Observation("CORRECT", 2.6, 3.08, id=1))
+    plain.observe(Observation("CORRECT", 2.6, 3.08, confidence=0.3, id=1))
     assert decide(plain).action == "REWARD"
 
 
 def test_a_weak_response_alone_still_counts_at_the_end_of_the_window(naming):
     sel = after_command(naming)
-    sel.observe(Observation("CORRECT", 2.6, 3.08, id=1))
+    sel.observe(Observation("CORRECT", 2.6, 3.08, confidence=0.3, id=1))
     d = decide(sel)
     assert d.action == "REWARD"
     assert d.time == pytest.approx(2.5 + naming.nodes["COMMAND"].timeout)
@@ -253,14 +266,24 @@ def test_a_weak_response_alone_still_counts_at_the_end_of_the_window(naming):
 
 def test_a_weak_response_never_outweighs_one_that_is_not(naming):
     sel = after_command(naming)
-    sel.observe(Observation("CORRECT", 2.6, 3.5, id=1))       # a real answer, as long as most
-    sel.observe(Observation("INCORRECT", 3.6, 4.1, id=2))     # a fragment after it
+    sel.observe(Observation("CORRECT", 2.6, 3.5, confidence=0.9, id=1))   # a real answer
+    sel.observe(Observation("INCORRECT", 3.6, 4.1, confidence=0.2, id=2))  # a doubtful fragment
     d = decide(sel)
     assert d.action == "REWARD" and d.context["T"] == "CORRECT"
     plain = after_command(naming, perception=False)           # the latest counts without it
     plain.observe(Observation("CORRECT", 2.6, 3.5, id=1))
     plain.observe(Observation("INCORRECT", 3.6, 4.1, id=2))
     assert decide(plain).action == "PROMPT"
+
+
+def test_a_short_clean_response_after_another_decides_as_without_the_model(naming):
+    # issue 20: a genuine short answer after a longer one (no confidence: clean input) is
+    # the latest response, with the perception model as without it
+    for perception in (True, False):
+        sel = after_command(naming, perception=perception)
+        sel.observe(Observation("CORRECT", 2.6, 3.5, id=1))
+        sel.observe(Observation("INCORRECT", 3.6, 4.1, id=2))
+        assert decide(sel).action == "PROMPT"
 
 
 # --- observation identity ------------------------------------------------------------------

@@ -1,0 +1,190 @@
+"""Generated tasks as the oracle (issue 20): the generator's rules, and the policy's rules as
+properties over generated tasks (a quick subset of seeds in CI)."""
+import math
+import random
+import warnings
+
+import pytest
+
+from sim_humans import random_tasks as rt
+from tcg_bt.learning import learn
+from tcg_bt.policy import PolicySelector, listens_for
+from tcg_bt.replay import replay_one
+
+SEEDS = range(0, 24)
+
+
+def _learned(seed, n=80, held=30):
+    task = rt.draw_task(seed)
+    train = rt.generate(task, n, 1)
+    heldout = rt.heldout(task, held, 2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = learn([r.demo for r in train], task.transitions)
+    return task, train, heldout, model
+
+
+# --- the generator ---------------------------------------------------------------------------
+
+def test_a_seed_draws_the_same_task_and_sessions():
+    a, b = rt.draw_task(7), rt.draw_task(7)
+    assert a.describe() == b.describe()
+    assert [r.demo.actions for r in rt.generate(a, 5, 3)] == \
+        [r.demo.actions for r in rt.generate(b, 5, 3)]
+    assert rt.draw_task(8).describe() != a.describe()
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_drawn_tasks_are_within_the_stated_ranges(seed):
+    task = rt.draw_task(seed)
+    assert 3 <= len(task.actions) <= 9 and len(set(task.actions)) == len(task.actions)
+    assert 1 <= len(task.transitions) <= 4 and task.loops
+    assert 1 <= task.limit <= 5
+    for (role, label), rule in task.rules.items():
+        assert role in ("start", "loop") and rule.then in task.actions
+        if rule.kind == "timing":
+            assert rule.comparison in ("se", "ee") and rule.other in task.actions
+        if rule.kind == "count":
+            assert 1 <= rule.threshold <= 5
+    if task.safety:
+        assert task.rules[("loop", task.safety)].then == task.alert in task.terminals
+
+
+def test_every_generated_file_follows_the_rules():
+    for seed in range(30):
+        task = rt.draw_task(seed)
+        for r in rt.generate(task, 20, 1):
+            assert rt.check(task, r.demo) == r.steps
+
+
+def test_the_checker_names_a_decision_that_breaks_the_rules():
+    task = rt.draw_task(3)
+    rec = rt.generate(task, 1, 1)[0]
+    robot = rec.demo.robot_actions
+    wrong = next(a for a in task.actions if a != robot[1].label and a != task.start)
+    actions = [a._replace(label=wrong) if a is robot[1] else a for a in rec.demo.actions]
+    demo = rt.Demonstration(rec.demo.name, actions)
+    with pytest.raises(ValueError, match=rf"{rec.demo.name}: (after action 0|action 1)"):
+        rt.check(task, demo)
+
+
+def test_held_out_sets_cover_every_step_of_the_training_pool():
+    task = rt.draw_task(11)
+    train = rt.generate(task, 80, 1)
+    held = rt.heldout(task, 40, 2)
+    seen = {s for r in train for s in r.steps}
+    assert seen <= {s for r in held for s in r.steps} | seen
+    assert {s for r in held for s in r.steps} & seen
+    assert sum(rt.learnable(train, held)) >= 0.8 * len(held)
+
+
+def test_people_vary_threefold_in_pace():
+    task = rt.draw_task(5)
+    paces = [r.pace for r in rt.generate(task, 200, 1)]
+    assert max(paces) / min(paces) > 2.5 and max(paces) / min(paces) <= 3.0 + 1e-9
+
+
+def test_the_generator_draws_every_kind_of_rule():
+    kinds, comparisons = set(), set()
+    safety = 0
+    for seed in range(60):
+        task = rt.draw_task(seed)
+        kinds |= {r.kind for r in task.rules.values()}
+        comparisons |= {r.comparison for r in task.rules.values() if r.comparison}
+        safety += task.safety is not None
+    assert kinds == {"fixed", "timing", "count"} and comparisons == {"se", "ee"}
+    assert 10 < safety < 50
+
+
+def test_renaming_keeps_the_protocol():
+    task = rt.draw_task(4)
+    mapping = {a: "z" + a for a in task.actions + task.transitions}
+    renamed = task.renamed(mapping)
+    assert [mapping[a] for a in task.actions] == list(renamed.actions)
+    assert len(renamed.rules) == len(task.rules)
+
+
+# --- the policy on generated tasks: properties ----------------------------------------------
+
+@pytest.fixture(scope="module")
+def learned():
+    return {seed: _learned(seed) for seed in SEEDS}
+
+
+def test_learnable_held_out_sessions_are_reproduced(learned):
+    ok = total = 0
+    for seed, (task, train, held, model) in learned.items():
+        for r, learnable in zip(held, rt.learnable(train, held)):
+            if learnable:
+                total += 1
+                ok += replay_one(model, r.demo).match
+    assert total > 500 and ok / total >= 0.99
+
+
+def test_the_perception_model_changes_nothing_on_clean_input(learned):
+    for seed, (task, train, held, model) in learned.items():
+        for r in held:
+            on = replay_one(model, r.demo, selector=PolicySelector(model))
+            off = replay_one(model, r.demo, selector=PolicySelector(model, perception=False))
+            assert (on.produced, on.outcome) == (off.produced, off.outcome), (seed, r.demo.name)
+
+
+def test_a_person_three_times_quicker_or_slower_than_any_in_training_is_heard_alike():
+    for seed in range(8):
+        task = rt.draw_task(seed)
+        train = rt.generate(task, 80, 1, pace=(0.9, 1.1))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            model = learn([r.demo for r in train], task.transitions)
+        for pace in ((0.3, 0.33), (3.0, 3.3)):
+            for r in rt.generate(task, 10, 5, prefix=f"pace{pace[0]}", pace=pace):
+                on = replay_one(model, r.demo, selector=PolicySelector(model))
+                off = replay_one(model, r.demo, selector=PolicySelector(model, perception=False))
+                assert on.produced == off.produced, (seed, pace, r.demo.name)
+
+
+def test_every_decision_follows_an_edge_the_graph_allows(learned):
+    for seed, (task, train, held, model) in learned.items():
+        for r in held:
+            sel = PolicySelector(model, fallback=None)
+            replay_one(model, r.demo, selector=sel)
+            for d in sel.decisions[1:]:
+                if d.fallback:
+                    continue
+                assert d.label in model.allowed(d.origin, d.context["T"]), (seed, d.explain())
+
+
+def test_renaming_every_label_changes_no_decision():
+    for seed in range(8):
+        task = rt.draw_task(seed)
+        mapping = {a: f"X{i:02d}" for i, a in enumerate(
+            sorted(task.actions + task.transitions, reverse=True))}
+        renamed = task.renamed(mapping)
+        train, held = rt.generate(task, 60, 1), rt.heldout(task, 20, 2)
+        rtrain, rheld = rt.generate(renamed, 60, 1), rt.heldout(renamed, 20, 2)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            m = learn([r.demo for r in train], task.transitions)
+            rm = learn([r.demo for r in rtrain], renamed.transitions)
+        for a, b in zip(held, rheld):
+            x, y = replay_one(m, a.demo), replay_one(rm, b.demo)
+            assert [mapping[p] for p in x.produced] == y.produced, (seed, a.demo.name)
+
+
+def test_a_rare_response_seen_after_one_loop_action_is_heard_after_the_others():
+    # the safety response, seen in training after some of the loop actions only
+    for seed in range(60):
+        task = rt.draw_task(seed)
+        if task.safety and len(task.loops) >= 2:
+            break
+    train = rt.generate(task, 80, 1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = learn([r.demo for r in train], task.transitions)
+    seen_after = {e.origin for e in model.edges if e.trigger == task.safety}
+    others = [a for a in task.loops if a in model.nodes and a not in seen_after]
+    if not seen_after or not others:
+        pytest.skip("the safety response was seen after every loop action, or none")
+    for loop in others:
+        assert task.safety in listens_for(model)[loop]
+        assert task.alert in model.allowed(loop, task.safety)
