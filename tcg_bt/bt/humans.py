@@ -124,11 +124,17 @@ class ReplayHuman:
     """
 
     def __init__(self, demo: Demonstration, tolerance: float = 0.05):
+        self.demo = demo
         self.anchored = anchored_responses(demo, tolerance)
         self.k = 0
 
     def new_session(self, rng: random.Random) -> None:
         self.k = 0
+
+    def durations(self, model: TCGModel) -> Any:
+        """How long each robot action lasts in a replay of this recording (`recorded_durations`):
+        give it to a `SimExecutor`, so the robot acts as long as the recorded robot did."""
+        return recorded_durations(self.demo, model)
 
     def respond(self, label: str, start: float, expected_end: float) -> list[Action]:
         out = []
@@ -288,6 +294,30 @@ class RecordedHumans:
 
     def respond(self, label: str, start: float, expected_end: float) -> list[Action]:
         return self.current.respond(label, start, expected_end)
+
+    def durations(self, model: TCGModel) -> Any:
+        """The robot's durations of the same replay (`tcg_bt.replay.replay_duration`): the k-th
+        action of session n lasts as long as demonstration n's k-th robot action when the labels
+        agree, else the model's mean. For a `SimExecutor` shared by the tree's robot leaves;
+        a command of index 0 begins the next session, as the responses do."""
+        return _SessionDurations(self, model)
+
+
+class _SessionDurations:
+    """`RecordedHumans.durations`: callable(command) -> seconds, one recording per session."""
+
+    def __init__(self, humans: RecordedHumans, model: TCGModel):
+        self.humans, self.model = humans, model
+        self.session = -1
+        self.robot = [h.demo.robot_actions for h in humans.humans]
+
+    def __call__(self, command: Any) -> float:
+        k = -1 if command.index is None else command.index
+        if k == 0 or self.session < 0:
+            self.session += 1
+        n = self.session % len(self.robot)
+        return replay_duration(self.model, self.humans.humans[n].demo, k, command.action,
+                               self.robot[n])
 
 
 def human_for_model(spec: str | None, model: TCGModel) -> Human | None:

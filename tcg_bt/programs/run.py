@@ -18,8 +18,9 @@ from pathlib import Path
 
 import py_trees
 
+from ..bt.actions import SimExecutor
 from ..bt.defaults import default_model
-from ..bt.humans import Silent, SimHuman, human_for_model
+from ..bt.humans import RecordedHumans, ReplayHuman, Silent, SimHuman, human_for_model
 from ..bt.loading import generic_tree, load_tree, task_of
 from ..bt.loop import RunResult, find_selector, run
 from ..bt.selector import status_line
@@ -93,6 +94,17 @@ def choose_human(spec: str | None, task: str | None, model: TCGModel, xml: bool,
         raise
 
 
+def recorded_executor(human: Human | None, model: TCGModel) -> SimExecutor | None:
+    """For recorded responses (``--human DEMOS``), a `SimExecutor` taking the recorded robot's
+    durations, so `run` replays as `tcg-bt replay` does (`tcg_bt.replay.replay_one`): each
+    action lasts as the recorded one at its position when the labels agree, else the model's
+    mean, and the responses keep their offsets from the action they answered. None otherwise
+    (the model's mean durations)."""
+    if isinstance(human, (RecordedHumans, ReplayHuman)):
+        return SimExecutor(human.durations(model))
+    return None
+
+
 def _import_simulated_leaves() -> None:
     """XML trees may name SimParticipant / SimInspector: importing sim_humans registers them."""
     try:
@@ -139,8 +151,10 @@ def run_command(args) -> int:
     except (ValueError, KeyError) as exc:
         raise InputError(str(exc).strip("'\""), field="--human") from None
     clock = SimClock(0.0)
-    tree = generic_tree(model, clock, human=human, seed=args.seed) if generic else \
-        load_tree(args.tree, model, clock, human=human, seed=args.seed)
+    # recorded responses: the robot acts as long as the recorded robot did (a replay)
+    executor = recorded_executor(human, model)
+    tree = generic_tree(model, clock, human=human, seed=args.seed, executor=executor) if generic \
+        else load_tree(args.tree, model, clock, human=human, seed=args.seed, executor=executor)
     if getattr(args, "no_perception_model", False):
         find_selector(tree).configure(perception=False)
     if human is not None and not any(isinstance(n, SimHuman) for n in tree.iterate()):
@@ -161,7 +175,8 @@ def run_command(args) -> int:
             print()
     try:
         try:
-            result = run(tree, clock, hz=args.hz, max_time=args.max_time, on_change=show, model=model)
+            result = run(tree, clock, hz=args.hz, max_time=args.max_time, on_change=show, model=model,
+                         executor=executor)
         except ValueError as exc:      # the tree's layout, checked at setup
             raise InputError(str(exc), None if args.tree in NAMES else args.tree, field="TREE") from None
         if args.json:
