@@ -153,7 +153,8 @@ def format_report(report) -> str:
                      + ("" if r.match else f"  [{r.reason}; recorded {' '.join(r.recorded)}]"))
     d = report.to_dict()
     lines.append(f"reproduced {d['reproduced']}/{d['demos']} sessions ({100 * d['rate']:.1f}%), "
-                 f"decisions {d['decisions_correct']}/{d['decisions']} correct")
+                 f"decisions {d['decisions_correct']}/{d['decisions']} correct in closed loop "
+                 f"(teacher-forced {d['teacher_forced_correct']}/{d['decisions']})")
     return "\n".join(lines)
 
 
@@ -250,6 +251,8 @@ def _cmd_experiments(args) -> int:
         _check_output(args.plot, "--plot")    # before the run, not after it
     if args.curve:
         return _curve(args)
+    if args.generated is not None:
+        return _generated(args)
     config = Config.quick(args.seed) if args.quick else Config(seed=args.seed)
     import dataclasses
     if args.tree:
@@ -270,6 +273,27 @@ def _cmd_experiments(args) -> int:
         print(format_table(rows))
     print(f"experiments: {len(rows)} rows in {time.perf_counter() - t0:.1f} s"
           + (f", plot -> {args.plot}" if args.plot else ""), file=sys.stderr)
+    return 0
+
+
+def _generated(args) -> int:
+    """`tcg-bt experiments --generated N`: N random protocols (`tcg_bt.programs.generated`)."""
+    import time
+    from .programs.generated import format_report, run_generated
+    if not 1 <= args.generated <= 10_000:
+        raise InputError(f"--generated must be 1 to 10000 tasks, got {args.generated}",
+                         field="--generated")
+    t0 = time.perf_counter()
+    show = not args.no_progress and sys.stderr.isatty()
+    progress = (lambda k, n: print(f"\rgenerated task {k}/{n}", end="", file=sys.stderr)) \
+        if show else None
+    report = run_generated(args.generated, seed=args.seed - 1 if args.seed else 0,
+                           progress=progress, checked=2 if args.quick else 10)
+    if show:
+        print(file=sys.stderr)
+    print(json.dumps(report.to_dict(), indent=2) if args.json else format_report(report))
+    print(f"experiments --generated: {args.generated} tasks in {time.perf_counter() - t0:.1f} s",
+          file=sys.stderr)
     return 0
 
 
@@ -446,6 +470,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
     s.add_argument("--tree", action="store_true",
                    help="run the noise-free sessions closed-loop through the behaviour tree (100 Hz)")
+    s.add_argument("--generated", type=int, metavar="N",
+                   help="N random protocols (sim_humans.random_tasks, seeds from --seed - 1): "
+                        "learnable held-out sessions reproduced from 5, 10 and 80 demonstrations, "
+                        "with the policy's rules checked")
     s.add_argument("--curve", action="store_true",
                    help="the learning curve instead: 3..all demonstrations, 10 draws, three tasks, "
                         "reproduced among learnable held-out sessions (varied population)")

@@ -7,6 +7,11 @@ action lasts as long as the recorded one at the same position when the labels
 agree, else the model's mean duration. The session is event-driven: it jumps
 from event to event (action ends, response onsets and offsets, the selector's
 deadline), so it is exact and fast.
+
+Decision accuracy: `ReplayResult.decisions_correct` is closed-loop (`closed_loop_correct`: the
+replayed decisions that agree with the recording at the same position, until the sequences
+part); `teacher_forced_correct` is `decision_accuracy` (each recorded decision taken with the
+recorded past).
 """
 from __future__ import annotations
 
@@ -32,8 +37,12 @@ class ReplayResult:
     outcome: str
     reason: str = ""
     decisions: int = 0
+    # closed loop: the replayed session's decisions, as its selector took them (perception
+    # filter and all), that agree with the recording at the same position, until they part
     decisions_correct: int = 0
     orders: list[int] = field(default_factory=list)
+    # teacher-forced: each recorded decision taken with the recorded past (`decision_log`)
+    teacher_forced_correct: int = 0
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -53,13 +62,20 @@ class ReplayReport:
 
     @property
     def decisions_correct(self) -> int:
+        """Closed loop (`closed_loop_correct`): the decisions the replays took as recorded."""
         return sum(r.decisions_correct for r in self.results)
+
+    @property
+    def teacher_forced_correct(self) -> int:
+        """Teacher-forced (`decision_accuracy`): each recorded decision given the recorded past."""
+        return sum(r.teacher_forced_correct for r in self.results)
 
     def to_dict(self) -> dict:
         n = len(self.results)
         return {"demos": n, "reproduced": self.reproduced,
                 "rate": self.reproduced / n if n else 0.0,
                 "decisions": self.decisions, "decisions_correct": self.decisions_correct,
+                "teacher_forced_correct": self.teacher_forced_correct,
                 "results": [r.to_dict() for r in self.results]}
 
 
@@ -129,6 +145,21 @@ def decision_accuracy(model: TCGModel, demo: Demonstration) -> tuple[int, int]:
     """(decisions, correct ones) of `decision_log`."""
     log = decision_log(model, demo)
     return len(log), sum(target == predicted for target, predicted in log)
+
+
+def closed_loop_correct(recorded: Sequence[str], produced: Sequence[str], outcome: str) -> int:
+    """The decisions of a replayed session that agree with the recording's at the same
+    position, counted until the sequences part: the decision after the k-th action is the
+    (k+1)-th action, or the session's end (right only when it ended by success, as every
+    recording did). A session that is not reproduced never has all its decisions right."""
+    rec = list(recorded) + [END]
+    prod = list(produced) + ([END] if outcome == "success" else [])
+    same = 0
+    for a, b in zip(rec, prod):
+        if a != b:
+            break
+        same += 1
+    return max(0, same - 1)     # the first action is the start, not a decision
 
 
 def mismatch_reason(recorded: Sequence[str], produced: Sequence[str], outcome: str) -> str:
@@ -231,10 +262,10 @@ def replay_one(model: TCGModel, demo: Demonstration, selector: PolicySelector | 
     match = produced == recorded and outcome == "success"
     if not reason:
         reason = mismatch_reason(recorded, produced, outcome)
-    n, correct = decision_accuracy(model, demo)
+    n, forced = decision_accuracy(model, demo)
     orders = [d.order for d in sel.decisions[1:]]
     return ReplayResult(demo.name, recorded, produced, match, outcome, "" if match else reason,
-                        n, correct, orders)
+                        n, closed_loop_correct(recorded, produced, outcome), orders, forced)
 
 
 def replay(model: TCGModel, demos: Iterable[Demonstration], **kwargs) -> ReplayReport:

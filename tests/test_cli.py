@@ -23,7 +23,7 @@ def test_learn_show_replay_round_trip(tmp_path, capsys):
     assert main(["replay", str(model), str(DATA / "object_naming" / "validation"), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["demos"] == 42 and report["reproduced"] == 42 and report["rate"] == 1.0
-    assert report["decisions"] == report["decisions_correct"] > 42
+    assert report["decisions"] == report["decisions_correct"] == report["teacher_forced_correct"] > 42
     assert {"name", "recorded", "produced", "match", "reason"} <= set(report["results"][0])
 
 

@@ -11,7 +11,7 @@ from typing import Callable
 from ..clock import SimClock
 from ..demonstrations import Demonstration
 from ..model import TCGModel
-from ..replay import ReplayResult, decision_accuracy, mismatch_reason
+from ..replay import ReplayResult, closed_loop_correct, decision_accuracy, mismatch_reason
 from .actions import SimExecutor
 from .humans import ReplayHuman, recorded_durations
 from .loading import generic_tree
@@ -34,6 +34,7 @@ def replay_tree(model: TCGModel, demo: Demonstration, hz: float = 100.0,
     outcome = result.outcome or "cut"
     match = produced == recorded and outcome == "success"
     reason = "" if match else mismatch_reason(recorded, produced, outcome)
-    n, correct = decision_accuracy(model, demo)
-    return ReplayResult(demo.name, recorded, produced, match, outcome, reason, n, correct,
-                        [d.order for d in result.decisions[1:]])
+    n, forced = decision_accuracy(model, demo)
+    return ReplayResult(demo.name, recorded, produced, match, outcome, reason, n,
+                        closed_loop_correct(recorded, produced, outcome),
+                        [d.order for d in result.decisions[1:]], forced)
