@@ -6,6 +6,12 @@ say so), a label spelled differently in one file (`correct` for `CORRECT`), or h
 actions learned as robot nodes because `--transitions` was forgotten (robot actions that
 overlap each other, negative waits). `check` finds these; `learn` emits each finding as a
 `LearningWarning` and the command line prints them (`--strict` makes them exit 2).
+
+What a valid set did not cover is said too, from the learned model (`coverage`): a response
+seen after some robot actions and never heard after others ("PAIN after SHOW: never seen;
+it will be discarded there"). These are `CoverageWarning`s: printed, listed by `tcg-bt show`,
+but not counted by `--strict` (a set in which nobody was hurt during SHOW is not a mistake;
+a safety response belongs in a tree branch before the TCG selector).
 """
 from __future__ import annotations
 
@@ -19,6 +25,10 @@ from .demonstrations import Demonstration
 
 class LearningWarning(UserWarning):
     """A suspicious training set: learning goes on, the user is told."""
+
+
+class CoverageWarning(LearningWarning):
+    """What a valid training set did not cover (`coverage`): told, not counted by `--strict`."""
 
 
 @dataclass(frozen=True)
@@ -114,3 +124,36 @@ def check(demos: Iterable[Demonstration], transitions: Iterable[str], tol: float
 def warn(findings: Iterable[Finding]) -> None:
     for f in findings:
         warnings.warn(str(f), LearningWarning, stacklevel=3)
+
+
+def unheard(model) -> dict[str, tuple[str, ...]]:
+    """Transition label -> the robot actions after which it is never heard, for the labels
+    training saw after some actions but not after others: not among the responses the
+    policy listens for there (`tcg_bt.policy.listens_for`: the node's own triggers and
+    its role group's), so an observation of it there is discarded. Actions with no edge
+    out (the session always ends there) have nothing to decide and are left out."""
+    from .policy import listens_for
+    heard = listens_for(model)
+    deciding = {e.origin for e in model.edges}
+    out: dict[str, tuple[str, ...]] = {}
+    for label in sorted(model.transitions):
+        if not any(label in h for h in heard.values()):
+            continue        # never seen at all: the declared-but-never-occurs check says so
+        never = tuple(a for a in sorted(model.nodes)
+                      if a in deciding and label not in heard.get(a, ()))
+        if never:
+            out[label] = never
+    return out
+
+
+def coverage(model) -> list[Finding]:
+    """One finding per transition label of `unheard`: after which actions it was never seen."""
+    return [Finding(f"{label} after {', '.join(actions)}: never seen; it will be discarded there "
+                    f"(a safety response belongs in a tree branch before the TCG selector)")
+            for label, actions in unheard(model).items()]
+
+
+def warn_coverage(model) -> None:
+    """Emit `coverage(model)` as `CoverageWarning`s (a `LearningWarning` kind)."""
+    for f in coverage(model):
+        warnings.warn(str(f), CoverageWarning, stacklevel=3)

@@ -78,7 +78,7 @@ def _learn(args) -> int:
         trans = demos.transitions
         demos_from = [str(p) for p in args.demos]
     import warnings
-    from .checks import LearningWarning
+    from .checks import CoverageWarning, LearningWarning, warn_coverage
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", LearningWarning)
         if base is not None:
@@ -88,7 +88,11 @@ def _learn(args) -> int:
             model = learn(demos, trans, tolerance=args.tolerance,
                           fallback=None if args.fallback == "end" else args.fallback,
                           sources=demos_from, keep_statistics=args.keep_statistics)
-    found = [str(w.message) for w in caught if issubclass(w.category, LearningWarning)]
+        warn_coverage(model)      # what the set did not cover (told; --strict ignores it)
+    found, covered = [], []       # each message once (learning may have said it already)
+    for w in caught:
+        if issubclass(w.category, LearningWarning) and str(w.message) not in found + covered:
+            (covered if issubclass(w.category, CoverageWarning) else found).append(str(w.message))
     if args.perception_from:      # the perception model from clean recordings instead
         from .perception import calibrate
         model = calibrate(model, iter_demonstrations(args.perception_from, trans))
@@ -99,9 +103,9 @@ def _learn(args) -> int:
     for w in caught:
         if not issubclass(w.category, LearningWarning):
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-    for msg in found:
+    for msg in found + covered:
         print(f"warning: {msg}", file=sys.stderr)
-    if found and args.strict:
+    if found and args.strict:   # coverage warnings describe a valid set: not counted
         raise InputError(f"{len(found)} warning(s) with --strict: nothing written", field="--strict")
     if args.output:
         save(model, args.output)

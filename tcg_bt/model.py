@@ -192,6 +192,15 @@ class TCGModel:
         for e in self.edges:
             lines.append(f"  {e.origin:<10} --{e.trigger}--> {e.destination:<10} "
                          f"wait {e.wait:6.2f} s  seen {e.count:>5}")
+        from .checks import unheard
+        from .policy import listens_for
+        heard = listens_for(self)
+        lines += ["", "role groups (members share the occurrence count K, the decision tables "
+                  "and the responses listened for):"]
+        for i, g in enumerate(self.groups):
+            hears = sorted(set().union(*(heard.get(m, ()) for m in g.members)) - {"TIMEOUT"})
+            lines.append(f"  group {i}: {', '.join(g.members)}; listen for "
+                         f"{', '.join(hears) or 'nothing (timeout only)'}")
         lines += ["", "decisions (context features per role group; order n = features + 1):"]
         for g in self.groups:
             lines.append(f"  after {', '.join(g.members)}: context {'+'.join(g.features) or '(none)'}"
@@ -209,6 +218,11 @@ class TCGModel:
                              f"{sel.get('candidates')} candidates)")
         if self.perception is not None:    # the perception model (tcg_bt.perception)
             lines += ["", self.perception.describe()]
+        never = unheard(self)              # tcg_bt.checks: warned about at learning time too
+        if never:
+            lines += ["", "never seen after (discarded there; a safety response belongs in a "
+                      "tree branch):"]
+            lines += [f"  {label} after {', '.join(actions)}" for label, actions in never.items()]
         return "\n".join(lines)
 
     def to_dot(self) -> str:
