@@ -21,7 +21,8 @@ it has seen when it decides, exactly as a correct demonstrator would. `check` re
 every decision of a recorded demonstration from its times alone and says where it breaks
 a rule. `steps` names the rule each decision applied (`role:branch`), so `learnable`
 tells which held-out sessions a training pool can teach: every step seen in training for
-that role (the start action, or the loop actions, which share their rules).
+that role (the start action, or the loop actions, which share their rules; silence for
+that action itself, as a node never seen timing out has no learned window).
 """
 from __future__ import annotations
 
@@ -32,6 +33,7 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 from tcg_bt.demonstrations import Action, Demonstration, format_text, reindex
+from tcg_bt.intervals import relation
 
 WORDS = ("ASK", "CUE", "SHOW", "WAVE", "NOD", "POINT", "SMILE", "HINT", "TELL", "WAIT", "REST",
          "CHEER", "STOP", "HELP", "GUIDE", "MODEL", "TAP", "LIFT", "TURN", "PRAISE", "CALM",
@@ -215,15 +217,24 @@ def decide(task: RandomTask, action: Action, loops_so_far: int, seen: Sequence[S
         point = last.start if rule.comparison == "se" else last.end
         early = point < action.end
         nxt = rule.then if early else rule.other
-        branch += f"/{rule.comparison}:{'early' if early else 'late'}"
+        # the relation too: which end point decides can be told only from relations that
+        # disagree on the others (an `oi` after only `d` and `bi` were seen is either)
+        rel = relation((last.start, last.end), (action.start, action.end), TOL)
+        branch += f"/{rule.comparison}:{'early' if early else 'late'}:{rel}"
     elif rule.kind == "count":
         below = loops_so_far < rule.threshold
         nxt = rule.then if below else rule.other
         branch += f"/count{'<' if below else '>='}{rule.threshold}"
+    counted = rule.kind == "count"
     if nxt in task.loops and loops_so_far >= task.limit:
         nxt = task.giveup
         branch += f"/limit{task.limit}"
-    return nxt, f"{role}:{branch}"
+        counted = True
+    if counted:     # where a count stands against a threshold is told only ordinally
+        branch += f"#{loops_so_far}"
+    # silence is learned per action: a node never seen timing out has no learned reason to
+    # stop listening (the policy listens up to max_wait, then falls back)
+    return nxt, f"{action.label if label is None else role}:{branch}"
 
 
 # --- people ------------------------------------------------------------------------------
@@ -403,16 +414,36 @@ def generate(task: RandomTask, n: int, seed: int, prefix: str = "train",
     return out
 
 
-def role_steps(steps: Iterable[str]) -> set[str]:
-    return set(steps)
+def _split_count(step: str) -> tuple[str, int | None]:
+    base, _, k = step.partition("#")
+    return base, int(k) if k else None
 
 
 def learnable(train: Sequence[Recorded], heldout: Sequence[Recorded]) -> list[bool]:
-    """Per held-out session: whether every step it takes was seen in `train` for its role."""
-    seen = set()
+    """Per held-out session: whether every step it takes was seen in `train` for its role.
+
+    A counted step (a count rule or the limit, `#k`: the loop count) is seen when training
+    showed the same branch at a count that pins the threshold for k: below a threshold at a
+    count of k or more, at or above it (or at the limit) at k or less (K=1 below and K=4
+    above leave a threshold of 2, 3 or 4: K=2 and K=3 are not taught)."""
+    seen: dict[str, list[int | None]] = {}
     for r in train:
-        seen.update(r.steps)
-    return [set(r.steps) <= seen for r in heldout]
+        for step in r.steps:
+            base, k = _split_count(step)
+            seen.setdefault(base, []).append(k)
+
+    def taught(step: str) -> bool:
+        base, k = _split_count(step)
+        ks = seen.get(base)
+        if not ks:
+            return False
+        if k is None:
+            return True
+        if "/limit" in base or "count>=" in base:
+            return any(x is not None and x <= k for x in ks)
+        return any(x is not None and x >= k for x in ks)
+
+    return [all(taught(s) for s in r.steps) for r in heldout]
 
 
 def heldout(task: RandomTask, n: int, seed: int, pace: tuple[float, float] | None = None

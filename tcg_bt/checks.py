@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import Iterable
 
 from .demonstrations import Demonstration
+from .model import unheard
 
 
 class LearningWarning(UserWarning):
@@ -124,26 +125,6 @@ def check(demos: Iterable[Demonstration], transitions: Iterable[str], tol: float
 def warn(findings: Iterable[Finding]) -> None:
     for f in findings:
         warnings.warn(str(f), LearningWarning, stacklevel=3)
-
-
-def unheard(model) -> dict[str, tuple[str, ...]]:
-    """Transition label -> the robot actions after which it is never heard, for the labels
-    training saw after some actions but not after others: not among the responses the
-    policy listens for there (`tcg_bt.policy.listens_for`: the node's own triggers and
-    its role group's), so an observation of it there is discarded. Actions with no edge
-    out (the session always ends there) have nothing to decide and are left out."""
-    from .policy import listens_for
-    heard = listens_for(model)
-    deciding = {e.origin for e in model.edges}
-    out: dict[str, tuple[str, ...]] = {}
-    for label in sorted(model.transitions):
-        if not any(label in h for h in heard.values()):
-            continue        # never seen at all: the declared-but-never-occurs check says so
-        never = tuple(a for a in sorted(model.nodes)
-                      if a in deciding and label not in heard.get(a, ()))
-        if never:
-            out[label] = never
-    return out
 
 
 def coverage(model) -> list[Finding]:

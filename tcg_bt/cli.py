@@ -9,6 +9,10 @@ from typing import Sequence
 
 from .errors import InputError, TCGError
 
+# `sim_humans.population.POPULATIONS`, named here so that building the parser does not
+# import the simulator (tests/test_cli.py checks that the two agree)
+POPULATIONS = ("default", "varied")
+
 DATA = Path(__file__).parent / "data"
 
 
@@ -207,6 +211,8 @@ def _cmd_demos_random(args) -> int:
     (OUT/validation) and OUT/protocol.yaml: the rules, the transitions, which held-out
     sessions the pool can teach."""
     from sim_humans import random_tasks
+    from .files import check_folder_target, staged_folder
+    check_folder_target(args.out, "demonstrations", "OUT")     # before the sessions are made
     n = args.n if args.n != 20 else 100          # the default: 100 sessions, 70 to train
     split = args.split if args.split is not None else int(0.7 * n)
     if not 1 <= n <= 100_000 or not 0 < split < n:
@@ -215,7 +221,8 @@ def _cmd_demos_random(args) -> int:
     task = random_tasks.draw_task(args.seed)
     train = random_tasks.generate(task, split, 1)
     held = random_tasks.heldout(task, n - split, 2)
-    random_tasks.write(task, train, held, args.out)
+    with staged_folder(args.out, "demonstrations", "OUT") as out:
+        random_tasks.write(task, train, held, out)
     learnable = sum(random_tasks.learnable(train, held))
     print(f"wrote random task {task.name} ({len(task.actions)} actions, transitions "
           f"{','.join(task.transitions)}): {split} training and {n - split} held-out sessions "
@@ -447,8 +454,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_replay)
 
     s = sub.add_parser("demos", help="write a simulated demonstration set")
-    from sim_humans.operator import TASKS as SIM_TASKS   # the simulator's task table
-    s.add_argument("task", choices=list(SIM_TASKS) + ["random"],
+    # the tasks' registry, not the simulator (importing sim_humans costs every command
+    # ~80 ms of start-up, py_trees included); `sim_humans` simulates each of these tasks
+    from .tasks import names as task_names
+    s.add_argument("task", choices=list(task_names()) + ["random"],
                    help="a simulated task, or random: a protocol drawn from --seed")
     s.add_argument("out")
     s.add_argument("--n", type=int, default=20)
@@ -457,7 +466,6 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--items", type=int, default=6)
     s.add_argument("--retracts", type=int, default=3,
                    help="handover: give up (say_Sorry) after the k-th Retract_Arm (default 3)")
-    from sim_humans.population import POPULATIONS
     s.add_argument("--population", choices=list(POPULATIONS), default="default",
                    help="default: the shipped sets' people; varied: a personality per session")
     s.add_argument("--format", choices=["text", "yaml"], default="text")

@@ -20,7 +20,7 @@ from typing import Iterable, Iterator, Sequence
 
 from .context import BACKOFF_ORDER, END, FEATURES, TIMEOUT, step_token
 from . import counting
-from .checks import Checker, warn
+from .checks import Checker, warn, warn_coverage
 from .demonstrations import Demonstration, check_label
 from .files import MAX_SECONDS
 from .errors import InputError
@@ -83,7 +83,10 @@ def learn(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance:
             raise InputError("no demonstrations to learn from")
         if checker is not None:
             warn(checker.findings())
-        return fit(stats, features, fallback, keep_statistics)
+        model = fit(stats, features, fallback, keep_statistics)
+        if checker is not None:
+            warn_coverage(model)    # responses heard after some actions but never after others
+        return model
     finally:
         if enabled:
             gc.enable()
@@ -117,8 +120,11 @@ def update(model: TCGModel, demos: Iterable[Demonstration], transitions: Iterabl
     if checker is not None:
         warn(checker.findings())
     options = model.statistics.get("options", {})
-    return fit(old.merged(new), tuple(options.get("features", FEATURES)),
-               options.get("fallback", "auto"), True)
+    out = fit(old.merged(new), tuple(options.get("features", FEATURES)),
+              options.get("fallback", "auto"), True)
+    if checker is not None:
+        warn_coverage(out)
+    return out
 
 
 def fit(stats: Statistics, features: Sequence[str] = FEATURES, fallback: str | None = "auto",
@@ -428,10 +434,13 @@ def _learn_group(members: tuple[str, ...], examples: Counter, allowed_features: 
         group = fits[0]
         group.selection = {"criterion": "only candidate"}
         return group
-    scored = sorted((-_loo(g, examples, allowed), len(g.features),
+    # ties: a context without the history first (a previous step has many values, so on a
+    # handful of demonstrations it separates decisions by chance more often than a count or
+    # a relation does), then the smaller one, then the preference order
+    scored = sorted((-_loo(g, examples, allowed), "H" in g.features, len(g.features),
                      tuple(sorted(PREFERENCE.index(f) for f in g.features)), i)
                     for i, g in enumerate(fits))
-    (score, _, _, best), (runner_score, _, _, runner) = scored[0], scored[1]
+    (score, _, _, _, best), (runner_score, _, _, _, runner) = scored[0], scored[1]
     group = fits[best]
     group.selection = {"criterion": "leave-one-out", "score": round(-score, 4),
                        "runner_up": "+".join(fits[runner].features) or "()",

@@ -192,8 +192,6 @@ class TCGModel:
         for e in self.edges:
             lines.append(f"  {e.origin:<10} --{e.trigger}--> {e.destination:<10} "
                          f"wait {e.wait:6.2f} s  seen {e.count:>5}")
-        from .checks import unheard
-        from .policy import listens_for
         heard = listens_for(self)
         lines += ["", "role groups (members share the occurrence count K, the decision tables "
                   "and the responses listened for):"]
@@ -218,7 +216,7 @@ class TCGModel:
                              f"{sel.get('candidates')} candidates)")
         if self.perception is not None:    # the perception model (tcg_bt.perception)
             lines += ["", self.perception.describe()]
-        never = unheard(self)              # tcg_bt.checks: warned about at learning time too
+        never = unheard(self)              # warned about at learning time too (tcg_bt.checks)
         if never:
             lines += ["", "never seen after (discarded there; a safety response belongs in a "
                       "tree branch):"]
@@ -253,6 +251,45 @@ class TCGModel:
         for e in self.edges:
             dests.setdefault((e.origin, e.trigger), set()).add(e.destination)
         return {k for k, v in dests.items() if len(v) > 1}
+
+
+def listens_for(model: "TCGModel") -> dict[str, frozenset[str]]:
+    """Per node, the responses that can trigger a transition from it: its own triggers and
+    those of the other members of its role group. A response seen in training only after
+    some of a group's actions (a rare safety response) is heard after all of them: the
+    group's edges for it say where it leads (`TCGModel.allowed`)."""
+    hit = model._caches.get("listens")
+    if hit is not None:
+        return hit
+    out: dict[str, frozenset[str]] = {}
+    for label, node in model.nodes.items():
+        group = model.groups[node.group] if 0 <= node.group < len(model.groups) else None
+        members = group.members if group is not None else (label,)
+        heard = set(model.triggers.get(label, ()))
+        for m in members:
+            heard |= model.triggers.get(m, set())
+        out[label] = frozenset(heard)
+    model.cache("listens").update(out)
+    return model._caches["listens"]
+
+
+def unheard(model) -> dict[str, tuple[str, ...]]:
+    """Transition label -> the robot actions after which it is never heard, for the labels
+    training saw after some actions but not after others: not among the responses the
+    policy listens for there (`listens_for`: the node's own triggers and its role
+    group's), so an observation of it there is discarded (`tcg_bt.checks` warns). Actions
+    with no edge out (the session always ends there) have nothing to decide: left out."""
+    heard = listens_for(model)
+    deciding = {e.origin for e in model.edges}
+    out: dict[str, tuple[str, ...]] = {}
+    for label in sorted(model.transitions):
+        if not any(label in h for h in heard.values()):
+            continue        # never seen at all: the declared-but-never-occurs check says so
+        never = tuple(a for a in sorted(model.nodes)
+                      if a in deciding and label not in heard.get(a, ()))
+        if never:
+            out[label] = never
+    return out
 
 
 def mates(group: "Group", label: str) -> tuple[str, ...]:

@@ -65,9 +65,8 @@ LOW = 5                # the lowest durations whose spacing sets the margin
 CONFIDENT = 0.75       # however confident perception is, a detection lasts this share of the gate
 SPREAD = 1.75          # a new person's shortest response may fall this many sd of the training
                        # log-durations below the shortest seen (people differ in pace)
-PACE = 4.0             # room for a person three times quicker than the quickest in training, whose
-                       # shortest response falls below the shortest seen (a sample's minimum is
-                       # above its population's): no gate is above the shortest seen / PACE
+PACE = 3.0             # room for a person three times quicker than the quickest in training:
+                       # no gate is above the shortest response seen divided by PACE
 DOUBTFUL = 0.5         # a short response is weak only when perception doubted it this much
 MIN_GATED = 20         # fewer responses of a label than this: a new one falls below the shortest
                        # with probability 1/(n + 1) or more, so the label is not gated
@@ -477,6 +476,7 @@ class PerceptionFilter:
         self.notes: list[str] = []        # what the filter did since the last decision
         self._auto = 0
         self.unsettled = False            # a response may be pending (cleared by `advance`)
+        self.barrier = -math.inf          # the start of the latest robot action (`PolicySelector`)
 
     # --- reports ------------------------------------------------------------------------
     def report(self, label: str, start: float, end: float | None, confidence: float | None,
@@ -500,8 +500,11 @@ class PerceptionFilter:
             self._auto += 1
             ident = ("auto", self._auto)
         for r in reversed(self.responses):
+            # never across the start of a robot action (`barrier`): a piece after it answers
+            # the new action, not the one the earlier response answered
             if r.label == label and start >= r.start - self.tol \
-                    and (r.end is None or start <= r.end + merge):
+                    and (r.end is None or (start <= r.end + merge
+                                           and not r.end < self.barrier + self.tol <= start + self.tol)):
                 r.pieces[ident] = [start, end]
                 r.refresh()
                 if confidence is not None:
@@ -536,7 +539,8 @@ class PerceptionFilter:
         pass the gate are weak, so a weak trigger keeps the node listening for its whole
         window and yields to a response that is not weak (`PolicySelector`). Duration
         alone never makes a response weak: a quick person's genuine short answer, or a
-        second response during another one, is as short as a fragment."""
+        second response during another one, is as short as a fragment, and on clean input
+        the perception model changes no decision."""
         if r.end is None:
             return False
         conf = getattr(r, "confidence", None)

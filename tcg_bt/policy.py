@@ -15,7 +15,7 @@ from typing import Any
 
 from .context import END, FEATURES, NONE, TIMEOUT, Span, context, step_token, trigger_of
 from .intervals import _BY_SIGNS, POINT, nearest, relation_of, signs
-from .model import TCGModel
+from .model import TCGModel, listens_for
 from .perception import PerceptionFilter
 
 HISTORY = 64   # observations kept: contexts only need the latest few
@@ -54,26 +54,6 @@ class Decision:
         if self.reason:
             text += f" ({self.reason})"
         return text
-
-
-def listens_for(model: TCGModel) -> dict[str, frozenset[str]]:
-    """Per node, the responses that can trigger a transition from it: its own triggers and
-    those of the other members of its role group. A response seen in training only after
-    some of a group's actions (a rare safety response) is heard after all of them: the
-    group's edges for it say where it leads (`TCGModel.allowed`)."""
-    hit = model._caches.get("listens")
-    if hit is not None:
-        return hit
-    out: dict[str, frozenset[str]] = {}
-    for label, node in model.nodes.items():
-        group = model.groups[node.group] if 0 <= node.group < len(model.groups) else None
-        members = group.members if group is not None else (label,)
-        heard = set(model.triggers.get(label, ()))
-        for m in members:
-            heard |= model.triggers.get(m, set())
-        out[label] = frozenset(heard)
-    model.cache("listens").update(out)
-    return model._caches["listens"]
 
 
 PREDICTIONS = 4096   # distinct contexts remembered per model (a session sees a few dozen)
@@ -139,7 +119,11 @@ def _infer(model: TCGModel, ctx: dict[str, str]) -> Decision | None:
     rmap = group.factors.get("R")
     between: set[str] = set()    # an unseen relation between seen ones: what those lead to
     if rmap is not None and ctx.get("R") not in rmap and model.relations == "allen":
-        rel, why, near = _generalise(ctx["R"], rmap, group.comparisons)
+        # judged among the relations seen with the same trigger (and node, where the
+        # context names it): a stale response seen only with TIMEOUT says nothing about
+        # an answer that overlaps the action
+        rel, why, near = _generalise(ctx["R"], _relations_with(group, ctx) or rmap,
+                                     group.comparisons)
         if rel is not None:
             notes.append(why)
             ctx["R"] = rel
@@ -278,6 +262,24 @@ def _ordinals(kmap: dict[str, str]) -> list[int]:
     return sorted(out)
 
 
+def _relations_with(group, ctx: dict[str, str]) -> dict[str, str]:
+    """The part of the group's relation factors seen, in the learned table, with the
+    context's trigger and node (where the table has those features)."""
+    main = group.tables[0]
+    if "R" not in main.features:
+        return {}
+    j = main.features.index("R")
+    fixed = []
+    for f in ("T", "L"):
+        if f in main.features:
+            v = group.factors.get(f, {}).get(ctx.get(f))
+            if v is None:
+                return {}
+            fixed.append((main.features.index(f), v))
+    ids = {key[j] for key in main.counts if all(key[i] == v for i, v in fixed)}
+    return {r: f for r, f in group.factors["R"].items() if f in ids}
+
+
 def _generalise(rel: str, rmap: dict[str, str], comparisons: tuple[str, ...]
                 ) -> tuple[str | None, str, list[str]]:
     """An unseen relation read as the seen ones it agrees with on the deciding end points
@@ -362,6 +364,7 @@ class PolicySelector:
             if perception and getattr(model, "perception", None) is not None else None
         longest = int(model.summary.get("longest", 25))
         self.max_actions = 2 * longest + 2
+        self._silent_nodes: dict[str, bool] = {}
         self.reset()
 
     # --- session -------------------------------------------------------------------------
@@ -417,6 +420,8 @@ class PolicySelector:
         self.actions.append([label, t, None])
         if len(self.actions) > HISTORY:
             del self.actions[0]
+        if self.perception is not None:
+            self.perception.barrier = t
         self._dirty = True
 
     # --- what the executive reports --------------------------------------------------------
@@ -425,6 +430,8 @@ class PolicySelector:
         if self.actions and self.actions[-1][0] == label and self.actions[-1][2] is None \
                 and _finite(t):
             self.actions[-1][1] = t
+            if self.perception is not None:
+                self.perception.barrier = t
             self._dirty = True
         else:
             self.counts["late_reports"] += 1
@@ -535,14 +542,15 @@ class PolicySelector:
         return False
 
     # --- deciding --------------------------------------------------------------------------
-    def _trigger(self) -> _Obs | None:
-        """The latest valid response since the current action began (`context.trigger_of`);
-        with weak responses among them (`PerceptionFilter.weak`), the latest that is not."""
+    def _trigger(self, before: float = math.inf) -> _Obs | None:
+        """The latest valid response begun since the current action began and before
+        `before` (`context.trigger_of`); with weak responses among them
+        (`PerceptionFilter.weak`), the latest that is not."""
         label, start, _ = self.actions[-1]
         triggers = listens_for(self.model).get(label, ())
         if self._weak_seen:
-            return self._weighed(Span(label, start), math.inf)[0]
-        return trigger_of(Span(label, start), self.observations, math.inf, self.tol,
+            return self._weighed(Span(label, start), before)[0]
+        return trigger_of(Span(label, start), self.observations, before, self.tol,
                           triggers.__contains__)
 
     def _weighed(self, node: Span, before: float) -> tuple[Any, Any]:
@@ -577,22 +585,9 @@ class PolicySelector:
             return self._deadline_cache
         label, _start, end = self.actions[-1]
         node = self.model.nodes[label]
-        deadline = end + node.timeout
+        deadline = end + (self.max_wait if self._never_timed_out(label) else node.timeout)
         if node.waits:
-            trig = self._trigger()
-            # a response heard only through the node's role group (`listens_for`) triggers,
-            # but the node waits only for the responses it was seen waiting for
-            if trig is not None and trig.start <= deadline \
-                    and trig.label in self.model.triggers.get(label, ()):
-                # wait for the response to end, but not for ever
-                cap = max(end, trig.start) + node.timeout + self.max_wait
-                if trig.end is None:
-                    deadline = cap
-                else:
-                    wait = self.model.trigger_wait.get((label, trig.label), node.timeout)
-                    # a weak response keeps the node listening for its whole window
-                    floor = deadline if self._weak_seen and self.perception.weak(trig) else end
-                    deadline = min(cap, max(floor, trig.end + wait))
+            deadline = self._waited(label, end, node, deadline)
         self._held = None
         if self.perception is not None:    # a detection too young to judge: wait a little
             hold = self.perception.hold_until(deadline, self._matters)
@@ -602,6 +597,36 @@ class PolicySelector:
                     self._hold_base = self._held[0]
         self._deadline_cache = deadline
         self._dirty = False
+        return deadline
+
+    def _waited(self, label: str, end: float, node: Any, window: float) -> float:
+        """The deadline of a node that waits for responses: after the latest of its own
+        triggers begun before the deadline has ended, plus the wait learned for it; never
+        while any of them is still going on (but not for ever: `max_wait`), and again for
+        a response that began before the deadline so found (one begun after the listening
+        window while another was still going on is heard, not cut off)."""
+        own = self.model.triggers.get(label, ())
+        deadline = window
+        for _ in range(HISTORY):
+            trig = self._trigger(deadline)
+            # a response heard only through the node's role group (`listens_for`) triggers,
+            # but the node waits only for the responses it was seen waiting for
+            if trig is None or trig.label not in own:
+                return deadline
+            start = self.actions[-1][1]
+            going = [o for o in self.observations if o.end is None and o.label in own
+                     and start - self.tol <= o.start < deadline]
+            cap = max(end, trig.start) + node.timeout + self.max_wait
+            if going or trig.end is None:
+                first = min([trig.start] + [o.start for o in going])
+                return max(end, first) + node.timeout + self.max_wait
+            wait = self.model.trigger_wait.get((label, trig.label), node.timeout)
+            # a weak response keeps the node listening for its whole window
+            floor = window if self._weak_seen and self.perception.weak(trig) else end
+            new = min(cap, max(floor, trig.end + wait))
+            if self._trigger(new) is trig or new <= deadline:
+                return new
+            deadline = new
         return deadline
 
     def step(self, t: float) -> Decision | None:
@@ -705,25 +730,44 @@ class PolicySelector:
         return (label, trig.label if trig is not None else TIMEOUT, rel,
                 _ORDINALS[k] if 0 <= k < HISTORY else str(k), self.previous)
 
+    def _never_timed_out(self, label: str) -> bool:
+        """A node that goes on to other actions but never timed out in training has no
+        learned reason to stop listening: it listens up to `max_wait`, then falls back."""
+        hit = self._silent_nodes.get(label)
+        if hit is None:
+            node = self.model.nodes[label]
+            group = self.model.group_of(label)
+            # a group whose context does not name the node shares its members' edges
+            own = group.members if group is not None and group.shares else (label,)
+            hit = self._silent_nodes[label] = not node.terminal and bool(
+                self.model.triggers.get(label)) and not any(
+                TIMEOUT in self.model.triggers.get(m, ()) for m in own)
+        return hit
+
     def _decide(self, t: float) -> Decision:
         label, start, end = self.actions[-1]
         g = self.model.nodes[label].group
         key = self._context_key(label, start, end, g, t)
         d = _predicted(self.model, key)
+        silent = key[1] == TIMEOUT and self._never_timed_out(label)
+        if silent:      # never through another node's TIMEOUT edge
+            d = None
         cut = d is not None and d.action is not None and len(self.decisions) >= self.max_actions
         if d is None or cut:
             ctx = dict(zip(FEATURES, key))
         if d is None:
             if self.fallback is not None and not self.fallback_used:
+                why = (f"{label} never timed out in training: listened {self.max_wait:g} s, "
+                       if silent else "no action can be inferred from this context: ")
                 d = Decision(time=t, origin=label, action=self.fallback, probability=0.0,
                              context=ctx, fallback=True, order=0,
-                             reason=f"no action can be inferred from this context: "
-                                    f"fallback {self.fallback}")
+                             reason=f"{why}fallback {self.fallback}")
                 self.fallback_used = True
             else:
+                why = (f"{label} never timed out in training: listened {self.max_wait:g} s"
+                       if silent else "no action can be inferred")
                 d = Decision(time=t, origin=label, action=None, probability=0.0, context=ctx,
-                             fallback=True, order=0,
-                             reason="no action can be inferred: session failed")
+                             fallback=True, order=0, reason=f"{why}: session failed")
                 self.outcome = "failed"
         elif cut:
             d = Decision(time=t, origin=label, action=None, probability=0.0, context=ctx,

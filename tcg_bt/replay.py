@@ -23,9 +23,9 @@ from typing import Iterable, Sequence
 
 from .context import END, Span, context, step_token
 from .demonstrations import Demonstration
-from .model import TCGModel
+from .model import TCGModel, listens_for
 from .observation import Observation
-from .policy import PolicySelector, listens_for, predict
+from .policy import PolicySelector, predict
 
 
 @dataclass

@@ -7,11 +7,11 @@ from pathlib import Path
 import pytest
 
 from tcg_bt import learn, save
-from tcg_bt.checks import CoverageWarning, LearningWarning, coverage, unheard
+from tcg_bt.checks import CoverageWarning, LearningWarning, coverage
 from tcg_bt.cli import main
 from tcg_bt.demonstrations import Action, Demonstration, format_text
 from tcg_bt.model import load
-from tcg_bt.policy import listens_for
+from tcg_bt.model import listens_for, unheard
 
 ROOT = Path(__file__).resolve().parent.parent
 RESPONSES = ("RAISE", "PAIN")

@@ -119,7 +119,7 @@ def test_confidence_moves_the_gate():
     assert q.required(0.1) > 1 / PACE
     # a wide margin (people of very different paces): a confident fragment is still a fragment
     wide = LabelPerception(30, (1.6, 2, 3, 5, 8, 10, 12), margin=1.0)
-    assert wide.gate == pytest.approx(0.4) and wide.required(1.0) == pytest.approx(0.3)
+    assert wide.gate == pytest.approx(1.6 / PACE) and wide.required(1.0) == pytest.approx(0.4)
 
 
 # --- the merge -----------------------------------------------------------------------------
@@ -212,7 +212,7 @@ def test_the_gate_leaves_room_for_a_quicker_person():
     assert w.gate == pytest.approx(min(w.minimum * math.exp(-1.75 * sd), w.minimum / PACE), rel=0.05)
     # whatever the spread, a person three times quicker than the quickest seen passes
     for stats in (w, n):
-        assert stats.gate <= stats.minimum / PACE + 1e-9 < stats.minimum / 3
+        assert stats.gate <= stats.minimum / 3 + 1e-9
 
 
 # --- weak responses ------------------------------------------------------------------------
@@ -569,3 +569,25 @@ def test_many_durations_at_once_count_as_one_by_one():
     assert (at_once.n, at_once.lowest, at_once.highest, at_once.hist) == \
         (one_by_one.n, one_by_one.lowest, one_by_one.highest, one_by_one.hist)
     assert -1 in at_once.hist["CORRECT"]
+
+
+def test_pieces_are_never_merged_across_the_start_of_a_robot_action():
+    # an answer ends, the robot begins its next action at once, and the person answers again
+    # within the merge distance: two responses (the second answers the new action), not one
+    m = PerceptionModel({"X": LabelPerception(5, (1.0,) * 7, 0.1, gap=2.0)}, max_dropout=0.5)
+    f = PerceptionFilter(m)
+    f.report("X", 0.0, 1.0, None, 1, True)
+    f.barrier = 1.1                                       # PolicySelector: an action began
+    f.report("X", 1.3, 2.0, None, 2, True)
+    assert len(f.responses) == 2 and f.merged == 0
+    g = PerceptionFilter(m)                               # without it, one response
+    g.report("X", 0.0, 1.0, None, 1, True)
+    g.report("X", 1.3, 2.0, None, 2, True)
+    assert len(g.responses) == 1 and g.merged == 1
+
+
+def test_the_selector_sets_the_barrier_when_an_action_begins(naming):
+    sel = after_command(naming)
+    sel.observe(Observation("INCORRECT", 3.0, 3.6, id=1))
+    d = decide(sel)
+    assert d.action == "PROMPT" and sel.perception.barrier == d.time

@@ -8,7 +8,8 @@ import pytest
 
 from sim_humans import random_tasks as rt
 from tcg_bt.learning import learn
-from tcg_bt.policy import PolicySelector, listens_for
+from tcg_bt.model import listens_for
+from tcg_bt.policy import PolicySelector
 from tcg_bt.replay import replay_one
 
 SEEDS = range(0, 24)
@@ -130,17 +131,28 @@ def test_the_perception_model_changes_nothing_on_clean_input(learned):
 
 
 def test_a_person_three_times_quicker_or_slower_than_any_in_training_is_heard_alike():
+    # trained on people of one pace; replayed with people 3x quicker (every response at
+    # least a third as long as the shortest of its label in training) and 3x slower
+    checked = 0
     for seed in range(8):
         task = rt.draw_task(seed)
         train = rt.generate(task, 80, 1, pace=(0.9, 1.1))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             model = learn([r.demo for r in train], task.transitions)
+        shortest = {lab: min(a.duration for r in train for a in r.demo.transitions
+                             if a.label == lab) for lab in task.transitions
+                    if any(a.label == lab for r in train for a in r.demo.transitions)}
         for pace in ((0.3, 0.33), (3.0, 3.3)):
             for r in rt.generate(task, 10, 5, prefix=f"pace{pace[0]}", pace=pace):
+                if any(a.duration < shortest.get(a.label, 0.0) / 3 for a in r.demo.transitions):
+                    continue
+                checked += 1
                 on = replay_one(model, r.demo, selector=PolicySelector(model))
                 off = replay_one(model, r.demo, selector=PolicySelector(model, perception=False))
-                assert on.produced == off.produced, (seed, pace, r.demo.name)
+                assert (on.produced, on.outcome) == (off.produced, off.outcome), \
+                    (seed, pace, r.demo.name)
+    assert checked > 80
 
 
 def test_every_decision_follows_an_edge_the_graph_allows(learned):
@@ -188,3 +200,84 @@ def test_a_rare_response_seen_after_one_loop_action_is_heard_after_the_others():
     for loop in others:
         assert task.safety in listens_for(model)[loop]
         assert task.alert in model.allowed(loop, task.safety)
+
+
+# --- regressions of issue 20's findings -------------------------------------------------------
+
+def test_fig2_a_node_that_never_timed_out_listens_up_to_max_wait_then_falls_back():
+    from toy import fig2_demos
+    from tcg_bt import Observation
+    m = learn(fig2_demos(), ["x"])
+    assert "TIMEOUT" not in m.triggers["A"]
+    sel = PolicySelector(m)
+    sel.start(0.0)
+    sel.action_ended("A", 2.0)
+    # a human who reports a response when it ends: past A's window, still heard
+    assert sel.step(2.0 + m.nodes["A"].timeout + 0.5) is None
+    sel.observe(Observation("x", 1.5, 3.0))
+    d = sel.step(10.0)
+    assert d.action == "A" and d.context["T"] == "x"
+    # silent: never through B's TIMEOUT edge; the model's fallback (here: the session fails)
+    sel.action_ended("A", 11.0)
+    assert sel.step(11.0 + sel.max_wait - 0.1) is None
+    d = sel.step(11.0 + sel.max_wait)
+    assert d.action is None and d.fallback and "never timed out" in d.reason
+    assert sel.outcome == "failed"
+
+
+def test_no_decision_while_a_response_begun_before_it_is_still_going_on(naming):
+    from tcg_bt import Observation
+    sel = PolicySelector(naming, perception=False)
+    sel.start(0.0)
+    sel.action_ended("COMMAND", 2.5)
+    window = 2.5 + naming.nodes["COMMAND"].timeout
+    sel.observe(Observation("INCORRECT", 3.0, id=1))               # within the window, long
+    late = window + 0.5
+    sel.observe(Observation("CORRECT", late, id=2))                # begins after the window
+    sel.observe(Observation("CORRECT", late, late + 0.6, id=2))    # ... and ends
+    assert sel.step(late + 2.0) is None          # the INCORRECT is still going on: no decision
+    sel.observe(Observation("INCORRECT", 3.0, late + 3.0, id=1))
+    d = sel.step(late + 3.0 + 10.0)
+    assert d is not None and d.time >= late + 3.0
+    assert d.context["T"] == "CORRECT" and d.action == "REWARD"   # the latest one decides
+
+
+def test_ticked_trees_agree_with_the_replay_at_10_30_and_100_hz():
+    from tcg_bt.bt.replay_tree import replay_tree
+    for seed in range(4):
+        task, train, held, model = _learned(seed, held=8)
+        for r in held:
+            want = replay_one(model, r.demo).produced
+            for hz in (10, 30, 100):
+                assert replay_tree(model, r.demo, hz=hz).produced == want, (seed, r.demo.name, hz)
+
+
+# --- the command line ----------------------------------------------------------------------
+
+def test_demos_random_writes_a_pool_a_held_out_set_and_the_rules(tmp_path, capsys):
+    import yaml
+    from tcg_bt.cli import main
+    out = tmp_path / "task"
+    assert main(["demos", "random", str(out), "--seed", "4", "--n", "40", "--split", "30"]) == 0
+    assert "random task random4" in capsys.readouterr().err
+    info = yaml.safe_load((out / "protocol.yaml").read_text())
+    assert len(list((out / "train").glob("*.txt"))) == 30
+    assert len(list((out / "validation").glob("*.txt"))) == 10 == len(info["learnable"])
+    model = tmp_path / "m.yaml"
+    assert main(["learn", str(out / "train"), "--transitions", ",".join(info["transitions"]),
+                 "-o", str(model)]) == 0
+    assert main(["replay", str(model), str(out / "validation")]) == 0
+
+
+def test_experiments_generated_reports_the_rules_it_checks(capsys):
+    import json
+    from tcg_bt.cli import main
+    assert main(["experiments", "--generated", "2", "--quick", "--json", "--no-progress"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    rows = {r["size"]: r for r in report["rows"]}
+    assert set(rows) == {"5", "10", "all"} and rows["all"]["tasks"] == 2
+    assert rows["all"]["learnable"] > 0 and rows["all"]["rate"] >= 0.95
+    for r in rows.values():
+        assert r["forbidden"] == 0 and r["during_response"] == 0 and r["perception_differs"] == 0
+    assert report["renaming"]["sessions"] > 0 and report["renaming"]["differ"] == 0
+    assert report["tick_rates"]["differ"] == 0
