@@ -323,8 +323,12 @@ def _factor(examples: Counter, subset: tuple[str, ...], continuations: dict[str,
         by_rest: dict[tuple, dict[str, str]] = defaultdict(dict)
         for key, counts in _project(examples, idx, maps).items():
             rest = key[:j] + key[j + 1:]
-            by_rest[rest][key[j]] = next(iter(counts)) if len(counts) == 1 else \
-                max(sorted(counts), key=lambda a: counts[a])
+            if len(counts) == 1:
+                by_rest[rest][key[j]] = next(iter(counts))
+            else:       # the majority; a tie is the set of the tied (never a label's spelling)
+                top = max(counts.values())
+                tied = [a for a, n in counts.items() if n == top]
+                by_rest[rest][key[j]] = tied[0] if len(tied) == 1 else frozenset(tied)
         freq: Counter = Counter()
         for v, n in examples.items():
             freq[v[0][idx[j]]] += n
@@ -350,7 +354,7 @@ def _factor(examples: Counter, subset: tuple[str, ...], continuations: dict[str,
                                       or signs(v, comparisons) == signs(w, comparisons))
             else:
                 graph = lambda v, w: True
-            for v in sorted(freq, key=lambda v: (-freq[v], v)):
+            for v in sorted(freq, key=lambda v: _visit_order(v, freq, behaviour)):
                 for fac, union in zip(factors, unions):
                     if _compatible(behaviour[v], union) and all(graph(v, w) for w in fac):
                         fac.append(v)
@@ -362,6 +366,15 @@ def _factor(examples: Counter, subset: tuple[str, ...], continuations: dict[str,
             factors.sort(key=min)   # ids numbered by spelling only for a stable file; they mean nothing
         maps[j] = {v: str(fi) for fi, fac in enumerate(factors) for v in fac}
     return {f: maps[j] for j, f in enumerate(subset)}
+
+
+def _visit_order(v: str, freq: Counter, behaviour: dict) -> tuple:
+    """The order in which ITR factoring visits a feature's values: by evidence (most
+    frequent first, then the most contexts seen), then by the shape of what they lead to;
+    spelling only when all of that ties, so that renaming labels changes no merge the
+    data decides."""
+    leads = Counter(behaviour[v].values())
+    return (-freq[v], tuple(sorted(leads.values(), reverse=True)), v == TIMEOUT, v)
 
 
 def _ordinal(v: str) -> tuple[int, str]:
@@ -416,8 +429,10 @@ def _loo(group: Group, examples: Counter, allowed) -> float:
             counts[target] = counts.get(target, 0) - 1
             counts = {a: c for a, c in counts.items() if c > 0 and a in graph}
             if counts:
-                best = max(counts, key=lambda a: (counts[a], graph[a]))
-                right += n * (best == target)
+                top = max((counts[a], graph[a]) for a in counts)
+                tied = [a for a in counts if (counts[a], graph[a]) == top]
+                # a tie is a guess among the tied: credit its chance, never a label's spelling
+                right += n * (target in tied) / len(tied)
                 break
     return right / total if total else 1.0
 

@@ -607,19 +607,21 @@ class PolicySelector:
         window while another was still going on is heard, not cut off)."""
         own = self.model.triggers.get(label, ())
         deadline = window
+        start = self.actions[-1][1]
         for _ in range(HISTORY):
+            # one of its own responses begun before the deadline and still going on: wait
+            going = [o.start for o in self.observations if o.end is None and o.label in own
+                     and start - self.tol <= o.start < deadline]
+            if going:
+                return max(end, min(going)) + node.timeout + self.max_wait
             trig = self._trigger(deadline)
             # a response heard only through the node's role group (`listens_for`) triggers,
             # but the node waits only for the responses it was seen waiting for
             if trig is None or trig.label not in own:
                 return deadline
-            start = self.actions[-1][1]
-            going = [o for o in self.observations if o.end is None and o.label in own
-                     and start - self.tol <= o.start < deadline]
             cap = max(end, trig.start) + node.timeout + self.max_wait
-            if going or trig.end is None:
-                first = min([trig.start] + [o.start for o in going])
-                return max(end, first) + node.timeout + self.max_wait
+            if trig.end is None:
+                return cap
             wait = self.model.trigger_wait.get((label, trig.label), node.timeout)
             # a weak response keeps the node listening for its whole window
             floor = window if self._weak_seen and self.perception.weak(trig) else end

@@ -281,3 +281,36 @@ def test_experiments_generated_reports_the_rules_it_checks(capsys):
         assert r["forbidden"] == 0 and r["during_response"] == 0 and r["perception_differs"] == 0
     assert report["renaming"]["sessions"] > 0 and report["renaming"]["differ"] == 0
     assert report["tick_rates"]["differ"] == 0
+
+
+def test_a_response_the_node_waits_for_is_waited_for_even_when_a_later_one_is_heard_through_its_group():
+    # task 191 from 10 demonstrations: YES (the node's own trigger) goes on while SPEAK, heard
+    # only through the role group, begins and ends inside it; the decision waits for YES
+    from tcg_bt.programs.generated import violations
+    task = rt.draw_task(191)
+    pool, held = rt.generate(task, 80, 1), rt.heldout(task, 40, 2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = learn([r.demo for r in pool[:10]], task.transitions)
+    for r in held:
+        sel = PolicySelector(model)
+        replay_one(model, r.demo, selector=sel)
+        assert violations(model, sel) == (0, 0), r.demo.name
+
+
+@pytest.mark.parametrize("seed,size", [(8, 5), (18, 10), (19, 10), (3, 5), (11, 10)])
+def test_renaming_every_label_changes_no_decision_from_a_few_demonstrations(seed, size):
+    # ties in ITR factoring and in leave-one-out are broken by evidence, never by spelling
+    task = rt.draw_task(seed)
+    mapping = {a: f"R{i:02d}{a[::-1]}" for i, a in
+               enumerate(sorted(task.actions + task.transitions, reverse=True))}
+    renamed = task.renamed(mapping)
+    p1, h1 = rt.generate(task, 80, 1), rt.heldout(task, 20, 2)
+    p2, h2 = rt.generate(renamed, 80, 1), rt.heldout(renamed, 20, 2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        m1 = learn([r.demo for r in p1[:size]], task.transitions)
+        m2 = learn([r.demo for r in p2[:size]], renamed.transitions)
+    for a, b in zip(h1, h2):
+        x, y = replay_one(m1, a.demo), replay_one(m2, b.demo)
+        assert [mapping[p] for p in x.produced] == y.produced, a.demo.name
