@@ -34,6 +34,12 @@ ROOT = Path(__file__).resolve().parent.parent
 SPEED = 10.0          # simulated seconds per wall second
 STEP = 0.002          # wall seconds between /clock messages
 T0 = 1000.0           # simulated time at the start
+# how the simulated human's responses reach the node (Harness.perceive): level (label at the
+# start, "" at the end), oneshot (the bare label once, at the end), json_times (start/end in
+# ROS seconds, at the end), json_duration, json_complete (no timing), vision (the label at
+# vision_hz, then ""), vision_stops (the label at vision_hz, then nothing)
+PERCEPTION = ("level", "oneshot", "json_times", "json_duration", "json_complete", "vision",
+              "vision_stops")
 
 
 @pytest.fixture(scope="module")
@@ -80,8 +86,12 @@ class Harness:
     """The node in a subprocess; this process is its driver, its human and (sim) its /clock."""
 
     def __init__(self, model_path, tree="tcg", params=None, human=None, speed=SPEED,
-                 driver=True, durations=None, cli=False, log_dir=None, extra=(), ros_extra=()):
+                 driver=True, durations=None, cli=False, log_dir=None, extra=(), ros_extra=(),
+                 perception="level", speech_topic=None, vision_hz=30.0, model_arg=True):
+        """`perception`: how the human's responses are published (`PERCEPTION`); a speech
+        form goes to `speech_topic` (relative to the node) when given, else ~/observation."""
         self.ns = f"/t{uuid.uuid4().hex[:8]}"
+        self.perception, self.vision_hz = perception, vision_hz
         self.speed = speed
         self.durations = durations or {}
         self.human = human
@@ -97,7 +107,8 @@ class Harness:
         cmd = [sys.executable, "-m", "tcg_bt.cli", "ros"] if cli else [sys.executable, "-m", "tcg_bt.ros"]
         self.log_path = Path(log_dir) / f"tcg_node{self.ns[1:]}.log"
         self.log = open(self.log_path, "w+")
-        self.proc = subprocess.Popen(cmd + ["--model", str(model_path), "--tree", tree, *extra]
+        model = ["--model", str(model_path)] if model_arg else []
+        self.proc = subprocess.Popen(cmd + [*model, "--tree", tree, *extra]
                                      + ros_args,
                                      stdout=self.log, stderr=subprocess.STDOUT, cwd=ROOT,
                                      env={**os.environ, "PYTHONPATH": str(ROOT),
@@ -118,6 +129,8 @@ class Harness:
         self.clock_pub = self.node.create_publisher(Clock, f"{self.ns}/clock", 10) if speed else None
         self.obs_pub = self.node.create_publisher(String, f"{base}/observation", 1000)
         self.done_pub = self.node.create_publisher(String, f"{base}/done", 10)
+        self.speech_pub = self.node.create_publisher(String, f"{base}/{speech_topic}", 1000) \
+            if speech_topic else self.obs_pub
         sub = self.node.create_subscription
         sub(String, f"{base}/action", lambda m: self.actions.append((self.now(), m.data)), 100)
         sub(String, f"{base}/decision", lambda m: self.decisions.append(m.data), 100)
@@ -213,8 +226,44 @@ class Harness:
             self.at(t + dur, done)
         if self.human is not None:
             for r in self.human.respond(label, t, t + dur):
-                self.at(r.start, lambda lab=r.label: self.publish(lab))
-                self.at(r.end, lambda: self.publish(""))
+                self.perceive(r.label, r.start, r.end)
+
+    def perceive(self, label, start, end):
+        """Publish one response the way `self.perception` says (see PERCEPTION)."""
+        how = self.perception
+        speak = lambda data: self.speech_pub.publish(self.String(data=data))  # noqa: E731
+        if how == "level":
+            self.at(start, lambda: self.publish(label))
+            self.at(end, lambda: self.publish(""))
+        elif how == "oneshot":
+            self.at(end, lambda: speak(label))
+        elif how == "json_times":
+            self.at(end, lambda: speak(json.dumps({"label": label, "start": start, "end": end,
+                                                   "source": "speech"})))
+        elif how == "json_duration":
+            self.at(end, lambda: speak(json.dumps({"label": label, "duration": end - start})))
+        elif how == "json_complete":
+            self.at(end, lambda: speak(json.dumps({"label": label, "event": "complete",
+                                                   "source": "speech"})))
+        elif how in ("vision", "vision_stops"):
+            step = 1.0 / self.vision_hz
+            n = max(1, int((end - start) / step))
+            for i in range(n + 1):
+                self.at(start + i * step, lambda: self.publish(label))
+            if how == "vision":
+                self.at(end, lambda: self.publish(""))
+        else:
+            raise ValueError(how)
+
+    def vision_blanks(self, until):
+        """A vision detector publishing "" at vision_hz (it sees nothing) up to time `until`."""
+        step = 1.0 / self.vision_hz
+
+        def blank():
+            self.publish("")
+            if self.now() + step < until:
+                self.at(self.now() + step, blank)
+        self.at(self.now(), blank)
 
     done_times = None
 

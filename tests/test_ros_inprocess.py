@@ -67,7 +67,7 @@ def test_observations_outside_a_session_are_dropped_and_counted(nodes):
         a._on_observation(String(data=data))
     assert a.counts["outside_session"] == 4 and a.counts["unknown"] == 1
     assert a.counts["malformed"] == 1 and a.counts["observations"] == 0
-    assert listed(a.obs_key) == [] and a.tracker.open == {}
+    assert listed(a.obs_key) == [] and a.streams is None
     assert "4 outside a session dropped" in a.summary()
 
 

@@ -65,7 +65,8 @@ from ..errors import InputError, TCGError
 from ..model import load
 from ..observation import Observation
 from .executor import RosClock, SimExecutor, TopicExecutor, Warnings
-from .levels import LevelTracker, Malformed, parse
+from .levels import Malformed, parse
+from .streams import Streams
 from .parameters import PARAMETERS, check, unknown_parameters
 from .trees import build_tree, policy_of
 
@@ -104,10 +105,10 @@ class TCGNodeMixin:
         self.session_no = self.done_sessions = 0
         self.last_outcome: dict | None = None
         self.counts = {"messages": 0, "observations": 0, "malformed": 0, "unknown": 0,
-                       "outside_session": 0, "overflow": 0}
+                       "outside_session": 0, "overflow": 0, "complete": 0, "judged": 0,
+                       "expired": 0}
         self.warnings = Warnings(self.get_logger())
-        self.tracker = LevelTracker()
-        self.confidence: dict[str, float | None] = {}
+        self.streams: Streams | None = None
         self.waiting: str | None = None
         self.last_now: float | None = None
         self.last_message_at: float | None = None
@@ -128,8 +129,16 @@ class TCGNodeMixin:
         from std_srvs.srv import Trigger
         self.create_service(Trigger, "~/start", self._on_start)
         self.create_service(Trigger, "~/stop", self._on_stop)
-        self.sub = self.create_subscription(String, "~/observation", self._on_observation,
-                                            OBSERVATION_QOS)
+        conv = self.p["observation_convention"]
+        self.sub = self.create_subscription(
+            String, "~/observation",
+            lambda msg: self._on_observation(msg, "observation", conv), OBSERVATION_QOS)
+        self.sub2 = None
+        if self.p["observation2_topic"]:
+            conv2 = self.p["observation2_convention"]
+            self.sub2 = self.create_subscription(
+                String, self.p["observation2_topic"],
+                lambda msg: self._on_observation(msg, "observation2", conv2), OBSERVATION_QOS)
         self.health_timer = self.create_timer(1.0 / self.p["diagnostics_hz"], self._on_health,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._jump = self.get_clock().create_jump_callback(
@@ -308,7 +317,24 @@ class TCGNodeMixin:
         return response
 
     # --- observations -------------------------------------------------------------------------
-    def _on_observation(self, msg) -> None:
+    def _judge(self, label: str) -> float:
+        """How long a complete response without timing lasted: its label's median duration in
+        the model's perception statistics (never below the gate), else oneshot_duration."""
+        perception = getattr(self.model, "perception", None)
+        stats = perception.get(label) if perception is not None else None
+        return stats.durations[3] if stats is not None and stats.durations[3] > 0 \
+            else self.p["oneshot_duration"]
+
+    def _on_observation(self, msg, source: str = "observation", convention: str = "level") -> None:
+        """One perception message (never raises: anything unexpected is counted and ignored)."""
+        try:
+            self._observation(msg, source, convention)
+        except Exception as exc:      # noqa: BLE001 - a callback must not end the node
+            self.counts["malformed"] += 1
+            self.warnings.warn("malformed", f"ignored observation {getattr(msg, 'data', '')!r:.60}: "
+                                            f"{type(exc).__name__}: {exc}")
+
+    def _observation(self, msg, source: str, convention: str) -> None:
         self.counts["messages"] += 1
         t = self.clock.now()
         self.last_message_at = t
@@ -317,33 +343,43 @@ class TCGNodeMixin:
             return
         known = self.model.transitions
         try:
-            event = parse(msg.data)
-            changes = self.tracker.feed(event, t, known=known) if self.running else \
-                ([("unknown", event.label, t)] if event.label and event.label not in known
-                 and event.kind != "offset" else [])
+            event = parse(msg.data, convention)
+            if self.running:
+                changes = self.streams.feed(event, t, source)
+            else:
+                changes = [("unknown", event.label)] if event.label and \
+                    event.label not in known and event.kind != "offset" else []
         except Malformed as exc:
             self.counts["malformed"] += 1
-            self.warnings.warn("malformed", f"ignored malformed observation: {exc}")
+            self.warnings.warn("malformed", f"ignored malformed observation on {source}: {exc}")
             return
         for ch in changes:
-            if ch[0] == "unknown":
+            if isinstance(ch, tuple) and ch[0] == "unknown":
                 self.counts["unknown"] += 1
                 self.warnings.warn("unknown", f"ignored observation {ch[1]}: not a transition "
                                               f"of the model ({', '.join(known)})")
         if not self.running:
-            if event.label in known or not event.label:
+            if event.kind != "empty" and (event.label in known or not event.label):
                 self.counts["outside_session"] += 1
                 self.warnings.warn("outside_session", "dropped an observation: no session "
                                                       "is running")
             return
         for ch in changes:
-            if ch[0] == "onset":
-                self.confidence[ch[1]] = event.confidence
-                self._post(Observation(ch[1], ch[2], None, event.confidence))
-            elif ch[0] == "offset":
-                conf = self.confidence.pop(ch[1], None)
-                self._post(Observation(ch[1], ch[2], ch[3],
-                                       conf if event.confidence is None else event.confidence))
+            if isinstance(ch, tuple):
+                if ch[0] == "early":
+                    self.counts["outside_session"] += 1
+                    self.warnings.warn("outside_session", f"dropped {ch[1]}: it ended before "
+                                                          "the session began")
+                continue
+            if event.kind == "complete":
+                self.counts["complete"] += 1
+                if event.start is None and event.duration is None:
+                    self.counts["judged"] += 1
+                    self.get_logger().info(
+                        f"{ch.label} on {source}: a complete response without timing, taken "
+                        f"as {ch.end - ch.start:.2f} s ending at {ch.end:.3f} (id {ch.id})",
+                        throttle_duration_sec=1.0)
+            self._post(ch)
 
     def _post(self, obs) -> None:
         items = self.bb.get(self.obs_key) if self.bb.exists(self.obs_key) else None
@@ -398,6 +434,7 @@ class TCGNodeMixin:
             if not self._may_start(now):
                 return
             self._begin_session(now)
+        self._expire(now)
         self.tree.tick()
         self._publish_decisions()
         self._publish_tree()
@@ -406,13 +443,19 @@ class TCGNodeMixin:
             return
         self._schedule(now)
 
+    def _expire(self, now: float) -> None:
+        """End the refreshed level-style labels a feed stopped repeating (level_timeout)."""
+        for obs in self.streams.expire(now):
+            self.counts["expired"] += 1
+            self._post(obs)
+
     def _begin_session(self, now: float) -> None:
         self.running = True
         self.session_no += 1
         self.published = 0
         self.last_message_at = now
-        self.tracker = LevelTracker()
-        self.confidence.clear()
+        self.streams = Streams(self.model.transitions, self._judge, self.p["level_timeout"],
+                               session_start=now)
         self.bb.set(self.obs_key, [])
         self.get_logger().info(f"session {self.session_no} starting")
 
@@ -488,7 +531,8 @@ class TCGNodeMixin:
 
     def _schedule(self, now: float) -> None:
         """Tick again at the TCG deadline or action timeout if that comes before the next tick."""
-        times = [t for t in (policy_of(self.selector).deadline, getattr(self.robot, "pending", None))
+        times = [t for t in (policy_of(self.selector).deadline, getattr(self.robot, "pending", None),
+                             self.streams.next_expiry() if self.streams is not None else None)
                  if t is not None]
         at = min(times) if times else None
         if at is None or at >= self.next_tick:

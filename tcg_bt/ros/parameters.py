@@ -59,6 +59,20 @@ PARAMETERS: dict[str, tuple[object, str]] = {
     "observations_key": ("", "blackboard list the observations are posted to; empty: "
                              "/tcg/observations, or a key of its own for a second node in "
                              "the same process"),
+    "observation_convention": ("level", "what a bare LABEL on ~/observation means: level (going "
+                                        "on now, '' ends it) or oneshot (a complete response "
+                                        "that just ended: a speech recogniser's one result)"),
+    "observation2_topic": ("", "a second perception topic with a convention of its own (say "
+                               "~/speech for a recogniser, ~/observation staying vision's); "
+                               "'': none"),
+    "observation2_convention": ("oneshot", "what a bare LABEL on observation2_topic means: "
+                                           "level or oneshot"),
+    "oneshot_duration": (0.8, "s a complete response without timing lasts when the model has "
+                              "no perception statistics for its label (else: the label's "
+                              "median duration in training)"),
+    "level_timeout": (0.5, "s after which a level-style label that was being repeated (a "
+                           "detector at a rate) and is repeated no more ends at its last "
+                           "message (or three of its intervals, if longer); 0: never"),
     "perception_model": (True, "use the model's perception model (tcg_bt.perception: merge, "
                                "gate, bounded hold) when it has one; false: every detection "
                                "counts as it comes"),
@@ -80,6 +94,8 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "time_scale": (1e-6, 1e6, ""),
     "silence_warning": (0.0, 31_536_000.0, "s"),
     "sessions": (0, 1_000_000_000, ""),
+    "oneshot_duration": (0.001, 3600.0, "s"),
+    "level_timeout": (0.0, 3600.0, "s"),
 }
 _INTEGERS = ("sessions",)
 _FLOATS = tuple(n for n in RANGES if n not in _INTEGERS)
@@ -119,6 +135,9 @@ def check(p: dict[str, Any]) -> dict[str, Any]:
     if p["command_format"] not in ("label", "label_id", "json"):
         raise InputError(f"must be label, label_id or json, got {p['command_format']!r}",
                          field="command_format")
+    for name in ("observation_convention", "observation2_convention"):
+        if p[name] not in ("level", "oneshot"):
+            raise InputError(f"must be level or oneshot, got {p[name]!r}", field=name)
     if p["executor"] not in EXECUTORS:
         raise InputError(f"must be one of {', '.join(EXECUTORS)}, got {p['executor']!r}",
                          field="executor")
