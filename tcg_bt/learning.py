@@ -33,6 +33,7 @@ MAX_CONTEXT = 4
 # features do not depend on timing (counting is how protocols bound repetition; a relation
 # moves with every jitter of perception), history last.
 PREFERENCE = ("L", "T", "K", "R", "H")
+HISTORY_COST = 2     # training decisions a context with the history H must predict better
 
 
 class _UnionFind:
@@ -449,15 +450,19 @@ def _learn_group(members: tuple[str, ...], examples: Counter, allowed_features: 
         group = fits[0]
         group.selection = {"criterion": "only candidate"}
         return group
-    # ties: a context without the history first (a previous step has many values, so on a
-    # handful of demonstrations it separates decisions by chance more often than a count or
-    # a relation does), then the smaller one, then the preference order
-    scored = sorted((-_loo(g, examples, allowed), "H" in g.features, len(g.features),
+    # The history must earn its place: a previous step has many values, so on a handful of
+    # demonstrations it separates decisions by chance more often than a count or a relation
+    # does; a context with H wins only when it predicts more than HISTORY_COST training
+    # decisions better (leave-one-out) than one without. Ties: without H, then the smaller
+    # context, then the preference order.
+    cost = HISTORY_COST / (sum(examples.values()) or 1)
+    loo = [_loo(g, examples, allowed) for g in fits]
+    scored = sorted((-(loo[i] - cost * ("H" in g.features)), "H" in g.features, len(g.features),
                      tuple(sorted(PREFERENCE.index(f) for f in g.features)), i)
                     for i, g in enumerate(fits))
-    (score, _, _, _, best), (runner_score, _, _, _, runner) = scored[0], scored[1]
+    best, runner = scored[0][-1], scored[1][-1]
     group = fits[best]
-    group.selection = {"criterion": "leave-one-out", "score": round(-score, 4),
+    group.selection = {"criterion": "leave-one-out", "score": round(loo[best], 4),
                        "runner_up": "+".join(fits[runner].features) or "()",
-                       "runner_up_score": round(-runner_score, 4), "candidates": len(fits)}
+                       "runner_up_score": round(loo[runner], 4), "candidates": len(fits)}
     return group
