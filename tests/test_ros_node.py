@@ -591,3 +591,44 @@ def test_flood_of_bogus_done_reports_is_rate_limited(harness):
     assert h.wait_exit(20) == 0
     n = h.output().count("ignored done report")
     assert 1 <= n < 100, n
+
+
+def test_an_action_with_no_driver_fails_after_the_discovery_grace(harness):
+    """wait_for_driver:=false and nothing subscribes to the command topic: COMMAND fails once
+    driver_grace (1 s) has passed, not after its action_timeout (600 s), with the reason in
+    the log, the outcome and /diagnostics (ERROR)."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    h = harness("object_naming", speed=SPEED,
+                params={"wait_for_driver": False, "action_timeout": 600.0,
+                        "server_timeout": 600.0})
+    got = []
+    h.node.create_subscription(DiagnosticArray, f"{h.ns}/diagnostics",
+                               lambda m: got.extend(m.status), 10)
+    h.start(driver=False)
+    t0 = time.monotonic()
+    h.spin(lambda: h.outcomes, 30)
+    assert time.monotonic() - t0 < 20
+    [o] = h.outcomes
+    assert o["outcome"] == "failed" and o["actions"] == ["COMMAND"], o
+    assert f"no driver subscribes to {h.base}/command: COMMAND reached nobody within " \
+           "driver_grace 1 s" in o["reason"], o
+    assert "waits up to 1 s (driver_grace)" in h.output()
+    h.spin(lambda: got and got[-1].level == DiagnosticStatus.ERROR
+           and "reached nobody" in got[-1].message, 30)
+    values = {kv.key: kv.value for kv in got[-1].values}
+    assert values["actions_no_driver"] == "1", values
+
+
+def test_a_driver_discovered_within_the_grace_gets_the_command(harness):
+    """The driver subscribes 0.3 s (wall) after COMMAND went to nobody: it is sent again and
+    the session runs on."""
+    h = harness("object_naming", speed=2.0, human=Participant.scripted("correct"),
+                params={"wait_for_driver": False, "driver_grace": 5.0, "exit_when_done": True})
+    h.start(driver=False)
+    h.spin(lambda: h.log_has("(driver_grace) for one"), 30)
+    time.sleep(0.3)
+    h.command_sub = h.node.create_subscription(h.String, f"{h.base}/command", h._on_command, 10)
+    assert h.wait_exit() == 0, h.output()
+    assert h.sequence == ["COMMAND", "REWARD"], h.output()
+    assert "sending it again" in h.output()
+    assert [c for _, c in h.commands] == ["COMMAND", "REWARD"]

@@ -13,6 +13,12 @@ behind ROS topics:
   logged), for a driver that only listens;
 - a command topic that loses its last subscriber while an action runs fails the
   action at once (the driver died);
+- an action started while nothing subscribes to the command topic (no driver, or the
+  driver died between two actions) waits `driver_grace` s of both ROS and steady time
+  for one to be discovered: a driver that comes in time is sent the command again (the
+  first went to nobody); past the grace the action fails at once, with a reason naming
+  the topic (not after its whole timeout), and `problems` reports an error until a
+  driver subscribes;
 - when the tree stops an action early (a preempted subtree, shutdown) it publishes
   an empty string on the command topic: "stop what you are doing".
 
@@ -131,7 +137,8 @@ class TopicExecutor:
     def __init__(self, node, command_topic: str, done_topic: str,
                  timeout_for: Callable[[Any], float], clock=None,
                  on_done: Callable[[], None] | None = None, command_format: str = "label",
-                 qos_depth: int = 10, timeout_means: str = "failed") -> None:
+                 qos_depth: int = 10, timeout_means: str = "failed",
+                 driver_grace: float = 1.0) -> None:
         from std_msgs.msg import String
         if command_format not in COMMAND_FORMATS:
             raise ValueError(f"command_format must be one of {', '.join(COMMAND_FORMATS)}, "
@@ -156,8 +163,15 @@ class TopicExecutor:
         self.result: Status | None = None
         self.reason: str | None = None
         self._had_driver = False
+        self.driver_grace = driver_grace
+        from rclpy.clock import Clock, ClockType
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._no_driver: tuple[float, float] | None = None   # (ROS, steady) s of a start to nobody
+        self._data: str | None = None                        # the running action's command
+        self.no_driver_failure: str | None = None            # set while no driver after a failure
         self.counts = {"started": 0, "done": 0, "failed": 0, "timeouts": 0, "cancelled": 0,
-                       "ignored": 0, "stale": 0, "driver_lost": 0}
+                       "ignored": 0, "stale": 0, "driver_lost": 0, "no_driver": 0,
+                       "resent": 0}
 
     @property
     def driver_connected(self) -> bool:
@@ -166,8 +180,23 @@ class TopicExecutor:
 
     @property
     def pending(self) -> float | None:
-        """When the running action times out, if no done report comes first."""
-        return self.deadline if self.label is not None and self.result is None else None
+        """When the running action times out (or its driver grace ends), if no done report
+        comes first."""
+        if self.label is None or self.result is not None:
+            return None
+        if self._no_driver is not None:
+            return min(self.deadline, self._no_driver[0] + self.driver_grace)
+        return self.deadline
+
+    def _steady_now(self) -> float:
+        return self._steady.now().nanoseconds / 1e9
+
+    def problems(self) -> tuple[list[str], list[str]]:
+        """(errors, warnings) for /diagnostics: an error while an action has failed for want
+        of a driver and none has subscribed since."""
+        if self.no_driver_failure is not None and self.driver_connected:
+            self.no_driver_failure = None
+        return ([self.no_driver_failure] if self.no_driver_failure else []), []
 
     def health(self) -> dict[str, str]:
         """Key/values for /diagnostics."""
@@ -187,6 +216,7 @@ class TopicExecutor:
         self.deadline = now + self.timeout_for(command)
         self.counts["started"] += 1
         self._had_driver = self.driver_connected
+        self._no_driver = None if self._had_driver else (now, self._steady_now())
         self.action_id = next(_IDS)
         if self.command_format == "label":
             data = command.action
@@ -195,11 +225,34 @@ class TopicExecutor:
         else:
             data = json.dumps({**dataclasses.asdict(command), "id": self.action_id},
                               sort_keys=True)
+        self._data = data
+        if self._no_driver is not None:
+            self.node.get_logger().warning(
+                f"no driver subscribes to {self.publisher.topic_name}: {command.action} waits "
+                f"up to {self.driver_grace:g} s (driver_grace) for one")
         self.publisher.publish(self._String(data=data))
 
     def poll(self, now: float) -> Status:
         if self.label is None:
             return Status.FAILURE
+        if self.result is None and self._no_driver is not None:
+            since_ros, since_steady = self._no_driver
+            if self.driver_connected:             # discovered in time: it missed the command
+                self._no_driver, self._had_driver = None, True
+                self.counts["resent"] += 1
+                self.node.get_logger().info(
+                    f"a driver subscribed to {self.publisher.topic_name} "
+                    f"{now - since_ros:.2f} s after {self.label} started: sending it again")
+                self.publisher.publish(self._String(data=self._data))
+            elif now - since_ros >= self.driver_grace and \
+                    self._steady_now() - since_steady >= self.driver_grace:
+                self.counts["no_driver"] += 1
+                self._no_driver = None
+                reason = (f"no driver subscribes to {self.publisher.topic_name}: {self.label} "
+                          f"reached nobody within driver_grace {self.driver_grace:g} s")
+                self._fail(now, reason)
+                self.no_driver_failure = f"action {self.label} failed: {reason}"
+                return Status.FAILURE
         if self.result is None and self._had_driver and not self.driver_connected:
             self.counts["driver_lost"] += 1
             self._fail(now, f"the driver on {self.publisher.topic_name} went away during "
@@ -228,6 +281,7 @@ class TopicExecutor:
             self.counts["cancelled"] += 1
             self.publisher.publish(self._String(data=""))
         self.label = self.deadline = None
+        self._no_driver = None
 
     # --- the driver's reports ----------------------------------------------------------------
     def _on_done(self, msg) -> None:

@@ -18,8 +18,12 @@ action's end waits for the next periodic tick.
 Topics (relative to the node: ``~/x`` is ``/<namespace>/<node name>/x``):
 
 - ``~/observation`` (sub, `std_msgs/String`, reliable, depth 1000): the human's
-  actions, level-style or as explicit events (`tcg_bt.ros.levels`), stamped
-  with the ROS time of arrival and appended to the node's blackboard list
+  actions, level-style, as explicit events or as complete responses
+  (`tcg_bt.ros.levels`; ``observation_convention`` says what a bare label means),
+  and ``observation2_topic`` when set (a second feed with a convention of its own);
+  each source has a stream state of its own (`tcg_bt.ros.streams`: ids, judged
+  durations of one-shot results, ``level_timeout``), onsets and offsets are stamped
+  with the ROS time of arrival, and all are appended to the node's blackboard list
   (``/tcg/observations`` by default). Malformed messages and labels that are not
   transitions of the model are counted and ignored (warnings rate-limited);
   observations that arrive outside a session are dropped and counted.
@@ -177,7 +181,8 @@ class TCGNodeMixin:
             return TopicExecutor(self, p["command_topic"], p["done_topic"], timeout_for,
                                  self.clock, on_done=self._tick,
                                  command_format=p["command_format"],
-                                 timeout_means=p["action_timeout_means"])
+                                 timeout_means=p["action_timeout_means"],
+                                 driver_grace=p["driver_grace"])
         if p["executor"] == "action":
             from .actions import ActionExecutor, load_goals
             goals = load_goals(p["action_goals"], self.model.actions)

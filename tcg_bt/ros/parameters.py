@@ -73,6 +73,9 @@ PARAMETERS: dict[str, tuple[object, str]] = {
     "level_timeout": (0.5, "s after which a level-style label that was being repeated (a "
                            "detector at a rate) and is repeated no more ends at its last "
                            "message (or three of its intervals, if longer); 0: never"),
+    "driver_grace": (1.0, "topics executor: s (of ROS and of steady time) an action started "
+                          "with no driver subscribed waits for one (discovery) before it "
+                          "fails; the command is sent again when a driver comes in time"),
     "perception_model": (True, "use the model's perception model (tcg_bt.perception: merge, "
                                "gate, bounded hold) when it has one; false: every detection "
                                "counts as it comes"),
@@ -96,6 +99,7 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "sessions": (0, 1_000_000_000, ""),
     "oneshot_duration": (0.001, 3600.0, "s"),
     "level_timeout": (0.0, 3600.0, "s"),
+    "driver_grace": (0.0, 3600.0, "s"),
 }
 _INTEGERS = ("sessions",)
 _FLOATS = tuple(n for n in RANGES if n not in _INTEGERS)
