@@ -314,3 +314,31 @@ def test_renaming_every_label_changes_no_decision_from_a_few_demonstrations(seed
     for a, b in zip(h1, h2):
         x, y = replay_one(m1, a.demo), replay_one(m2, b.demo)
         assert [mapping[p] for p in x.produced] == y.produced, a.demo.name
+
+
+def test_new_people_answering_live_are_served_by_the_rules(learned):
+    # closed loop: people the training never saw answer the actions the robot takes, when it
+    # takes them; every decision is judged by the task's rules (learnable or not)
+    from tcg_bt.programs.generated import closed_loop
+    ok = total = 0
+    for seed, (task, train, held, model) in list(learned.items())[:12]:
+        rng = random.Random(seed)
+        for _ in range(15):
+            total += 1
+            ok += closed_loop(task, model, rng) is None
+    assert ok / total >= 0.98, (ok, total)
+
+
+def test_the_live_judge_catches_a_policy_that_cannot_count():
+    # the context-free baseline (L, T) ignores counts and timing: the rules catch it
+    from tcg_bt.programs.generated import closed_loop
+    wrong = 0
+    for seed in range(12):
+        task = rt.draw_task(seed)
+        train = rt.generate(task, 80, 1)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            model = learn([r.demo for r in train], task.transitions, features=("L", "T"))
+        rng = random.Random(seed)
+        wrong += sum(closed_loop(task, model, rng) is not None for _ in range(10))
+    assert wrong >= 20
