@@ -457,8 +457,8 @@ def _learn_group(members: tuple[str, ...], examples: Counter, allowed_features: 
     # context, then the preference order.
     cost = HISTORY_COST / (sum(examples.values()) or 1)
     loo = [_loo(g, examples, allowed) for g in fits]
-    scored = sorted((-round(loo[i] - cost * ("H" in g.features), 9), "H" in g.features, len(g.features),
-                     tuple(sorted(PREFERENCE.index(f) for f in g.features)), i)
+    scored = sorted((-round(loo[i] - cost * ("H" in g.features), 9), "H" in g.features,
+                     len(g.features), tuple(sorted(PREFERENCE.index(f) for f in g.features)), i)
                     for i, g in enumerate(fits))
     best, runner = scored[0][-1], scored[1][-1]
     group = fits[best]
