@@ -412,7 +412,9 @@ def _cmd_soak(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
     p = argparse.ArgumentParser(prog="tcg-bt", description=__doc__)
+    p.add_argument("--version", action="version", version=f"tcg-bt {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     s = sub.add_parser("learn", help="learn a model from demonstrations (Algorithm 1)")
@@ -537,6 +539,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--ros-args", dest="ros_args", nargs=argparse.REMAINDER, default=None,
                    help="ROS arguments: -p NAME:=VALUE, -r __ns:=/robot, --params-file F ...")
     s.set_defaults(func=_cmd_ros)
+
+    from .programs import ros_ctl
+    s = sub.add_parser("ros-ctl", help="drive a running node from the shell: start, stop, "
+                                       "state and lifecycle transitions (rclpy clients)",
+                       description=ros_ctl.__doc__,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    ros_ctl.add_arguments(s)
+    s.set_defaults(func=ros_ctl.main)
     return p
 
 

@@ -71,7 +71,7 @@ from ..observation import Observation
 from .executor import RosClock, SimExecutor, TopicExecutor, Warnings
 from .levels import Malformed, parse
 from .streams import Streams
-from .parameters import PARAMETERS, check, unknown_parameters
+from .parameters import PARAMETERS, check, resolve_model, unknown_parameters
 from .trees import build_tree, policy_of
 
 OUTCOME_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -206,7 +206,7 @@ class TCGNodeMixin:
     def configure(self) -> None:
         """Load the model, the executor and the tree; raises `InputError` for bad input."""
         p = self.p
-        self.model = load(p["model"])
+        self.model = load(resolve_model(p["model"]))
         fallback = None if p["fallback"] == "end" else p["fallback"]
         if fallback not in (None, "auto") and fallback not in self.model.nodes:
             raise InputError(f"fallback {fallback!r} is not an action of the model "
@@ -238,7 +238,8 @@ class TCGNodeMixin:
         where = (f" on {self.robot.publisher.topic_name} / {self.robot.subscription.topic_name}"
                  if ex == "topics" else f" ({p['action_goals']})" if ex == "action" else "")
         self.get_logger().info(
-            f"tree {p['tree']!r} over {p['model']} ({len(self.model.nodes)} actions, "
+            f"tree {p['tree']!r} over {resolve_model(p['model'])} "
+            f"({len(self.model.nodes)} actions, "
             f"transitions {', '.join(self.model.transitions)}), {p['tick_hz']:g} Hz, "
             f"executor {ex}{where}, observations on blackboard {self.obs_key}")
 

@@ -19,7 +19,8 @@ TIMEOUT_MEANS = ("failed", "done")
 
 # name: (default, description). Every one can be set with `--ros-args -p name:=value`.
 PARAMETERS: dict[str, tuple[object, str]] = {
-    "model": ("", "the model file to load (tcg-bt learn -o MODEL); required"),
+    "model": ("", "the model file to load (tcg-bt learn -o MODEL), or a shipped model's name "
+                  "(object_naming, packaging, handover); required"),
     "tree": ("tcg", "the tree: tcg (a TCGSelector over one robot-action leaf per model "
                     "action), object_naming, packaging, or a .py/.xml tree file"),
     "tick_hz": (10.0, "periodic tick rate in Hz of ROS time"),
@@ -157,6 +158,23 @@ def check(p: dict[str, Any]) -> dict[str, Any]:
     return p
 
 
+def shipped_models() -> list[str]:
+    """The names of the models shipped with the package (tcg_bt/models/NAME.yaml)."""
+    from pathlib import Path
+    return sorted(p.stem for p in (Path(__file__).resolve().parents[1] / "models").glob("*.yaml"))
+
+
+def resolve_model(name: str) -> str:
+    """The model file `name` means: the file itself when it exists, else the shipped model of
+    that name (``object_naming``, as `tcg-bt run object_naming` takes it), else `name` (the
+    loader then says the file is missing)."""
+    from pathlib import Path
+    if Path(name).exists() or "/" in name or name.endswith((".yaml", ".yml")):
+        return name
+    shipped = Path(__file__).resolve().parents[1] / "models" / f"{name}.yaml"
+    return str(shipped) if name in shipped_models() else name
+
+
 def unknown_parameters(given, declared) -> list[str]:
     """One message for each name in `given` (the overrides rclpy hands the node: ``-p`` and
     params files) that is not in `declared`, naming the closest declared one. rclpy would
@@ -211,7 +229,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--model", help="model file (parameter model)")
+    from .. import __version__
+    p.add_argument("--version", action="version", version=f"tcg-bt {__version__}")
+    p.add_argument("--model", help="model file or a shipped model's name: "
+                                   f"{', '.join(shipped_models())} (parameter model)")
     p.add_argument("--tree", help="tree name (parameter tree, default tcg)")
     p.add_argument("--tick-hz", type=float, help="tick rate (parameter tick_hz, default 10)")
     p.add_argument("--lifecycle", action="store_true",
