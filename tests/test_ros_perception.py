@@ -186,3 +186,67 @@ def test_judge_is_never_below_the_gate(models):
         assert p.durations[3] >= p.gate > 0 and p.durations[3] >= p.required(0.0)
     assert isinstance(Observation("CORRECT", 1.0, 2.0, None, "x").id, str)
     assert Event("complete", "CORRECT").start is None and not math.isnan(0.0)
+
+
+def test_malformed_complete_messages_are_counted_and_logged(ros, models, harness):
+    """Through the node: malformed timing is refused with a log line naming what is wrong and
+    counted; the session still hears the real answer (one-shot on ~/speech)."""
+    from sim_humans import Participant
+    bad = ['{"label": "CORRECT", "start": 5.0}', '{"label": "CORRECT", "start": 3, "end": 2}',
+           '{"label": "CORRECT", "duration": -1}', '{"label": "CORRECT", "stamp": 1}',
+           '{"label": "CORRECT", "event": "onset", "duration": 1}']
+    h = harness("object_naming", tree="object_naming", human=Participant.scripted("correct"),
+                params={"exit_when_done": True, "observation2_topic": "~/speech"},
+                perception="oneshot", speech_topic="speech")
+    h.start()
+    for i, data in enumerate(bad):
+        h.at(h.now() + 0.05 * i, lambda d=data: h.speech_pub.publish(h.String(data=d)))
+    assert h.wait_exit() == 0, h.output()
+    out = h.output()
+    assert h.sequence == ["COMMAND", "REWARD"], out
+    assert out.count("ignored malformed observation on observation2") == len(bad), out
+    for why in ("needs both start and end", "is before start", "must be a number of seconds",
+                "unknown JSON fields ['stamp']", "belong to a complete response"):
+        assert why in out, (why, out)
+    assert f"{len(bad)} malformed" in out
+
+
+def test_hypothesis_streams_never_raise_anything_but_malformed():
+    """Any sequence of messages (of any form, on two sources, at increasing times): only
+    Malformed, every observation well formed (end >= start), ids never shared by two
+    onsets, and at most MAX_SOURCES streams."""
+    hypothesis = pytest.importorskip("hypothesis")
+    from hypothesis import strategies as st
+    label = st.sampled_from(["CORRECT", "INCORRECT", "WAVE", ""])
+    message = st.one_of(
+        label, label.map(lambda x: f"+{x}"), label.map(lambda x: f"-{x}"),
+        st.fixed_dictionaries({"label": label}, optional={
+            "event": st.sampled_from(["onset", "offset", "complete", "x"]),
+            "id": st.one_of(st.integers(-3, 3), st.text(max_size=3)),
+            "source": st.sampled_from(["speech", "vision", "bad name"]),
+            "start": st.floats(-1, 30), "end": st.floats(-1, 30),
+            "duration": st.floats(-1, 5), "age": st.floats(-1, 5)}).map(
+            lambda d: __import__("json").dumps(d)))
+
+    @hypothesis.settings(max_examples=300, deadline=None)
+    @hypothesis.given(st.lists(st.tuples(message, st.sampled_from(["level", "oneshot"]),
+                                         st.floats(0, 0.7)), max_size=40))
+    def check(messages):
+        s, t, onsets = _streams(level_timeout=0.5), 10.0, set()
+        for data, convention, dt in messages:
+            t += dt
+            try:
+                out = s.feed(parse(data, convention), t, source=convention) + s.expire(t)
+            except Malformed:
+                continue
+            for o in out:
+                if isinstance(o, tuple):
+                    assert o[0] in ("unknown", "early")
+                    continue
+                assert o.label in ("CORRECT", "INCORRECT") and o.start >= 10.0
+                assert o.end is None or o.end >= o.start
+                if o.end is None:
+                    assert o.id not in onsets
+                    onsets.add(o.id)
+        assert len(s.streams) <= MAX_SOURCES
+    check()
