@@ -13,7 +13,7 @@ from typing import Any
 
 import yaml
 
-from .context import END, FEATURES
+from .context import END, FEATURES, TIMEOUT
 from .intervals import COMPARISON_NAMES, COMPARISONS
 from .errors import InputError, ModelError
 from .files import atomic_write, load_yaml, read_text, token
@@ -183,8 +183,11 @@ class TCGModel:
         lines = [f"TCG model ({self.summary.get('demonstrations', '?')} demonstrations, "
                  f"tolerance {self.tolerance} s, relations {self.relations}, "
                  f"fallback {self.fallback or 'end session'})", "", "nodes:"]
+        silent = never_timed_out(self)
         for n in sorted(self.nodes.values(), key=lambda n: (-n.start, n.label)):
-            flags = [f for f, on in (("start", n.start), ("terminal", n.terminal)) if on]
+            flags = [f for f, on in (("start", n.start), ("terminal", n.terminal),
+                                     (f"never timed out: listens up to max_wait "
+                                      f"{self.max_wait:g} s", n.label in silent)) if on]
             lines.append(f"  {n.label:<10} duration {n.duration:6.2f} s  timeout {n.timeout:6.2f} s  "
                          f"seen {n.count:>5}  {'waits' if n.waits else 'acts during responses'}"
                          f"{'  [' + ', '.join(flags) + ']' if flags else ''}")
@@ -271,6 +274,25 @@ def listens_for(model: "TCGModel") -> dict[str, frozenset[str]]:
         out[label] = frozenset(heard)
     model.cache("listens").update(out)
     return model._caches["listens"]
+
+
+def never_timed_out(model: "TCGModel") -> frozenset[str]:
+    """The nodes that go on to other actions but were never seen timing out (nor, where the
+    group's context does not name the node, any member of its group): they have no learned
+    reason to stop listening, so the policy listens up to `max_wait`, then falls back,
+    never through another node's TIMEOUT edge."""
+    hit = model._caches.get("never_timed_out")
+    if hit is not None:
+        return hit
+    out = set()
+    for label, node in model.nodes.items():
+        group = model.groups[node.group] if 0 <= node.group < len(model.groups) else None
+        own = group.members if group is not None and group.shares else (label,)
+        if not node.terminal and model.triggers.get(label) and not any(
+                TIMEOUT in model.triggers.get(m, ()) for m in own):
+            out.add(label)
+    model._caches["never_timed_out"] = frozenset(out)
+    return model._caches["never_timed_out"]
 
 
 def unheard(model) -> dict[str, tuple[str, ...]]:

@@ -15,7 +15,7 @@ from typing import Any
 
 from .context import END, FEATURES, NONE, TIMEOUT, Span, context, step_token, trigger_of
 from .intervals import _BY_SIGNS, POINT, nearest, relation_of, signs
-from .model import TCGModel, listens_for
+from .model import TCGModel, listens_for, never_timed_out
 from .perception import PerceptionFilter
 
 HISTORY = 64   # observations kept: contexts only need the latest few
@@ -364,7 +364,6 @@ class PolicySelector:
             if perception and getattr(model, "perception", None) is not None else None
         longest = int(model.summary.get("longest", 25))
         self.max_actions = 2 * longest + 2
-        self._silent_nodes: dict[str, bool] = {}
         self.reset()
 
     # --- session -------------------------------------------------------------------------
@@ -734,17 +733,9 @@ class PolicySelector:
 
     def _never_timed_out(self, label: str) -> bool:
         """A node that goes on to other actions but never timed out in training has no
-        learned reason to stop listening: it listens up to `max_wait`, then falls back."""
-        hit = self._silent_nodes.get(label)
-        if hit is None:
-            node = self.model.nodes[label]
-            group = self.model.group_of(label)
-            # a group whose context does not name the node shares its members' edges
-            own = group.members if group is not None and group.shares else (label,)
-            hit = self._silent_nodes[label] = not node.terminal and bool(
-                self.model.triggers.get(label)) and not any(
-                TIMEOUT in self.model.triggers.get(m, ()) for m in own)
-        return hit
+        learned reason to stop listening: it listens up to `max_wait`, then falls back
+        (`tcg_bt.model.never_timed_out`)."""
+        return label in never_timed_out(self.model)
 
     def _decide(self, t: float) -> Decision:
         label, start, end = self.actions[-1]
