@@ -92,6 +92,7 @@ class Harness:
         form goes to `speech_topic` (relative to the node) when given, else ~/observation."""
         self.ns = f"/t{uuid.uuid4().hex[:8]}"
         self.perception, self.vision_hz = perception, vision_hz
+        self.new_session_on, self.plans = None, []     # a human per session (see sessions)
         self.speed = speed
         self.durations = durations or {}
         self.human = human
@@ -218,6 +219,8 @@ class Harness:
             label = json.loads(label)["action"]
         label = label.split("#")[0]          # command_format label_id: LABEL#ID
         dur = self.durations.get(label, self.model_duration(label))
+        if self.human is not None and label == self.new_session_on:    # a session's first action
+            self.plans.append(self.human.new_session(random.Random(len(self.plans))))
         if self.driver:
             def done(label=label):
                 self.done_pub.publish(self.String(data=label))

@@ -250,3 +250,32 @@ def test_hypothesis_streams_never_raise_anything_but_malformed():
                     onsets.add(o.id)
         assert len(s.streams) <= MAX_SOURCES
     check()
+
+
+@pytest.mark.parametrize("row", ["oneshot-second-topic", "json-start-end", "vision-at-30hz",
+                                 "vision-that-stops", "mixed"])
+def test_random_participants_on_the_shipped_model(ros, harness, row):
+    """The shipped object-naming model (by name), the default parameters, a random participant
+    per session (answers after, overlapping or during the robot's turn): every CORRECT is
+    heard at its turn (COMMAND, a PROMPT per turn before it, REWARD), never one lost (ABORT)
+    or taken early. mixed: speech on ~/speech, vision's "" at 30 Hz on ~/observation."""
+    from sim_humans import Participant
+    form, speech, params = ROWS["oneshot-second-topic" if row == "mixed" else row]
+    n = 6
+    h = harness("object_naming", tree="object_naming", human=Participant(),
+                params={"exit_when_done": True, "sessions": n, **params}, model_arg=False,
+                extra=["--model", "object_naming"], perception=form, speech_topic=speech,
+                speed=8.0)
+    h.new_session_on = "COMMAND"
+    h.start()
+    if row == "mixed":
+        h.vision_blanks(h.now() + 10_000.0)
+    assert h.wait_exit(240) == 0, h.output()
+    h.spin(lambda: len(h.outcomes) == n, 10)
+    assert len(h.plans) == n
+    for plan, outcome in zip(h.plans, h.outcomes):
+        answers = [a for a, _ in plan]
+        k = answers.index("correct") if "correct" in answers[:5] else None
+        want = ["COMMAND"] + ["PROMPT"] * (4 if k is None else k) + \
+            ["ABORT" if k is None else "REWARD"]
+        assert outcome["actions"] == want, (plan, outcome, h.output())
