@@ -5,16 +5,26 @@ The pipeline, one module each: demonstrations -> learning -> model -> policy -> 
 the tick loop), `tcg_bt.testing` (CI helper), `tcg_bt.tasks` (task vocabulary) and
 `tcg_bt.ros` have their own.
 """
-from .clock import SimClock, WallClock
-from .demonstrations import Action, Demonstration, read_demonstrations
-from .errors import InputError, ModelError, TCGError
-from .learning import learn
-from .model import TCGModel
-from .model import load as load_model
-from .model import save as save_model
-from .observation import Observation
-from .policy import Decision, PolicySelector
-from .protocols import Clock, Executor, Human
+import sys as _sys
+
+try:
+    from .clock import SimClock, WallClock
+    from .demonstrations import Action, Demonstration, read_demonstrations
+    from .errors import InputError, ModelError, TCGError
+    from .learning import learn
+    from .model import TCGModel
+    from .model import load as load_model
+    from .model import save as save_model
+    from .observation import Observation
+    from .policy import Decision, PolicySelector
+    from .protocols import Clock, Executor, Human
+except KeyboardInterrupt:
+    # the `tcg-bt` command imports this package before its main() can take a Ctrl-C: it
+    # ends as main() ends one (tcg_bt.cli.INTERRUPTED), one line and no traceback
+    if _sys.argv and _sys.argv[0].replace("\\", "/").rpartition("/")[2] in ("tcg-bt", "tcg-bt.exe"):
+        print("tcg-bt: interrupted", file=_sys.stderr)
+        raise SystemExit(130) from None
+    raise
 
 # `load` and `save` are the same functions under their module names (kept: users import them)
 load, save = load_model, save_model

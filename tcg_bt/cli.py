@@ -1,13 +1,19 @@
 """The `tcg-bt` command line. Bad input exits with status 2 and writes nothing."""
 from __future__ import annotations
 
-import argparse
-import json
 import sys
-from pathlib import Path
-from typing import Sequence
 
-from .errors import InputError, TCGError
+from .errors import InputError, TCGError    # first: the package takes a Ctrl-C while it loads
+
+try:
+    import argparse
+    import json
+    import os
+    from pathlib import Path
+    from typing import Sequence
+except KeyboardInterrupt:       # as tcg_bt/__init__.py: before main() can take it
+    print("tcg-bt: interrupted", file=sys.stderr)
+    raise SystemExit(130) from None
 
 # `sim_humans.population.POPULATIONS`, named here so that building the parser does not
 # import the simulator (tests/test_cli.py checks that the two agree)
@@ -20,12 +26,28 @@ def _transitions(value: str | None) -> list[str]:
     return [t.strip() for t in value.split(",") if t.strip()] if value else []
 
 
-def _check_output(path: str, flag: str) -> None:
-    """An output path must be in an existing, writable folder and not be a folder itself."""
+def _check_output(path: str, flag: str, what: str = "file") -> None:
+    """An output path must be in an existing, writable folder and not be a folder itself
+    (nor empty, a name the file system refuses, a link or a special file: what
+    `tcg_bt.files.atomic_write` would refuse at the end is refused before the work)."""
     import os
+    import stat
+    if not path:
+        raise InputError("an empty file name", field=flag)
     folder = os.path.dirname(os.path.abspath(path))
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:      # a name too long, under a file, a loop of links
+        raise InputError(f"cannot write {what}: {exc.strerror or exc}", path, field=flag) from None
     if os.path.isdir(path):
         raise InputError("is a folder, expected a file name", path, field=flag)
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        from .files import _kind
+        kind = "a symbolic link" if stat.S_ISLNK(st.st_mode) else _kind(st.st_mode)
+        raise InputError(f"cannot write {what}: it is {kind}; refusing to replace it", path,
+                         field=flag)
     if not os.path.isdir(folder):
         raise InputError("the folder does not exist", path, field=flag)
     if not os.access(folder, os.W_OK):
@@ -56,7 +78,7 @@ def _learn(args) -> int:
         raise InputError(f"tolerance must be a finite number >= 0 and <= {MAX_SECONDS:g}, "
                          f"got {args.tolerance}", field="--tolerance")
     if args.output:
-        _check_output(args.output, "-o")      # before the reading and learning, not after
+        _check_output(args.output, "-o", "model")      # before the reading and learning, not after
     base = load(args.update) if args.update else None
     if args.bag:
         if args.jobs != 1:
@@ -79,6 +101,7 @@ def _learn(args) -> int:
             demos = ParallelStream(args.demos, given, args.jobs)
         else:
             demos = iter_demonstrations(args.demos, given)
+        _tell_listing("learn", demos.listing, args.verbose)
         trans = demos.transitions
         demos_from = [str(p) for p in args.demos]
     import warnings
@@ -99,7 +122,9 @@ def _learn(args) -> int:
             (covered if issubclass(w.category, CoverageWarning) else found).append(str(w.message))
     if args.perception_from:      # the perception model from clean recordings instead
         from .perception import calibrate
-        model = calibrate(model, iter_demonstrations(args.perception_from, trans))
+        clean = iter_demonstrations(args.perception_from, trans)
+        _tell_listing("learn", clean.listing, args.verbose)
+        model = calibrate(model, clean)
     elif base is not None and base.perception is not None and base.perception.calibrated:
         found.append(f"{args.update}: its perception model was calibrated on "
                      f"{base.perception.calibrated} clean demonstrations; without --perception-from "
@@ -122,6 +147,25 @@ def _learn(args) -> int:
     return 0
 
 
+MAX_TOLD = 10       # files met twice named one by one; then how many more
+
+
+def _tell_listing(command: str, listing, verbose: bool) -> None:
+    """Warn about the files met twice (read once); with -v, list the files of the folders
+    that were skipped (names not ending in .txt, .yaml, .yml)."""
+    from .demonstrations import DEMO_SUFFIXES
+    said = listing.messages()
+    for msg in said[:MAX_TOLD]:
+        print(f"tcg-bt {command}: warning: {msg}", file=sys.stderr)
+    if len(said) > MAX_TOLD:
+        print(f"tcg-bt {command}: warning: {len(said) - MAX_TOLD} more file(s) given twice, "
+              f"each read once", file=sys.stderr)
+    if verbose:
+        for path in listing.skipped:
+            print(f"tcg-bt {command}: skipped {path}: not a demonstration file (names end in "
+                  f"{', '.join(DEMO_SUFFIXES)})", file=sys.stderr)
+
+
 def _cmd_show(args) -> int:
     from .model import load
     model = load(args.model)
@@ -130,12 +174,13 @@ def _cmd_show(args) -> int:
 
 
 def _cmd_replay(args) -> int:
-    from .demonstrations import read_demonstrations
+    from .demonstrations import Listing, read_demonstrations
     from .model import load
     from .replay import replay
     model = load(args.model)
+    listing = Listing()
     try:
-        demos, _ = read_demonstrations(args.demos, model.transitions)
+        demos, _ = read_demonstrations(args.demos, model.transitions, listing)
     except InputError as exc:
         if "never occurs" not in exc.reason:
             raise
@@ -144,6 +189,7 @@ def _cmd_replay(args) -> int:
         raise InputError(f"model and demonstrations do not match: the model's actions are "
                          f"{', '.join(model.actions)} and transitions {', '.join(model.transitions)}",
                          field="DEMOS")
+    _tell_listing("replay", listing, False)
     from .policy import PolicySelector
     report = replay(model, demos, selector=PolicySelector(model, perception=not args.no_perception_model))
     if args.json:
@@ -254,12 +300,12 @@ def _perceived_demos(demos, name: str, seed: int, transitions):
 def _cmd_experiments(args) -> int:
     import time
     from .programs.experiments import Config, format_table, plot, run, terminal_progress, to_json
-    if args.plot:
+    if args.plot is not None:       # also "": exit 2, not no plot
         try:
             import matplotlib  # noqa: F401  (checked before the run, not after it)
         except ImportError:
             raise InputError("--plot needs matplotlib: pip install 'tcg-bt[plot]'", field="--plot")
-        _check_output(args.plot, "--plot")    # before the run, not after it
+        _check_output(args.plot, "--plot", "plot")    # before the run, not after it
     if args.curve:
         return _curve(args)
     if args.generated is not None:
@@ -273,11 +319,7 @@ def _cmd_experiments(args) -> int:
     t0 = time.perf_counter()
     rows = run(config, progress=terminal_progress() if show else None)
     if args.plot:
-        try:
-            plot(rows, args.plot)
-        except OSError as exc:
-            raise InputError(f"cannot write the plot: {exc.strerror or exc}", args.plot,
-                             field="--plot") from None
+        plot(rows, args.plot)       # atomic_write: an OS error is an InputError naming it
     if args.json:
         print(json.dumps(to_json(rows), indent=2))
     else:
@@ -361,6 +403,8 @@ MIN_HZ = 0.01      # `run --hz`: at least one tick every 100 simulated seconds
 def _cmd_run(args) -> int:
     from .programs.run import run_command
     _check_run_numbers(args)
+    if not args.ascii and _ascii_stdout():      # trees in ASCII where stdout is not UTF-8
+        args.ascii = True
     return run_command(args)
 
 
@@ -440,6 +484,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--perception-from", nargs="+", metavar="CLEAN",
                    help="learn the perception model from these clean (hand-checked) recordings "
                         "instead of DEMOS (see README, Perception)")
+    s.add_argument("-v", "--verbose", action="store_true",
+                   help="list the files of the folders that were skipped (not .txt, .yaml, .yml)")
     s.set_defaults(func=_cmd_learn)
 
     s = sub.add_parser("show", help="print a model's nodes and edges")
@@ -550,22 +596,115 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+INTERRUPTED = 130   # Ctrl-C: 128 + SIGINT, as a shell reports a command it interrupted
+BROKEN_PIPE = 141   # the reader of stdout went away (`show M | head`): 128 + SIGPIPE, quietly
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    """Run one command. Its status: 0, 1 (a `TCGError` that is not about the input; `soak`
+    with exceptions), 2 (bad input or any OS error: one line naming the path and the
+    reason), `INTERRUPTED` (Ctrl-C at any moment: one line, `interrupted`) or `BROKEN_PIPE`
+    (stdout closed by its reader: nothing said). Never a traceback for these."""
+    command = "?"
     try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:   # argparse already said what is wrong; its status is 2
-        return int(exc.code or 0)
-    try:
-        return args.func(args)
+        parser = build_parser()
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:   # argparse already said what is wrong; its status is 2
+            return int(exc.code or 0)
+        command = args.command
+        _ascii_stdout()
+        rc = args.func(args)
+        sys.stdout.flush()          # a closed pipe is told here, not at the interpreter's exit
+        return rc
+    except BrokenPipeError:
+        return _broken_pipe()
     except InputError as exc:
-        print(f"tcg-bt {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return _say(f"tcg-bt {command}: error: {exc}", 2)
     except TCGError as exc:
-        print(f"tcg-bt {args.command}: error: {exc}", file=sys.stderr)
-        return 1
+        return _say(f"tcg-bt {command}: error: {exc}", 1)
+    except OSError as exc:          # one the command did not name itself
+        return _say(f"tcg-bt {command}: error: {_os_error(exc)}", 2)
     except KeyboardInterrupt:
-        return 130
+        return _interrupted(command)
+
+
+def _say(line: str, status: int) -> int:
+    try:
+        print(line, file=sys.stderr)
+    except BrokenPipeError:         # stderr is a closed pipe too: nothing to tell it
+        pass
+    except KeyboardInterrupt:
+        return _interrupted()
+    return status
+
+
+def _os_error(exc: OSError) -> str:
+    """`PATH: REASON` of an OS error (both paths of a rename)."""
+    import errno
+    reason = "disk full" if exc.errno == errno.ENOSPC else (exc.strerror or str(exc))
+    paths = [os.fsdecode(f) for f in (exc.filename, exc.filename2) if f is not None]
+    return f"{' -> '.join(paths)}: {reason}" if paths else reason
+
+
+def _interrupted(command: str = "?") -> int:
+    """Ctrl-C: one line and `INTERRUPTED`; a second Ctrl-C while it is said is ignored."""
+    import signal
+    try:
+        before = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except (ValueError, OSError):   # not the main thread: nothing to mask
+        before = None
+    try:
+        print(f"tcg-bt {command}: interrupted", file=sys.stderr)
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        pass
+    finally:
+        if before is not None:
+            signal.signal(signal.SIGINT, before)
+    return INTERRUPTED
+
+
+def _broken_pipe() -> int:
+    _quiet_stdout()
+    return BROKEN_PIPE
+
+
+def _quiet_stdout() -> None:
+    """Point stdout at /dev/null, so that flushing what is left at the interpreter's exit
+    cannot fail on a closed pipe (and print `Exception ignored ...`)."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):   # replaced by a test: nothing to do
+        return
+    try:
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, fd)
+        os.close(null)
+    except OSError:
+        pass
+
+
+def _ascii_stdout() -> bool:
+    """True when stdout cannot encode what tcg-bt may print beyond ASCII (`LANG=C` without
+    UTF-8 mode, `PYTHONIOENCODING=ascii`, a latin-1 terminal): it is then set to write
+    backslash escapes for any such character (a label), and the commands that draw use
+    ASCII symbols (`run` draws its trees with `--ascii`)."""
+    out = sys.stdout
+    try:
+        "\u2713\u00b7\u2500".encode(out.encoding or "ascii")
+        return False
+    except (UnicodeEncodeError, LookupError):
+        pass
+    except (AttributeError, TypeError):
+        return False
+    reconfigure = getattr(out, "reconfigure", None)
+    if reconfigure is not None:
+        try:
+            reconfigure(errors="backslashreplace")
+        except (ValueError, OSError):
+            pass
+    return True
 
 
 if __name__ == "__main__":

@@ -24,6 +24,11 @@ YAML format (several demonstrations per file)::
         actions:
           - [COMMAND, 0.0, 2.1]
           - {label: INCORRECT, start: 3.0, end: 3.6}
+
+Folders are walked for their files ending in `.txt` (text), `.yaml` or `.yml` (YAML):
+others are skipped (`Listing.skipped`), hidden ones too; a file given directly is read
+whatever its name (YAML by those two extensions, else text). A file met twice (the same
+folder twice, a file and its folder, a link to a file already listed) is read once.
 """
 from __future__ import annotations
 
@@ -33,6 +38,7 @@ import itertools
 import math
 import operator
 import os
+import stat
 import sys
 from collections import Counter
 from dataclasses import dataclass
@@ -528,62 +534,146 @@ def format_yaml(demos: Sequence[Demonstration], transitions: Iterable[str]) -> s
     return "\n".join(lines) + "\n"
 
 
-def _walk(top: str) -> dict[str, bool]:
-    """Every file under `top` except hidden ones, each with whether its directory entry says
-    a regular file (not a link: `read_listed_text` then spares a stat); an unreadable
-    folder, a symbolic link to a folder (not followed: it could loop) or a special file is
-    an error, never skipped (special files when read)."""
+DEMO_SUFFIXES = (".txt", ".yaml", ".yml")    # what a folder's walk reads (YAML: the last two)
+
+
+class Listing:
+    """What listing the given paths found besides the files to read: `skipped`, the files of
+    folders whose names do not end in one of `DEMO_SUFFIXES` (never read), and `duplicates`,
+    (path, first) for a file met again (the same folder twice, a file given directly and
+    through its folder, a symbolic or hard link to a file already listed): read once, as
+    `first`."""
+
+    __slots__ = ("skipped", "duplicates")
+
+    def __init__(self) -> None:
+        self.skipped: list[str] = []
+        self.duplicates: list[tuple[str, str]] = []
+
+    def messages(self) -> list[str]:
+        """One warning per file met again."""
+        return [f"{path}: given twice: read once" if path == first else
+                f"{path}: the same file as {first}: read once" for path, first in self.duplicates]
+
+
+class ListingWarning(UserWarning):
+    """A file given twice (warned when no `Listing` is passed to collect it)."""
+
+
+def _walk(top: str, dev: int, skipped: list[str]) -> tuple[dict[str, bool], dict[str, Any]]:
+    """Every file under `top` whose name ends in one of `DEMO_SUFFIXES`, except hidden ones,
+    each with whether its directory entry says a regular file (not a link:
+    `read_listed_text` then spares a stat); and each one's identity (device, inode) where
+    known, for `_listing` to read a file met twice once. The identity of a regular file is
+    its folder's device (one stat per folder) and its entry's inode (from the listing: no
+    stat per file); a link's is its target's (a stat, links are few). Other files go to
+    `skipped`. An unreadable folder, a symbolic link to a folder (not followed: it could
+    loop) or a special file is an error, never skipped (special files when read)."""
     def fail(exc: OSError) -> None:
         raise InputError(f"cannot read folder: {exc.strerror or exc}", exc.filename or top)
 
     out: dict[str, bool] = {}
-    pending = [top]
+    keys: dict[str, Any] = {}
+    suffixes = DEMO_SUFFIXES
+    pending = [(top, dev)]
     while pending:
-        root = pending.pop()
+        root, dev = pending.pop()
         try:
             with os.scandir(root) as it:
                 entries = list(it)
         except OSError as exc:
             fail(exc)
         for entry in entries:
-            if entry.name.startswith("."):
+            name = entry.name
+            if name.startswith("."):
                 continue
             try:
                 folder = entry.is_dir()
             except OSError:
                 folder = False
             if not folder:
+                if not name.endswith(suffixes):
+                    skipped.append(entry.path)
+                    continue
                 try:
-                    out[entry.path] = entry.is_file(follow_symlinks=False)
+                    regular = entry.is_file(follow_symlinks=False)
                 except OSError:
-                    out[entry.path] = False
+                    regular = False
+                out[entry.path] = regular
+                if regular:
+                    keys[entry.path] = (dev, entry.inode())
+                else:                   # a link (or a special file, refused when read)
+                    try:
+                        st = os.stat(entry.path)
+                        keys[entry.path] = (st.st_dev, st.st_ino)
+                    except OSError:
+                        pass            # dangling: read_text says so
             elif entry.is_symlink():
                 raise InputError("a symbolic link to a folder inside a demonstration folder: "
                                  "give the folder itself", entry.path)
             else:
-                pending.append(entry.path)
-    return out
+                try:
+                    sub = entry.stat(follow_symlinks=False).st_dev    # a mount point's differs
+                except OSError as exc:
+                    fail(exc)
+                pending.append((entry.path, sub))
+    return out, keys
 
 
-def _listing(paths: Iterable[str | os.PathLike]) -> tuple[list[str], list[bool]]:
-    """The files of `paths` (a folder: its files, sorted), each with whether the folder's
-    listing saw a regular file (a path given itself: False, it is checked when read)."""
+def _listing(paths: Iterable[str | os.PathLike], notes: Listing | None = None
+             ) -> tuple[list[str], list[bool]]:
+    """The files of `paths` (a folder: its files named as `DEMO_SUFFIXES` say, sorted), each
+    with whether the folder's listing saw a regular file (a path given itself: False, it is
+    checked when read); a file met again is left out (`Listing.duplicates`, warned as a
+    `ListingWarning` without `notes`). One stat per path given and per folder, none per
+    file of a folder."""
     out: list[str] = []
     regular: list[bool] = []
+    seen: dict[Any, str] = {}
+    report = notes if notes is not None else Listing()
+    dups = report.duplicates
     for p in paths:
         p = os.fspath(p)
-        if os.path.isdir(p):
-            found = _walk(p)
+        try:
+            st = os.stat(p)
+        except (OSError, ValueError):
+            st = None
+        if st is not None and stat.S_ISDIR(st.st_mode):
+            before = len(report.skipped)
+            found, keys = _walk(p, st.st_dev, report.skipped)
             if not found:
-                raise InputError("folder holds no demonstration files", str(p))
-            names = sorted(found)
-            out.extend(names)
-            regular.extend(map(found.__getitem__, names))
-        elif os.path.lexists(p):
+                skipped = report.skipped[before:]
+                raise InputError("folder holds no demonstration files (names ending in "
+                                 f"{', '.join(DEMO_SUFFIXES)})"
+                                 + (f"; {len(skipped)} other file(s) skipped, such as "
+                                    f"{token(os.path.basename(skipped[0]))}" if skipped else ""),
+                                 str(p))
+            get = keys.get
+            for name in sorted(found):
+                key = get(name)
+                if key is not None:
+                    first = seen.get(key)
+                    if first is not None:
+                        dups.append((name, first))
+                        continue
+                    seen[key] = name
+                out.append(name)
+                regular.append(found[name])
+        elif st is not None or os.path.lexists(p):
+            if st is not None:
+                first = seen.get((st.st_dev, st.st_ino))
+                if first is not None:
+                    dups.append((p, first))
+                    continue
+                seen[(st.st_dev, st.st_ino)] = p
             out.append(p)           # not a folder: read_text says if it is not a regular file
             regular.append(False)
         else:
             raise InputError("no such file or folder", p)
+    if notes is None and dups:
+        import warnings
+        for msg in report.messages():
+            warnings.warn(msg, ListingWarning, stacklevel=3)
     return out, regular
 
 
@@ -591,9 +681,11 @@ def _files(paths: Iterable[str | os.PathLike]) -> list[str]:
     return _listing(paths)[0]
 
 
-def read_demonstrations(paths: Iterable[str | os.PathLike], transitions: Iterable[str] = ()
-                        ) -> tuple[list[Demonstration], set[str]]:
-    """Read files and folders of demonstrations (text or YAML by extension).
+def read_demonstrations(paths: Iterable[str | os.PathLike], transitions: Iterable[str] = (),
+                        notes: Listing | None = None) -> tuple[list[Demonstration], set[str]]:
+    """Read files and folders of demonstrations (text or YAML by extension; in a folder only
+    the files named as `DEMO_SUFFIXES` say, each file once: see `_listing`; `notes`
+    collects what was skipped and met twice).
 
     Returns the demonstrations and the set of transition labels (given plus
     declared in YAML files).
@@ -602,7 +694,7 @@ def read_demonstrations(paths: Iterable[str | os.PathLike], transitions: Iterabl
     trans = set(given)
     demos: list[Demonstration] = []
     text_files = []                     # (path, the listing saw a regular file)
-    for f, listed in zip(*_listing(paths)):
+    for f, listed in zip(*_listing(paths, notes)):
         if f.endswith((".yaml", ".yml")):
             ds, t = parse_yaml(_read(f, listed), f, given)
             trans |= t
@@ -672,12 +764,15 @@ class DemonstrationStream:
     (each pass reads the files again); labels are interned, one string per label.
     With several YAML files their demonstrations are parsed twice (once for the
     transitions they declare), with one they are kept from the first parse.
+    `stream.listing` (a `Listing`) says which files of the folders were skipped and
+    which were met twice (read once).
     """
 
     def __init__(self, paths: Iterable[str | os.PathLike], transitions: Iterable[str] = ()):
         self._given = set(transitions)
         paths = list(paths)
-        files, regular = _listing(paths)
+        self.listing = Listing()        # files of the folders skipped, files met twice
+        files, regular = _listing(paths, self.listing)
         self._text = [f for f in files if not f.endswith((".yaml", ".yml"))]
         # per text file: the listing saw a regular file (`read_listed_text` spares a stat)
         self._regular = regular if len(self._text) == len(files) else \
@@ -705,7 +800,7 @@ class DemonstrationStream:
         except InputError:
             # learning refuses a reserved transition label before it reads a demonstration;
             # the list reader names the first file that uses it: on this fatal path, ask it
-            read_demonstrations(paths, self._given)
+            read_demonstrations(paths, self._given, Listing())
             raise
         self._watch = watch
         self.transitions: set[str] = trans

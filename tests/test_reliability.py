@@ -95,7 +95,9 @@ def test_a_listed_file_replaced_after_the_listing_is_read_the_careful_way(tmp_pa
     from tcg_bt.demonstrations import _listing
     from tcg_bt.files import read_listed_text, read_text
     folder = _demos(tmp_path / "demos", 2)
-    (folder / "link.txt").symlink_to(sorted(folder.iterdir())[0])
+    outside = tmp_path / "outside.txt"          # a link to a file of the folder is read once
+    outside.write_text(sorted(folder.iterdir())[0].read_text())
+    (folder / "link.txt").symlink_to(outside)
     os.mkfifo(folder / "pipe.txt")
     files, regular = _listing([folder])
     assert dict(zip(map(os.path.basename, files), regular)) == {
@@ -103,7 +105,7 @@ def test_a_listed_file_replaced_after_the_listing_is_read_the_careful_way(tmp_pa
         "pipe.txt": False}
     first, second = files[1], files[2]
     assert read_listed_text(first) == read_text(first)
-    os.replace(folder / "link.txt", second)             # now a link to the first file
+    os.replace(folder / "link.txt", second)             # now a link to a copy of the first file
     assert read_listed_text(second) == read_text(first)
     os.unlink(second)
     os.mkfifo(second)
@@ -705,3 +707,318 @@ def test_a_demonstration_longer_than_the_bound_is_learned_but_never_written(tmp_
         assert (f"{where}, field 'summary.longest': not written, it would not load: must be at most "
                 f"10000, got 10001") in captured.err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["long.txt"]
+
+
+# --- issue 23: every OS error is exit 2 naming the path; a closed pipe; Ctrl-C ---------------
+TCG_BT = str(Path(sys.executable).with_name("tcg-bt"))
+
+
+@pytest.mark.parametrize("kind", ["empty", "device", "too_long", "under_a_file", "missing", "link"])
+def test_a_plot_path_that_cannot_be_written_is_exit_2_before_the_run(tmp_path, capsys, kind):
+    pytest.importorskip("matplotlib")
+    (tmp_path / "f").write_text("keep me")
+    (tmp_path / "l.png").symlink_to(tmp_path / "f")
+    path, says = {
+        "empty": ("", "field '--plot': an empty file name"),
+        "device": ("/dev/null", "/dev/null, field '--plot': cannot write plot: it is a device; "
+                                "refusing to replace it"),
+        "too_long": (str(tmp_path / ("x" * 300 + ".png")), "field '--plot': cannot write plot: "
+                                                           "File name too long"),
+        "under_a_file": (str(tmp_path / "f" / "p.png"), f"{tmp_path / 'f' / 'p.png'}, field '--plot': "
+                                                        "cannot write plot: Not a directory"),
+        "missing": (str(tmp_path / "no" / "p.png"), "field '--plot': the folder does not exist"),
+        "link": (str(tmp_path / "l.png"), f"{tmp_path / 'l.png'}, field '--plot': cannot write plot: "
+                                          "it is a symbolic link; refusing to replace it"),
+    }[kind]
+    for extra in ([], ["--curve"]):
+        assert main(["experiments", "--quick", "--no-progress", *extra, "--plot", path]) == 2
+        captured = capsys.readouterr()
+        assert says in captured.err and "rows in" not in captured.err and captured.out == ""
+        assert captured.err.count("\n") == 1
+    assert (tmp_path / "f").read_text() == "keep me"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f", "l.png"]
+
+
+def test_the_curve_plot_is_written_atomically(tmp_path, monkeypatch):
+    """`experiments --curve --plot` writes as `--plot` does: an OS error is an InputError
+    naming the file, nothing half-written."""
+    pytest.importorskip("matplotlib")
+    import tempfile
+    from tcg_bt.programs.curve import plot_curve
+
+    def read_only(*a, **k):
+        raise OSError(errno.EROFS, os.strerror(errno.EROFS))
+
+    monkeypatch.setattr(tempfile, "mkstemp", read_only)
+    with pytest.raises(InputError, match=f"cannot write plot: {os.strerror(errno.EROFS)}"):
+        plot_curve([], tmp_path / "c.png")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_learn_into_a_folder_that_is_not_writable_is_exit_2_before_reading(tmp_path, capsys,
+                                                                           monkeypatch):
+    folder = _demos(tmp_path / "demos")
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    real = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode, *a, **k:   # as without permission (root)
+                        False if os.fspath(p) == str(ro) and mode & os.W_OK else real(p, mode, *a, **k))
+    rc, err = _learn(capsys, folder, "--transitions", T, "-o", ro / "m.yaml")
+    assert rc == 2 and err == f"tcg-bt learn: error: {ro / 'm.yaml'}, field '-o': the folder is not writable\n"
+    assert list(ro.iterdir()) == []
+
+
+def test_replay_of_a_folder_that_cannot_be_read_is_exit_2(tmp_path, capsys, monkeypatch):
+    folder = _demos(tmp_path / "demos")
+    real = os.scandir
+
+    def scandir(path="."):                  # as for a folder without read permission (root)
+        if os.fspath(path) == str(folder):
+            raise PermissionError(errno.EACCES, "Permission denied", str(folder))
+        return real(path)
+
+    monkeypatch.setattr(os, "scandir", scandir)
+    assert main(["replay", str(MODEL), str(folder)]) == 2
+    captured = capsys.readouterr()
+    assert captured.err == f"tcg-bt replay: error: {folder}: cannot read folder: Permission denied\n"
+    assert captured.out == ""
+
+
+def test_an_os_error_no_command_names_is_exit_2_with_the_path_and_the_reason(capsys, monkeypatch):
+    import tcg_bt.model
+
+    def failing(path, *a, **k):
+        raise OSError(errno.EIO, os.strerror(errno.EIO), str(path))
+
+    monkeypatch.setattr(tcg_bt.model, "load", failing)
+    assert main(["show", "/somewhere/m.yaml"]) == 2
+    assert capsys.readouterr().err == f"tcg-bt show: error: /somewhere/m.yaml: {os.strerror(errno.EIO)}\n"
+
+
+def test_stdout_closed_by_its_reader_ends_quietly(capsys, monkeypatch):
+    """`tcg-bt show M | head`: exit 141 (128 + SIGPIPE, as a shell reports a Unix tool
+    killed by it), nothing on stderr."""
+    from tcg_bt.cli import BROKEN_PIPE
+
+    class Closed:
+        encoding = "utf-8"
+
+        def write(self, text):
+            raise BrokenPipeError(errno.EPIPE, os.strerror(errno.EPIPE))
+
+        def flush(self):
+            raise BrokenPipeError(errno.EPIPE, os.strerror(errno.EPIPE))
+
+    monkeypatch.setattr(sys, "stdout", Closed())
+    assert main(["show", str(MODEL)]) == BROKEN_PIPE == 141
+    assert capsys.readouterr().err == ""
+
+
+@pytest.mark.parametrize("argv", [["show", str(MODEL)], ["show", str(MODEL), "--dot"],
+                                  ["soak", "--n", "20"]])
+def test_a_closed_pipe_is_no_traceback_in_a_real_process(argv):
+    proc = subprocess.Popen([TCG_BT, *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()         # the reader is gone before anything is written
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 141
+    assert "Traceback" not in err and "Exception ignored" not in err and "BrokenPipe" not in err
+
+
+def _interrupt_after(argv, ready, timeout=120):
+    """Start `tcg-bt ARGV`, send SIGINT once `ready(stderr line)` (or a number of seconds)."""
+    import signal
+    proc = subprocess.Popen([TCG_BT, *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    lines = []
+    if callable(ready):
+        for line in proc.stderr:
+            lines.append(line)
+            if ready(line):
+                break
+    else:
+        time.sleep(ready)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=timeout)
+    return proc.returncode, "".join(lines) + err, out
+
+
+def test_ctrl_c_in_a_long_command_exits_130_with_one_line():
+    rc, err, _ = _interrupt_after(["soak", "--n", "100000"], lambda line: "sessions" in line)
+    assert rc == 130
+    assert err.splitlines()[-1] == "tcg-bt soak: interrupted"
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err
+
+
+@pytest.mark.parametrize("delay", [0.6, 2.0])
+def test_ctrl_c_in_experiments_exits_130_with_one_line(delay):
+    """Whenever it comes: while the package loads (before main) or in the run."""
+    rc, err, out = _interrupt_after(["experiments", "--no-progress"], delay)
+    assert rc == 130 and out == ""
+    assert err.splitlines()[-1] in ("tcg-bt experiments: interrupted", "tcg-bt: interrupted"), err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err
+
+
+def test_ctrl_c_while_the_package_loads_exits_130_with_one_line():
+    """A Ctrl-C before main() runs (the package's imports, ~0.2 s): as main's."""
+    code = textwrap.dedent("""
+        import sys
+        sys.argv[0] = "/usr/bin/tcg-bt"
+        class Interrupt:
+            def find_spec(self, name, path=None, target=None):
+                if name == "tcg_bt.policy":
+                    raise KeyboardInterrupt
+        sys.meta_path.insert(0, Interrupt())
+        from tcg_bt.cli import main
+        sys.exit(main())
+    """)
+    proc = subprocess.run([sys.executable, "-c", code, "show", str(MODEL)], capture_output=True,
+                          text=True, timeout=60)
+    assert (proc.returncode, proc.stderr, proc.stdout) == (130, "tcg-bt: interrupted\n", "")
+
+
+def test_ctrl_c_in_main_is_130_and_one_line(capsys, monkeypatch):
+    import signal
+    import tcg_bt.model
+    from tcg_bt.cli import INTERRUPTED
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(tcg_bt.model, "load", interrupted)
+    handler = signal.getsignal(signal.SIGINT)
+    assert main(["show", str(MODEL)]) == INTERRUPTED == 130
+    assert capsys.readouterr().err == "tcg-bt show: interrupted\n"
+    assert signal.getsignal(signal.SIGINT) is handler      # given back to an in-process caller
+
+
+# --- issue 23: what a demonstration folder is read for ------------------------------------------
+def _model_of(capsys, *argv) -> tuple[dict, str]:
+    """The model learned (without the paths it names) and what learn said besides learning's
+    own warnings."""
+    import yaml
+    rc = main(["learn", *map(str, argv), "--transitions", T])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    model = yaml.safe_load(captured.out)
+    model["summary"].pop("sources", None)
+    return model, "".join(line for line in captured.err.splitlines(True)
+                          if not line.startswith("warning: "))
+
+
+def test_a_folder_reads_only_demonstration_files(tmp_path, capsys):
+    folder = _demos(tmp_path / "demos")
+    plain, _ = _model_of(capsys, folder)
+    (folder / "README.md").write_text("# these are the demonstrations of ...\n")
+    (folder / "object_naming_000.txt.bak").write_text("COMMAND_0_s 0.0\nCOMMAND_0_e 1.0\n")
+    (folder / "notes").write_text("not a demonstration")
+    (folder / "sub").mkdir()
+    (folder / "sub" / "x.csv").write_text("a,b\n")
+    model, err = _model_of(capsys, folder)
+    assert model == plain and err == ""
+    model, err = _model_of(capsys, folder, "-v")
+    assert model == plain
+    says = "not a demonstration file (names end in .txt, .yaml, .yml)"
+    assert err == "".join(f"tcg-bt learn: skipped {folder / n}: {says}\n" for n in
+                          ["README.md", "notes", "object_naming_000.txt.bak", "sub/x.csv"]) or \
+        sorted(err.splitlines()) == sorted(f"tcg-bt learn: skipped {folder / n}: {says}" for n in
+                                           ["README.md", "notes", "object_naming_000.txt.bak", "sub/x.csv"])
+    rc, err = _learn(capsys, folder / "notes", "--transitions", T)
+    assert rc == 2 and "notes, line 1: expected 'LABEL_k_s TIME'" in err    # given: read as text
+
+
+def test_a_folder_without_demonstration_files_is_exit_2(tmp_path, capsys):
+    folder = tmp_path / "demos"
+    folder.mkdir()
+    (folder / "README.md").write_text("nothing here\n")
+    rc, err = _learn(capsys, folder, "--transitions", T)
+    assert rc == 2 and err == (f"tcg-bt learn: error: {folder}: folder holds no demonstration files "
+                               "(names ending in .txt, .yaml, .yml); 1 other file(s) skipped, such as "
+                               "'README.md'\n")
+
+
+def test_a_file_given_twice_is_read_once_with_a_warning(tmp_path, capsys):
+    folder = _demos(tmp_path / "demos")
+    one = folder / "object_naming_001.txt"
+    plain, _ = _model_of(capsys, folder)
+    model, err = _model_of(capsys, folder, one)
+    assert model == plain
+    assert err == f"tcg-bt learn: warning: {one}: given twice: read once\n"
+    model, err = _model_of(capsys, one, folder)
+    assert err == f"tcg-bt learn: warning: {one}: given twice: read once\n"
+    again = Path(str(folder) + "/")
+    model, err = _model_of(capsys, folder, again)
+    assert model == plain and err.count("given twice: read once") == 3
+    # a link (symbolic or hard) to a file already listed: the same file
+    link = tmp_path / "link.txt"
+    link.symlink_to(one)
+    hard = tmp_path / "hard.txt"
+    os.link(folder / "object_naming_002.txt", hard)
+    model, err = _model_of(capsys, folder, link, hard)
+    assert model == plain
+    assert err == (f"tcg-bt learn: warning: {link}: the same file as {one}: read once\n"
+                   f"tcg-bt learn: warning: {hard}: the same file as {folder / 'object_naming_002.txt'}: "
+                   "read once\n")
+    # a copy is another file: read
+    copy = tmp_path / "copy.txt"
+    copy.write_text(one.read_text())
+    model, err = _model_of(capsys, folder, copy)
+    assert err == "" and model["summary"]["demonstrations"] == 4
+
+
+def test_replay_and_the_library_read_a_file_given_twice_once(tmp_path, capsys):
+    import warnings
+    from tcg_bt.demonstrations import ListingWarning
+    folder = _demos(tmp_path / "demos")
+    one = folder / "object_naming_000.txt"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        demos, _ = read_demonstrations([folder, one], TRANSITIONS["object_naming"])
+    assert len(demos) == 3
+    assert [str(w.message) for w in caught if w.category is ListingWarning] == \
+        [f"{one}: given twice: read once"]
+    assert main(["replay", str(MODEL), str(folder), str(one)]) == 0
+    captured = capsys.readouterr()
+    assert f"tcg-bt replay: warning: {one}: given twice: read once\n" == captured.err
+    assert "/3 sessions" in captured.out
+
+
+def test_the_same_big_folder_twice_is_warned_about_in_ten_lines(tmp_path, capsys):
+    folder = _demos(tmp_path / "demos", 14)
+    _, err = _model_of(capsys, folder, folder)
+    lines = err.splitlines()
+    assert len(lines) == 11 and lines[-1] == "tcg-bt learn: warning: 4 more file(s) given twice, each read once"
+
+
+# --- issue 23: terminals that are not UTF-8 -----------------------------------------------------
+ASCII_ENVS = {"ascii": {"PYTHONIOENCODING": "ascii"},
+              "C": {"LC_ALL": "C", "LANG": "C", "PYTHONCOERCECLOCALE": "0", "PYTHONUTF8": "0",
+                    "PYTHONIOENCODING": ""}}
+
+
+@pytest.mark.parametrize("env", list(ASCII_ENVS))
+@pytest.mark.parametrize("argv", [["run", "object_naming", "--max-time", "30"],
+                                  ["run", "object_naming", "--max-time", "30", "--ascii"],
+                                  ["show", str(MODEL)], ["show", str(MODEL), "--dot"]])
+def test_an_ascii_terminal_gets_ascii(env, argv):
+    environ = {k: v for k, v in os.environ.items() if not k.startswith(("LC_", "PYTHONIO"))}
+    environ.update(ASCII_ENVS[env])
+    proc = subprocess.run([TCG_BT, *argv], capture_output=True, env=environ, timeout=120)
+    assert proc.returncode == 0, proc.stderr.decode(errors="replace")
+    proc.stdout.decode("ascii")         # nothing else
+    assert proc.stderr == b""
+    if argv[0] == "run":
+        assert b"--- t=0.0s ---" in proc.stdout and b"[o] tcg" in proc.stdout
+
+
+def test_labels_beyond_ascii_are_escaped_on_an_ascii_terminal(tmp_path):
+    demo = tmp_path / "d.txt"
+    demo.write_text("GR\u00dcSS_0_s 0.0\nGR\u00dcSS_0_e 1.0\nANTWORT_0_s 1.2\nANTWORT_0_e 1.5\n"
+                    "ENDE_0_s 2.0\nENDE_0_e 3.0\n", encoding="utf-8")
+    model = tmp_path / "m.yaml"
+    assert main(["learn", str(demo), "--transitions", "ANTWORT", "-o", str(model)]) == 0
+    environ = dict(os.environ, PYTHONIOENCODING="ascii")
+    for extra in ([], ["--dot"]):
+        proc = subprocess.run([TCG_BT, "show", str(model), *extra], capture_output=True,
+                              env=environ, timeout=60)
+        assert proc.returncode == 0 and proc.stderr == b""
+        assert "GR\\xdcSS" in proc.stdout.decode("ascii")

@@ -300,8 +300,12 @@ def plot_curve(summary: Sequence[dict], path) -> None:
         ax.grid(alpha=0.3)
         ax.legend(loc="lower right")
     fig.tight_layout()
-    fig.savefig(path, format="png", dpi=100)
+    import io
+    from ..files import atomic_write
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
     plt.close(fig)
+    atomic_write(path, buf.getvalue(), "plot")     # as experiments: the old file or the new one
 
 
 def terminal_progress(stream=None) -> Callable[[int, int, str], None]:
