@@ -7,7 +7,10 @@
 - `tcg_bt.ros.actions`: robot actions as ROS 2 action goals (action servers);
 - `tcg_bt.ros.bags`: demonstrations from rosbag2 recordings (``tcg-bt learn --bag``);
 - `tcg_bt.ros.levels`: the message forms of the action topics, shared by both;
-- `tcg_bt.ros.topic`, `tcg_bt.ros.stress`: shims of the programs in `tcg_bt.programs`.
+- `tcg_bt.ros.streams`: perception messages to observations, per source (ids, one-shot
+  results, detectors that stop publishing; no rclpy);
+- `tcg_bt.ros.topic`, `tcg_bt.ros.stress`: shims of the programs in `tcg_bt.programs`
+  (``tcg-bt ros-ctl`` is `tcg_bt.programs.ros_ctl`).
 
 The README's robot section documents commands, parameters, topics and services.
 
