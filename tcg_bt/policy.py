@@ -152,19 +152,26 @@ def _infer(model: TCGModel, ctx: dict[str, str]) -> Decision | None:
                 counts = {a: n for a, n in counts.items() if a in between} or counts
             if not counts:
                 continue
-            total = sum(counts.values())
-            top = max(counts.values())
-            tied = [a for a, n in counts.items() if n == top]
-            best = tied[0] if len(tied) == 1 else \
-                max(tied, key=lambda a: _evidence(model, group, level, ctx, allowed, a))
             if group.comparisons and "R" in table.features:
                 notes.append("R decided by " + ", ".join(group.comparisons))
-            return Decision(time=math.nan, origin=label, action=None if best == END else best,
-                            probability=counts[best] / total,
-                            candidates={a: n / total for a, n in counts.items()},
-                            context=ctx, features=table.features,
-                            order=len(table.features) + 1, backoff=level, reason="; ".join(notes))
+            return _chosen(model, group, level, ctx, allowed, counts, table.features, notes)
     return None
+
+
+def _chosen(model: TCGModel, group, level: int, ctx: dict[str, str], allowed: dict[str, int],
+            counts: dict[str, int], features: tuple[str, ...], notes: list[str]) -> Decision:
+    """The decision of a table's counts (already limited to what the graph allows): the most
+    frequent action, ties to the evidence (`_evidence`)."""
+    total = sum(counts.values())
+    top = max(counts.values())
+    tied = [a for a, n in counts.items() if n == top]
+    best = tied[0] if len(tied) == 1 else \
+        max(tied, key=lambda a: _evidence(model, group, level, ctx, allowed, a))
+    return Decision(time=math.nan, origin=ctx["L"], action=None if best == END else best,
+                    probability=counts[best] / total,
+                    candidates={a: n / total for a, n in counts.items()},
+                    context=ctx, features=tuple(features), order=len(features) + 1,
+                    backoff=level, reason="; ".join(notes))
 
 
 def _relevant(group, trigger_id: str | None) -> tuple[str, ...]:
@@ -238,17 +245,8 @@ def _lattice(model: TCGModel, group, ctx: dict[str, str], allowed: dict[str, int
                 counts = {a: n for a, n in counts.items() if a in between} or counts
             if not counts:
                 continue
-            total = sum(counts.values())
-            top = max(counts.values())
-            tied = [a for a, n in counts.items() if n == top]
-            best = tied[0] if len(tied) == 1 else \
-                max(tied, key=lambda a: _evidence(model, group, 1, ctx, allowed, a))
             notes.append("unseen context: backed off to " + "+".join(feats))
-            return Decision(time=math.nan, origin=ctx["L"], action=None if best == END else best,
-                            probability=counts[best] / total,
-                            candidates={a: n / total for a, n in counts.items()},
-                            context=ctx, features=tuple(feats), order=len(feats) + 1,
-                            backoff=1, reason="; ".join(notes))
+            return _chosen(model, group, 1, ctx, allowed, counts, tuple(feats), notes)
     return None
 
 
