@@ -27,6 +27,10 @@ from .intervals import POINT, relation
 FEATURES = ("L", "T", "R", "K", "H")
 # Back-off drops the occurrence index first, then history, then the relation...
 BACKOFF_ORDER = ("K", "H", "R", "T", "L")
+# Between contexts that predict equally well: the features that do not depend on timing
+# first (counting is how protocols bound repetition; a relation moves with every jitter of
+# perception), history last. Learning's model selection and the policy's back-off use it.
+PREFERENCE = ("L", "T", "K", "R", "H")
 TIMEOUT = "TIMEOUT"
 END = "END"
 NONE = "none"

@@ -18,7 +18,7 @@ import math
 from collections import Counter, defaultdict
 from typing import Iterable, Iterator, Sequence
 
-from .context import BACKOFF_ORDER, END, FEATURES, TIMEOUT, step_token
+from .context import BACKOFF_ORDER, END, FEATURES, PREFERENCE, TIMEOUT, step_token
 from . import counting
 from .checks import Checker, warn, warn_coverage
 from .demonstrations import Demonstration, check_label
@@ -29,10 +29,6 @@ from .model import Edge, Group, Node, Table, TCGModel, allowed_destinations, mat
 from .statistics import Statistics, count
 
 MAX_CONTEXT = 4
-# Between contexts that predict the training set equally well, of one size: the one whose
-# features do not depend on timing (counting is how protocols bound repetition; a relation
-# moves with every jitter of perception), history last.
-PREFERENCE = ("L", "T", "K", "R", "H")
 HISTORY_COST = 2     # training decisions a context with the history H must predict better
 
 

@@ -13,7 +13,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from .context import END, FEATURES, NONE, TIMEOUT, Span, context, step_token, trigger_of
+from .context import (END, FEATURES, NONE, PREFERENCE, TIMEOUT, Span, context, step_token,
+                      trigger_of)
 from .intervals import _BY_SIGNS, POINT, nearest, relation_of, signs
 from .model import TCGModel, listens_for, never_timed_out
 from .perception import PerceptionFilter
@@ -174,15 +175,15 @@ def _chosen(model: TCGModel, group, level: int, ctx: dict[str, str], allowed: di
                     backoff=level, reason="; ".join(notes))
 
 
-def _relevant(group, trigger_id: str | None) -> tuple[str, ...]:
+def _relevant(model: TCGModel, group, trigger_id: str | None) -> tuple[str, ...]:
     """The features of the group's context that decide the training decisions taken after
     this trigger (factor id of T): the fewest of them, by the learner's preference order, at
     which the learned table's rows of that trigger agree. Computed from the table itself."""
     main = group.tables[0]
     if "T" not in main.features or trigger_id is None:
         return ()
-    cache = group.__dict__.setdefault("_relevant", {})
-    hit = cache.get(trigger_id)
+    cache = model.cache("relevant")
+    hit = cache.get((id(group), trigger_id))
     if hit is not None:
         return hit
     j = main.features.index("T")
@@ -191,7 +192,7 @@ def _relevant(group, trigger_id: str | None) -> tuple[str, ...]:
     best: tuple[str, ...] = tuple(rest)
     for size in range(len(rest) + 1):
         found = None
-        for subset in itertools.combinations(sorted(rest, key=_PREFERENCE.index), size):
+        for subset in itertools.combinations(sorted(rest, key=PREFERENCE.index), size):
             idx = [main.features.index(f) for f in subset]
             agree: dict[tuple, set[str]] = {}
             for key, counts in rows:
@@ -204,11 +205,8 @@ def _relevant(group, trigger_id: str | None) -> tuple[str, ...]:
         if found is not None:
             best = found
             break
-    cache[trigger_id] = best
+    cache[(id(group), trigger_id)] = best
     return best
-
-
-_PREFERENCE = ("L", "T", "K", "R", "H")
 
 
 def _lattice(model: TCGModel, group, ctx: dict[str, str], allowed: dict[str, int],
@@ -227,7 +225,7 @@ def _lattice(model: TCGModel, group, ctx: dict[str, str], allowed: dict[str, int
             ids[f] = v
     if "T" not in ids:
         return None
-    need = [f for f in _relevant(group, ids["T"]) if f in ids]
+    need = [f for f in _relevant(model, group, ids["T"]) if f in ids]
     optional = [f for f in main.features if f in ids and f != "T" and f not in need]
     for size in range(len(optional) - 1 if len(need) + 1 + len(optional) == len(main.features)
                       else len(optional), -1, -1):
