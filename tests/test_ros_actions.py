@@ -200,17 +200,19 @@ def test_refused_cancel_is_an_error_and_blocks_the_server(harness, server, tmp_p
 def test_unanswered_goal_fails_at_server_timeout(harness, server, tmp_path):
     """A server that does not answer the goal request: the action fails at server_timeout,
     not at action_timeout."""
+    # the server answers after 40 s; server_timeout leaves discovery 15 s on a loaded machine
+    # (it took more than 5 s once in three runs here)
     path = goals_file(tmp_path, {"default": {"server": server.name, "type": FIB,
-                                             "goal": {"order": 4060}}})      # answers after 6 s
+                                             "goal": {"order": 4400}}})
     h = harness("object_naming", speed=SPEED_SLOW,
-                params=action_params(path, exit_when_done=True, server_timeout=2.0))
+                params=action_params(path, exit_when_done=True, server_timeout=15.0))
     h.start(driver=False)
-    assert h.wait_exit(60) == 0, h.output()
+    assert h.wait_exit(90) == 0, h.output()
     h.spin(lambda: h.outcomes, 10)
     o = h.outcomes[0]
     assert o["outcome"] == "failed", o
     assert f"action server {server.name} did not answer the goal of COMMAND within " \
-        "server_timeout 2 s" in o["reason"], o
+        "server_timeout 15 s" in o["reason"], o
 
 
 def test_action_timeout_cancels_the_goal(harness, server, tmp_path):
