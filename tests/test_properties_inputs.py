@@ -19,6 +19,7 @@ from tcg_bt import PolicySelector
 from tcg_bt.cli import main
 from tcg_bt.errors import ModelError
 from tcg_bt.model import dumps, from_dict, load, loads, to_dict
+from tree_edits import apply_edits, paths
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL_TEXT = (ROOT / "models" / "object_naming.yaml").read_bytes()
@@ -115,18 +116,7 @@ values = st.one_of(st.none(), st.booleans(), st.integers(-10**20, 10**20), st.sa
                    st.lists(st.integers(0, 3), max_size=3), st.dictionaries(st.text(max_size=3), st.integers(), max_size=3))
 
 
-def _paths(d, prefix=()):
-    if isinstance(d, dict):
-        for k, v in d.items():
-            yield prefix + (k,)
-            yield from _paths(v, prefix + (k,))
-    elif isinstance(d, list):
-        for i, v in enumerate(d):
-            yield prefix + (i,)
-            yield from _paths(v, prefix + (i,))
-
-
-PATHS = sorted({p for b in BASES for p in _paths(b) if p != ("format",)}, key=repr)
+PATHS = sorted({p for b in BASES for p in paths(b) if p != ("format",)}, key=repr)
 
 
 @settings(max_examples=1000, deadline=timedelta(seconds=20), suppress_health_check=[HealthCheck.too_slow])
@@ -134,17 +124,7 @@ PATHS = sorted({p for b in BASES for p in _paths(b) if p != ("format",)}, key=re
                                        min_size=1, max_size=3))
 def test_any_field_value_is_a_model_error_or_a_working_model(base, edits):
     d = copy.deepcopy(base)
-    for path, value, delete in edits:
-        parent = d
-        try:
-            for k in path[:-1]:
-                parent = parent[k]
-            if delete and isinstance(parent, dict):
-                parent.pop(path[-1], None)
-            else:
-                parent[path[-1]] = value
-        except (KeyError, IndexError, TypeError):
-            continue
+    apply_edits(d, edits)
     try:
         model = from_dict(d)
     except ModelError:

@@ -17,6 +17,7 @@ from tcg_bt.cli import main
 from tcg_bt.demonstrations import parse_yaml
 from tcg_bt.files import atomic_write
 from tcg_bt.model import dumps, load, loads, save
+from tree_edits import apply_edits, paths
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "models" / "object_naming.yaml"
@@ -357,18 +358,6 @@ def test_params_and_goal_files_are_read_with_the_limits(tmp_path, kind):
 
 
 # --- issue 23: any edit of a kept statistics block: a clear error, or a model that loads --------
-def _stat_paths(d, prefix=()):
-    if isinstance(d, dict):
-        items = d.items()
-    elif isinstance(d, list):
-        items = enumerate(d)
-    else:
-        return
-    for k, v in items:
-        yield prefix + (k,)
-        yield from _stat_paths(v, prefix + (k,))
-
-
 def _kept_base():
     from tcg_bt.model import to_dict
     demos = generate("object_naming", 4, seed=3)
@@ -376,7 +365,7 @@ def _kept_base():
 
 
 STAT_BASE = _kept_base()
-STAT_PATHS = sorted(set(_stat_paths(STAT_BASE["statistics"])), key=repr)
+STAT_PATHS = sorted(set(paths(STAT_BASE["statistics"])), key=repr)
 
 
 def _stat_values():
@@ -413,17 +402,7 @@ def test_any_edit_of_kept_statistics_is_an_input_error_or_a_model_that_loads(tmp
                     min_size=1, max_size=3))
     def check(edits):
         stats = copy.deepcopy(STAT_BASE["statistics"])
-        for path, value, delete in edits:
-            parent = stats
-            try:
-                for k in path[:-1]:
-                    parent = parent[k]
-                if delete and isinstance(parent, dict):
-                    parent.pop(path[-1], None)
-                else:
-                    parent[path[-1]] = value
-            except (KeyError, IndexError, TypeError):
-                continue
+        apply_edits(stats, edits)
         model = copy.copy(base)
         model.statistics = stats
         out = out_dir / "m.yaml"
