@@ -102,7 +102,10 @@ def test_malformed_and_unexpected_messages_are_ignored(harness, models):
 def test_burst(harness, models):
     """Hundreds of messages at once are all taken (none lost, nothing stalls)."""
     script = "silent, correct"
-    h = harness("object_naming", human=Participant.scripted(script), params={"exit_when_done": True})
+    # at 2 simulated seconds per wall second the COMMAND lasts seconds of wall time, so a loaded
+    # machine still delivers the whole burst inside it (at 10x, late deliveries fell in the PROMPT)
+    h = harness("object_naming", human=Participant.scripted(script), params={"exit_when_done": True},
+                speed=2.0)
     h.start()
     n = 300     # FastDDS shared memory queues 512 messages a port; more in one go are resent later
 
