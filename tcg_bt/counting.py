@@ -1,5 +1,5 @@
-"""Counting a stream of text files fast: the statistics of `tcg_bt.statistics.count`, the
-findings of `tcg_bt.checks.Checker` and the perception counts, equal to the ones counted a
+"""Counting a stream of text files fast: the statistics of `tcg_bt.learning.statistics.count`,
+the findings of `tcg_bt.checks.Checker` and the perception counts, equal to the ones counted a
 demonstration at a time, at a fraction of the cost.
 
 Why it is faster: the files of a protocol repeat a few sequences of end-point keys, and
@@ -39,7 +39,8 @@ from .demonstrations import DemonstrationStream, Planned
 from .demonstrations.text_format import build_planned as _built, make_action as _make_action, \
     times_getter as _getter
 from .intervals import _BY_SIGNS, POINT
-from .statistics import MAX_SOURCES, Statistics
+from .learning.statistics import Statistics
+from .model.statistics_schema import MAX_SOURCES
 
 
 class _Class:

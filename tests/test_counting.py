@@ -10,7 +10,7 @@ from tcg_bt.counting import count_stream, fast
 from tcg_bt.demonstrations import Action, Demonstration, format_text, iter_demonstrations
 from tcg_bt.learning import checked, learn
 from tcg_bt.model import dumps
-from tcg_bt.statistics import count
+from tcg_bt.learning.statistics import count
 
 ROBOT = ["COMMAND", "PROMPT", "REWARD", "ABORT"]
 HUMAN = ["CORRECT", "INCORRECT"]

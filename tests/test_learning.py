@@ -17,7 +17,7 @@ from tcg_bt.model import dumps, loads
 from tcg_bt.policy import PolicySelector, predict
 from tcg_bt.programs.cli import main
 from tcg_bt.replay import replay, replay_one
-from tcg_bt.statistics import count
+from tcg_bt.learning.statistics import count
 from tests.toy import fig2_demos
 
 

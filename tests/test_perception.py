@@ -18,7 +18,8 @@ from tcg_bt.perception import (CLEAN_WEIGHT, PACE, LabelPerception, PerceptionCo
                                PerceptionFilter, PerceptionModel, bin_edge, clean_evidence,
                                filter_spans, fragment_floor, learn_perception)
 from tcg_bt.programs.cli import main
-from tcg_bt.statistics import count, derive
+from tcg_bt.learning.statistics import count
+from tcg_bt.learning.turns import derive
 
 
 def after_pick(model, perception=True, end=4.0):

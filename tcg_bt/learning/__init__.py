@@ -31,7 +31,7 @@ from ..demonstrations import Demonstration, check_label
 from ..errors import InputError
 from ..files import MAX_SECONDS
 from ..model import Edge, Group, TCGModel, allowed_destinations, mates
-from ..statistics import Statistics, count
+from .statistics import Statistics, count
 from .ngrams import HISTORY_COST, MAX_CONTEXT, SLACK, examples_of, learn_group
 from .perceived import overlaps, through_perception, with_floors
 from .structure import nodes as structure_nodes, role_groups
@@ -123,7 +123,7 @@ def update(model: TCGModel, demos: Iterable[Demonstration], transitions: Iterabl
 
 def fit(stats: Statistics, features: Sequence[str] = FEATURES, fallback: str | None = "auto",
         keep_statistics: bool = False) -> TCGModel:
-    """Algorithm 1 from counted statistics (see `tcg_bt.statistics`)."""
+    """Algorithm 1 from counted statistics (see `tcg_bt.learning.statistics`)."""
     tol = stats.tolerance
     relations = stats.relations
     transitions = tuple(sorted(stats.transitions))

@@ -12,7 +12,8 @@ from collections import Counter, defaultdict
 
 from ..context import END, NONE, TIMEOUT
 from ..perception import CLEAN_WEIGHT, bin_edge, clean_evidence, fragment_floor
-from ..statistics import Statistics, derive
+from .statistics import Statistics
+from .turns import derive
 
 __all__ = ["AFTER", "DURING", "overlaps", "seconds", "through_perception", "with_floors"]
 

@@ -1,5 +1,6 @@
 """The model as data: `TCGModel` and its parts (`graph`), the model file (`model_file`: load,
-save, to and from plain data) and its one validator (`schema`).
+save, to and from plain data) and its one validator (`schema`; a kept
+statistics block: `statistics_schema`).
 
     model = tcg_bt.model.load("tcg_bt/models/object_naming.yaml")
     print(model.describe())

@@ -84,7 +84,7 @@ class TCGModel:
     fallback: str | None = None               # action chosen when nothing can be inferred
     max_wait: float = 10.0                    # longest wait for a response that never ends
     summary: dict[str, Any] = field(default_factory=dict)
-    statistics: dict[str, Any] | None = None  # what it was counted from (`tcg_bt.statistics`), if kept
+    statistics: dict[str, Any] | None = None  # what it was counted from (`learning.statistics`), if kept
     perception: Any = None                    # tcg_bt.perception.PerceptionModel, or None (older files)
 
     # --- derived look-ups (not stored) ---------------------------------------------------

@@ -246,9 +246,9 @@ def _factor_maps(d: dict) -> dict[str, dict[str, str]]:
 
 
 def _check_statistics(d: Any) -> None:
-    """Kept statistics, checked as strictly as the model (`tcg_bt.statistics.check_statistics`):
+    """Kept statistics, checked as strictly as the model (`statistics_schema.check_statistics`):
     a model whose block `tcg-bt learn --update` could not merge and fit does not load."""
-    from ..statistics import check_statistics
+    from .statistics_schema import check_statistics
     check_statistics(d)
 
 

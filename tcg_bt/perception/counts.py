@@ -1,6 +1,6 @@
 """Counting the perception model: per label, the responses' durations and onsets, the turns,
 and, learned through perception, the fragment floors the teacher's recordings show; the
-counts merge (`PerceptionCounts`, as `tcg_bt.statistics` does for the TCG)."""
+counts merge (`PerceptionCounts`, as `tcg_bt.learning.statistics` does for the TCG)."""
 from __future__ import annotations
 
 import heapq

@@ -111,7 +111,7 @@ def bench_learning(sizes=SIZES, log=print, memory_sizes=None) -> dict[str, Any]:
                 # what learn would hold if it took the stream as it comes (counting is one
                 # demonstration at a time; the learning-time checks, which hold the list, aside)
                 from ..learning import fit
-                from ..statistics import count
+                from ..learning.statistics import count
                 stream = iter_demonstrations([folder], trans)
                 return fit(count(stream, stream.transitions, 0.05))
 

@@ -2,7 +2,7 @@
 from sim_humans.operator import generate
 from tcg_bt import learn
 from tcg_bt.learning import fit
-from tcg_bt.statistics import Statistics, count
+from tcg_bt.learning.statistics import Statistics, count
 
 
 def test_shards_merge_in_any_order():
