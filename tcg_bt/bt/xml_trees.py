@@ -156,10 +156,25 @@ def _parse(path: str) -> ET.Element:
 def check_xml(path: str | Path) -> None:
     """Refuse an XML tree beyond the limits above (see the module docstring) before it is built."""
     top = str(path)
+    trees, main = _tree_elements(top)
+    measured = _TreeSizes(trees, top)
+    for tree_id in ([main] if main in trees else list(trees)):
+        n, d = measured.size(tree_id)
+        if n > MAX_TREE_NODES:
+            raise InputError(f"the tree has more than {MAX_TREE_NODES} nodes once its SubTrees are "
+                             "expanded", top, field="TREE")
+        if d > MAX_TREE_DEPTH:
+            raise InputError(f"the tree is nested more than {MAX_TREE_DEPTH} levels deep", top,
+                             field="TREE")
+
+
+def _tree_elements(top: str) -> tuple[dict[str, ET.Element], str | None]:
+    """The BehaviorTrees of the file and its top-level includes, as py_trees reads them (ID ->
+    element, the first of an ID kept), and the main tree's ID."""
     trees: dict[str, ET.Element] = {}
     pending, seen_files = [os.path.abspath(top)], set()
     main = None
-    while pending:                           # the file and its top-level includes, as py_trees reads them
+    while pending:
         current = pending.pop()
         if current in seen_files:
             continue
@@ -173,51 +188,56 @@ def check_xml(path: str | Path) -> None:
             if not isinstance(child.tag, str):
                 continue
             if child.tag.lower() in ("include", "import"):
-                src = child.attrib.get("src") or child.attrib.get("file")
-                if not src:
-                    raise InputError(f"<{child.tag}> needs a file= attribute", current, field="TREE")
-                target = src if os.path.isabs(src) else os.path.join(os.path.dirname(current), src)
-                if not os.path.exists(target):
-                    shown = top if current == os.path.abspath(top) else current
-                    raise InputError(f"<{child.tag}> of a missing file {token(src)}", shown, field="TREE")
-                check_regular(target, "tree")
-                pending.append(os.path.abspath(target))
+                pending.append(_included(child, current, top))
             elif child.tag == "BehaviorTree" and "ID" in child.attrib:
                 trees.setdefault(child.attrib["ID"], child)
-    # expanded size and depth of each BehaviorTree, memoised, SubTree cycles refused
-    size: dict[str, tuple[int, int]] = {}
-    active: set[str] = set()
+    return trees, main
 
-    def measure(tree_id: str) -> tuple[int, int]:
-        if tree_id in size:
-            return size[tree_id]
-        if tree_id in active:
-            raise InputError(f"SubTree {token(tree_id)} includes itself", top, field="TREE")
-        if len(active) >= MAX_TREE_DEPTH:
+
+def _included(child: ET.Element, current: str, top: str) -> str:
+    """The absolute path of the file an <include> (or <import>) of `current` names, checked."""
+    src = child.attrib.get("src") or child.attrib.get("file")
+    if not src:
+        raise InputError(f"<{child.tag}> needs a file= attribute", current, field="TREE")
+    target = src if os.path.isabs(src) else os.path.join(os.path.dirname(current), src)
+    if not os.path.exists(target):
+        shown = top if current == os.path.abspath(top) else current
+        raise InputError(f"<{child.tag}> of a missing file {token(src)}", shown, field="TREE")
+    check_regular(target, "tree")
+    return os.path.abspath(target)
+
+
+class _TreeSizes:
+    """The expanded size and depth of each BehaviorTree, memoised, SubTree cycles refused."""
+
+    def __init__(self, trees: dict[str, ET.Element], top: str) -> None:
+        self.trees, self.top = trees, top
+        self.known: dict[str, tuple[int, int]] = {}
+        self.active: set[str] = set()
+
+    def size(self, tree_id: str) -> tuple[int, int]:
+        """(nodes, depth) of the tree once its SubTrees are expanded; the walk stops once
+        either is beyond its limit."""
+        if tree_id in self.known:
+            return self.known[tree_id]
+        if tree_id in self.active:
+            raise InputError(f"SubTree {token(tree_id)} includes itself", self.top, field="TREE")
+        if len(self.active) >= MAX_TREE_DEPTH:
             return 0, MAX_TREE_DEPTH + 1
-        active.add(tree_id)
+        self.active.add(tree_id)
         total, deepest = 0, 0
-        stack = [(child, 1) for child in trees[tree_id]]
+        stack = [(child, 1) for child in self.trees[tree_id]]
         while stack and total <= MAX_TREE_NODES and deepest <= MAX_TREE_DEPTH:
             elem, depth = stack.pop()
-            if elem.tag in ("SubTree", "SubTreePlus") and elem.attrib.get("ID") in trees:
-                n, d = measure(elem.attrib["ID"])       # a SubTree counts as one level
+            if elem.tag in ("SubTree", "SubTreePlus") and elem.attrib.get("ID") in self.trees:
+                n, d = self.size(elem.attrib["ID"])       # a SubTree counts as one level
                 total, deepest = total + n, max(deepest, depth + d)
             else:
                 total, deepest = total + 1, max(deepest, depth)
                 stack.extend((c, depth + 1) for c in elem)
-        active.discard(tree_id)
-        size[tree_id] = (total, deepest)
-        return size[tree_id]
-
-    for tree_id in ([main] if main in trees else list(trees)):
-        n, d = measure(tree_id)
-        if n > MAX_TREE_NODES:
-            raise InputError(f"the tree has more than {MAX_TREE_NODES} nodes once its SubTrees are "
-                             "expanded", top, field="TREE")
-        if d > MAX_TREE_DEPTH:
-            raise InputError(f"the tree is nested more than {MAX_TREE_DEPTH} levels deep", top,
-                             field="TREE")
+        self.active.discard(tree_id)
+        self.known[tree_id] = (total, deepest)
+        return self.known[tree_id]
 
 
 def call_tree_code(path: str | Path, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:

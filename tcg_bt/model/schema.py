@@ -126,7 +126,24 @@ def split_key(s: str, n: int, where: str) -> tuple[str, ...]:
 
 
 def check_model(d: dict) -> None:
-    """Raise `ModelError(field=...)` on the first field of `d` (a model's raw data) that is wrong."""
+    """Raise `ModelError(field=...)` on the first field of `d` (a model's raw data) that is
+    wrong: the top-level fields, the summary, the nodes, the edges, the groups and their
+    tables, in that order."""
+    transitions = _check_top(d)
+    summary = d.get("summary")
+    if summary is not None:
+        _check_summary(summary)
+    nodes = _typed(d, "nodes", dict, "", "a mapping")
+    for label, nd in nodes.items():
+        _check_node(label, nd, transitions)
+    for i, ed in enumerate(_typed(d, "edges", list, "", "list")):
+        _check_edge(ed, transitions, f"edges[{i}].")
+    for i, gd in enumerate(_typed(d, "groups", list, "", "list")):
+        _check_group(gd, nodes, f"groups[{i}].")
+
+
+def _check_top(d: dict) -> list[str]:
+    """Tolerance, max_wait, relations, fallback and the transitions; the transitions."""
     _num(d, "tolerance", "", 0.0, MAX_SECONDS)
     _num(d, "max_wait", "", 0.0, 2 * MAX_DURATION)   # learning: twice the longest response
     relations = _typed(d, "relations", str, "", "str")
@@ -141,89 +158,98 @@ def check_model(d: dict) -> None:
         if t in RESERVED_TRANSITIONS:
             raise ModelError(f"{t!r} is reserved (the trigger of a timeout) and cannot be a transition",
                              field="transitions")
-    summary = d.get("summary")
-    if summary is not None:
-        _flat_map(summary, "summary")
-        for key, lo in (("longest", 1), ("demonstrations", 0)):     # read by the policy, describe
-            if key in summary:
-                integer(summary[key], f"summary.{key}", lo, MAX_ACTIONS if key == "longest" else
-                        10**MAX_INT_DIGITS - 1, error=ModelError)
-    nodes = _typed(d, "nodes", dict, "", "a mapping")
-    for label, nd in nodes.items():
-        if not isinstance(label, str) or not label:
-            raise ModelError(f"a node label must be text, got {type(label).__name__}", field="nodes")
-        w = f"nodes.{label}."
-        if label in RESERVED_ACTIONS:
-            raise ModelError(f"{label!r} is reserved (the model's own marker) and cannot be an action",
-                             field=w[:-1])
-        if label in transitions:
-            raise ModelError(f"{label!r} is both an action and a transition", field=w[:-1])
-        if not isinstance(nd, dict):
-            raise ModelError(f"expected a mapping, got {type(nd).__name__}", field=w[:-1])
-        _num(nd, "duration", w, 0.0, MAX_DURATION)
-        _num(nd, "timeout", w, -MAX_DURATION, MAX_DURATION)
-        count = _int(nd, "count", w, 1)
-        _int(nd, "terminal", w, 0, count)
-        _int(nd, "start", w, 0, count)
-        _typed(nd, "waits", bool, w, "bool")
-        _int(nd, "group", w, 0)
-    edges = _typed(d, "edges", list, "", "list")
-    for i, ed in enumerate(edges):
-        w = f"edges[{i}]."
-        if not isinstance(ed, _MAPPINGS):
-            raise ModelError(f"expected a mapping, got {type(ed).__name__}", field=w[:-1])
-        for key in ("origin", "destination", "trigger"):
-            _typed(ed, key, str, w, "str")
-        if ed["trigger"] != TIMEOUT and ed["trigger"] not in transitions:
-            raise ModelError(f"trigger {token(ed['trigger'])} is neither a transition nor {TIMEOUT}",
-                             field=f"{w}trigger")
-        _num(ed, "wait", w, -MAX_DURATION, MAX_DURATION)
-        _int(ed, "count", w, 1)
-    groups = _typed(d, "groups", list, "", "list")
-    for i, gd in enumerate(groups):
-        w = f"groups[{i}]."
-        if not isinstance(gd, dict):
-            raise ModelError(f"expected a mapping, got {type(gd).__name__}", field=w[:-1])
-        for m in _labels(_typed(gd, "members", list, w, "list"), f"{w}members"):
-            if m not in nodes:
-                raise ModelError(f"unknown node {token(m)}", field=f"{w}members")
-        _features(_typed(gd, "features", list, w, "list"), f"{w}features")
-        _int(gd, "ambiguous", w, 0, default=0)
-        if gd.get("comparisons") is not None:
-            _labels(gd["comparisons"], f"{w}comparisons")       # check_references: the names
-        if gd.get("selection") is not None:
-            _flat_map(gd["selection"], f"{w}selection")
-        factors = _typed(gd, "factors", dict, w, "a mapping")
-        for f, m in factors.items():
-            if f not in FEATURES:
-                raise ModelError(f"unknown context feature {token(f)}", field=f"{w}factors")
-            _scalar_map(m, f"{w}factors.{f}")
-        tables = _typed(gd, "tables", list, w, "list")
-        for j, td in enumerate(tables):
-            tw = f"{w}tables[{j}]."
-            if not isinstance(td, dict):
-                raise ModelError(f"expected a mapping, got {type(td).__name__}", field=tw[:-1])
-            _features(_typed(td, "features", list, tw, "list"), f"{tw}features")
-            own = {}
-            if "factors" in td:                                  # a back-off table's own factors
-                own = _typed(td, "factors", dict, tw, "a mapping")
-                for f, m in own.items():
-                    if f not in FEATURES:
-                        raise ModelError(f"unknown context feature {token(f)}", field=f"{tw}factors")
-                    _scalar_map(m, f"{tw}factors.{f}")
-            for f in td["features"]:
-                if f not in factors and f not in own:
-                    raise ModelError(f"feature {f!r} has no factors", field=f"{tw}features")
-            counts = _typed(td, "counts", dict, tw, "a mapping")
-            for k, c in counts.items():
-                if isinstance(k, bool) or not isinstance(k, _SCALARS):
-                    raise ModelError(f"a context key must be text, got {type(k).__name__}",
-                                     field=f"{tw}counts")
-                if not isinstance(c, dict) or not all(isinstance(n, int) and not isinstance(n, bool)
-                                                      for n in c.values()):
-                    raise ModelError("counts must map actions to integers", field=f"{tw}counts.{k}")
-                for a, n in c.items():
-                    integer(n, f"{tw}counts.{k}.{a}", 1, error=ModelError)
+    return transitions
+
+
+def _check_summary(summary: Any) -> None:
+    _flat_map(summary, "summary")
+    for key, lo in (("longest", 1), ("demonstrations", 0)):     # read by the policy, describe
+        if key in summary:
+            integer(summary[key], f"summary.{key}", lo, MAX_ACTIONS if key == "longest" else
+                    10**MAX_INT_DIGITS - 1, error=ModelError)
+
+
+def _check_node(label: Any, nd: Any, transitions: list[str]) -> None:
+    if not isinstance(label, str) or not label:
+        raise ModelError(f"a node label must be text, got {type(label).__name__}", field="nodes")
+    w = f"nodes.{label}."
+    if label in RESERVED_ACTIONS:
+        raise ModelError(f"{label!r} is reserved (the model's own marker) and cannot be an action",
+                         field=w[:-1])
+    if label in transitions:
+        raise ModelError(f"{label!r} is both an action and a transition", field=w[:-1])
+    if not isinstance(nd, dict):
+        raise ModelError(f"expected a mapping, got {type(nd).__name__}", field=w[:-1])
+    _num(nd, "duration", w, 0.0, MAX_DURATION)
+    _num(nd, "timeout", w, -MAX_DURATION, MAX_DURATION)
+    count = _int(nd, "count", w, 1)
+    _int(nd, "terminal", w, 0, count)
+    _int(nd, "start", w, 0, count)
+    _typed(nd, "waits", bool, w, "bool")
+    _int(nd, "group", w, 0)
+
+
+def _check_edge(ed: Any, transitions: list[str], w: str) -> None:
+    if not isinstance(ed, _MAPPINGS):
+        raise ModelError(f"expected a mapping, got {type(ed).__name__}", field=w[:-1])
+    for key in ("origin", "destination", "trigger"):
+        _typed(ed, key, str, w, "str")
+    if ed["trigger"] != TIMEOUT and ed["trigger"] not in transitions:
+        raise ModelError(f"trigger {token(ed['trigger'])} is neither a transition nor {TIMEOUT}",
+                         field=f"{w}trigger")
+    _num(ed, "wait", w, -MAX_DURATION, MAX_DURATION)
+    _int(ed, "count", w, 1)
+
+
+def _check_group(gd: Any, nodes: dict, w: str) -> None:
+    """A group's members, features, selection and factors, then each of its tables."""
+    if not isinstance(gd, dict):
+        raise ModelError(f"expected a mapping, got {type(gd).__name__}", field=w[:-1])
+    for m in _labels(_typed(gd, "members", list, w, "list"), f"{w}members"):
+        if m not in nodes:
+            raise ModelError(f"unknown node {token(m)}", field=f"{w}members")
+    _features(_typed(gd, "features", list, w, "list"), f"{w}features")
+    _int(gd, "ambiguous", w, 0, default=0)
+    if gd.get("comparisons") is not None:
+        _labels(gd["comparisons"], f"{w}comparisons")       # check_references: the names
+    if gd.get("selection") is not None:
+        _flat_map(gd["selection"], f"{w}selection")
+    factors = _typed(gd, "factors", dict, w, "a mapping")
+    _factor_maps(factors, f"{w}factors")
+    for j, td in enumerate(_typed(gd, "tables", list, w, "list")):
+        _check_table(td, factors, f"{w}tables[{j}].")
+
+
+def _factor_maps(factors: dict, fld: str) -> None:
+    """A feature -> {value: factor id} mapping of a group or of a back-off table."""
+    for f, m in factors.items():
+        if f not in FEATURES:
+            raise ModelError(f"unknown context feature {token(f)}", field=fld)
+        _scalar_map(m, f"{fld}.{f}")
+
+
+def _check_table(td: Any, factors: dict, tw: str) -> None:
+    """A table's features (each with factors, its own or the group's) and its counts."""
+    if not isinstance(td, dict):
+        raise ModelError(f"expected a mapping, got {type(td).__name__}", field=tw[:-1])
+    _features(_typed(td, "features", list, tw, "list"), f"{tw}features")
+    own = {}
+    if "factors" in td:                                  # a back-off table's own factors
+        own = _typed(td, "factors", dict, tw, "a mapping")
+        _factor_maps(own, f"{tw}factors")
+    for f in td["features"]:
+        if f not in factors and f not in own:
+            raise ModelError(f"feature {f!r} has no factors", field=f"{tw}features")
+    counts = _typed(td, "counts", dict, tw, "a mapping")
+    for k, c in counts.items():
+        if isinstance(k, bool) or not isinstance(k, _SCALARS):
+            raise ModelError(f"a context key must be text, got {type(k).__name__}",
+                             field=f"{tw}counts")
+        if not isinstance(c, dict) or not all(isinstance(n, int) and not isinstance(n, bool)
+                                              for n in c.values()):
+            raise ModelError("counts must map actions to integers", field=f"{tw}counts.{k}")
+        for a, n in c.items():
+            integer(n, f"{tw}counts.{k}.{a}", 1, error=ModelError)
 
 
 def check_references(d: dict) -> None:
@@ -311,6 +337,23 @@ def check_consistency(d: dict) -> None:
     every factor id of their maps and no other; K values are occurrence numbers
     1 .. `MAX_ACTIONS`; the kept statistics, if any, agree with the summary."""
     nodes, groups, edges = d["nodes"], d["groups"], d["edges"]
+    summary = d.get("summary") or {}
+    _check_membership(nodes, groups)
+    _check_starts_and_endings(nodes, summary)
+    _check_edge_counts(nodes, edges)
+    _check_every_node_ends(nodes, edges)
+    for i, gd in enumerate(groups):
+        _check_tables(gd, nodes, f"groups[{i}].")
+    stats = d.get("statistics")
+    if isinstance(stats, dict):
+        for key in ("longest", "demonstrations"):
+            if key in summary and key in stats and summary[key] != stats[key]:
+                raise ModelError(f"counts disagree: summary {summary[key]}, statistics "
+                                 f"{token(stats[key])}", field=f"summary.{key}")
+
+
+def _check_membership(nodes: dict, groups: list) -> None:
+    """The groups partition the nodes, and each node's `group` is its group's index."""
     owner: dict[str, int] = {}
     for i, gd in enumerate(groups):
         if not gd["members"]:
@@ -327,6 +370,10 @@ def check_consistency(d: dict) -> None:
         if nd["group"] != owner[label]:
             raise ModelError(f"group {nd['group']}, but the node is a member of "
                              f"groups[{owner[label]}]", field=f"nodes.{label}.group")
+
+
+def _check_starts_and_endings(nodes: dict, summary: dict) -> None:
+    """Some node starts and some node ends a session; starts = endings = demonstrations."""
     starts = sum(nd["start"] for nd in nodes.values())
     ends = sum(nd["terminal"] for nd in nodes.values())
     if not starts:
@@ -338,10 +385,13 @@ def check_consistency(d: dict) -> None:
     if starts != ends:
         raise ModelError(f"counts disagree: the nodes' starts add up to {starts}, their endings "
                          f"to {ends}", field="nodes")
-    summary = d.get("summary") or {}
     if "demonstrations" in summary and summary["demonstrations"] != starts:
         raise ModelError(f"counts disagree: {summary['demonstrations']} demonstrations, the "
                          f"nodes' starts add up to {starts}", field="summary.demonstrations")
+
+
+def _check_edge_counts(nodes: dict, edges: list) -> None:
+    """Each edge once; a node's count is its edges' counts plus its endings."""
     out = dict.fromkeys(nodes, 0)
     seen: dict[tuple[str, str, str], int] = {}
     for i, ed in enumerate(edges):
@@ -357,6 +407,10 @@ def check_consistency(d: dict) -> None:
                              f"ended {nd['terminal']} demonstrations, so count should be "
                              f"{out[label] + nd['terminal']}, got {nd['count']}",
                              field=f"nodes.{label}.count")
+
+
+def _check_every_node_ends(nodes: dict, edges: list) -> None:
+    """Every node reaches a terminal node through the edges (no cycle without end)."""
     into: dict[str, set[str]] = {}
     for ed in edges:
         into.setdefault(ed["destination"], set()).add(ed["origin"])
@@ -371,14 +425,6 @@ def check_consistency(d: dict) -> None:
         if label not in ending:
             raise ModelError("no path from this node to a terminal node: a session that gets "
                              "here could never end", field=f"nodes.{label}")
-    for i, gd in enumerate(groups):
-        _check_tables(gd, nodes, f"groups[{i}].")
-    stats = d.get("statistics")
-    if isinstance(stats, dict):
-        for key in ("longest", "demonstrations"):
-            if key in summary and key in stats and summary[key] != stats[key]:
-                raise ModelError(f"counts disagree: summary {summary[key]}, statistics "
-                                 f"{token(stats[key])}", field=f"summary.{key}")
 
 
 def _check_tables(gd: dict, nodes: dict, w: str) -> None:
