@@ -189,75 +189,12 @@ def replay_one(model: TCGModel, demo: Demonstration, selector: PolicySelector | 
     end) tuples, each optionally with a dict {"confidence": c, "complete": bool}.
     """
     sel = selector or PolicySelector(model)
-    robot = demo.robot_actions
-    recorded = [a.label for a in robot]
-    anchored = anchored_responses(demo, model.tolerance)
-    t0 = robot[0].start
+    session = _Replay(model, demo, sel, perception)
+    recorded = [a.label for a in session.robot]
+    t0 = session.robot[0].start
     horizon = t0 + (horizon if horizon is not None else 2 * max(demo.end - demo.start, 1.0))
-    events: list[tuple[float, int, str, object]] = []
-    seq = 0
-
-    def push(t: float, kind: str, payload: object) -> None:
-        nonlocal seq
-        heapq.heappush(events, (t, seq, kind, payload))
-        seq += 1
-
-    produced: list[str] = []
-
-    def begin(label: str, t: float) -> None:
-        k = len(produced)
-        produced.append(label)
-        sel.action_started(label, t)
-        duration = replay_duration(model, demo, k, label, robot)
-        push(t + duration, "end", label)
-        responses = [(lab, t + s, t + e) for lab, s, e in anchored.get(k, ())]
-        if perception is not None:
-            responses = perception(responses, (label, t, t + duration))
-        for i, (lab, s, e, *info) in enumerate(responses):
-            # each response has an identity; perception may add {"confidence": c,
-            # "complete": True} (reported once, at its end, as a speech recogniser does)
-            info = info[0] if info else {}
-            s, conf, ident = max(s, t), info.get("confidence"), (k, i)
-            if not info.get("complete"):
-                push(s, "onset", (lab, s, None, conf, ident))
-            push(max(e, s), "offset", (lab, s, max(e, s), conf, ident))
-
-    first = sel.start(t0)
-    begin(first.action, t0)
-    reason = ""
-    t = t0
-    # actions and waits of zero length let no simulated time pass, so the horizon would not
-    # end such a session: the actions begun at one instant are bounded by the recording
-    limit = max_replayed(len(recorded))
-    instant, at_instant = t0, 1
-    while not sel.ended:
-        deadline = sel.deadline
-        nxt = events[0][0] if events else math.inf
-        if deadline is not None and deadline <= nxt:
-            t = max(t, deadline)
-            if t > horizon:
-                reason = "cut: ran past twice the recording's length"
-                break
-            d = sel.step(t)
-            if d is not None and d.action is not None:
-                instant, at_instant = (instant, at_instant + 1) if t == instant else (t, 1)
-                if at_instant > limit:
-                    reason = (f"cut: more than {limit} actions at one instant (twice the "
-                              f"recording's, and 2)")
-                    break
-                begin(d.action, t)
-            continue
-        if not events:
-            reason = "stalled: nothing left to happen"
-            break
-        t, _, kind, payload = heapq.heappop(events)
-        if t > horizon:
-            reason = "cut: ran past twice the recording's length"
-            break
-        if kind == "end":
-            sel.action_ended(payload, t)
-        else:   # an onset (end None) or an offset
-            sel.observe(Observation(*payload))
+    reason = session.run(t0, horizon, max_replayed(len(recorded)))
+    produced = session.produced
     outcome = sel.outcome or "cut"
     match = produced == recorded and outcome == "success"
     if not reason:
@@ -266,6 +203,78 @@ def replay_one(model: TCGModel, demo: Demonstration, selector: PolicySelector | 
     orders = [d.order for d in sel.decisions[1:]]
     return ReplayResult(demo.name, recorded, produced, match, outcome, "" if match else reason,
                         n, closed_loop_correct(recorded, produced, outcome), orders, forced)
+
+
+class _Replay:
+    """One event-driven replay: a queue of (time, order, kind, payload) events (action ends,
+    response onsets and offsets) that the selector's deadlines interleave with."""
+
+    def __init__(self, model: TCGModel, demo: Demonstration, sel: PolicySelector,
+                 perception) -> None:
+        self.model, self.demo, self.sel, self.perception = model, demo, sel, perception
+        self.robot = demo.robot_actions
+        self.anchored = anchored_responses(demo, model.tolerance)
+        self.events: list[tuple[float, int, str, object]] = []
+        self.pushed = 0
+        self.produced: list[str] = []
+
+    def push(self, t: float, kind: str, payload: object) -> None:
+        heapq.heappush(self.events, (t, self.pushed, kind, payload))
+        self.pushed += 1
+
+    def begin(self, label: str, t: float) -> None:
+        """The k-th action begins at t: its end and the recorded responses to the k-th
+        recorded action (through `perception`, if given) are queued."""
+        k = len(self.produced)
+        self.produced.append(label)
+        self.sel.action_started(label, t)
+        duration = replay_duration(self.model, self.demo, k, label, self.robot)
+        self.push(t + duration, "end", label)
+        responses = [(lab, t + s, t + e) for lab, s, e in self.anchored.get(k, ())]
+        if self.perception is not None:
+            responses = self.perception(responses, (label, t, t + duration))
+        for i, (lab, s, e, *info) in enumerate(responses):
+            # each response has an identity; perception may add {"confidence": c,
+            # "complete": True} (reported once, at its end, as a speech recogniser does)
+            info = info[0] if info else {}
+            s, conf, ident = max(s, t), info.get("confidence"), (k, i)
+            if not info.get("complete"):
+                self.push(s, "onset", (lab, s, None, conf, ident))
+            self.push(max(e, s), "offset", (lab, s, max(e, s), conf, ident))
+
+    def run(self, t0: float, horizon: float, limit: int) -> str:
+        """Jump from event to event (or deadline) until the session ends; why it was cut or
+        stalled, or "". Actions and waits of zero length let no simulated time pass, so the
+        horizon would not end such a session: at most `limit` actions begin at one instant."""
+        sel, events = self.sel, self.events
+        self.begin(sel.start(t0).action, t0)
+        t = t0
+        instant, at_instant = t0, 1
+        while not sel.ended:
+            deadline = sel.deadline
+            nxt = events[0][0] if events else math.inf
+            if deadline is not None and deadline <= nxt:
+                t = max(t, deadline)
+                if t > horizon:
+                    return "cut: ran past twice the recording's length"
+                d = sel.step(t)
+                if d is not None and d.action is not None:
+                    instant, at_instant = (instant, at_instant + 1) if t == instant else (t, 1)
+                    if at_instant > limit:
+                        return (f"cut: more than {limit} actions at one instant (twice the "
+                                f"recording's, and 2)")
+                    self.begin(d.action, t)
+                continue
+            if not events:
+                return "stalled: nothing left to happen"
+            t, _, kind, payload = heapq.heappop(events)
+            if t > horizon:
+                return "cut: ran past twice the recording's length"
+            if kind == "end":
+                sel.action_ended(payload, t)
+            else:   # an onset (end None) or an offset
+                sel.observe(Observation(*payload))
+        return ""
 
 
 def replay(model: TCGModel, demos: Iterable[Demonstration], **kwargs) -> ReplayReport:
