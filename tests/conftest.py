@@ -46,6 +46,16 @@ def naming():
 
 
 @pytest.fixture(scope="module")
+def naming_sets():
+    """Object naming by a human who varies (`tests.sessions.VARIED_NAMING`): 100 training
+    demonstrations and 40 held out."""
+    from sim_humans.operator import generate
+    from tests.sessions import VARIED_NAMING
+    demos = generate("object_naming", 140, 5, **VARIED_NAMING)
+    return demos[:100], demos[100:]
+
+
+@pytest.fixture(scope="module")
 def packaging():
     """The packaging TCG of 30 simulated demonstrations."""
     from sim_humans import generate

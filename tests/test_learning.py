@@ -18,6 +18,7 @@ from tcg_bt.policy import PolicySelector, predict
 from tcg_bt.programs.cli import main
 from tcg_bt.replay import replay, replay_one
 from tcg_bt.learning.statistics import count
+from tests.sessions import draw
 from tests.toy import fig2_demos
 
 
@@ -201,25 +202,11 @@ def test_cli_update(tmp_path, capsys):
     assert load_model(tmp_path / "m6.yaml") == m2
 
 
-NAMING = dict(timing={"after": 0.4, "overlap": 0.3, "during": 0.3}, p_success=0.6,
-              after_delay=(0.1, 2.6), duration=(0.3, 2.0), react_gap=(0.5, 0.25), window=3.0)
-
-
-@pytest.fixture(scope="module")
-def naming_sets():
-    demos = generate("object_naming", 140, 5, **NAMING)
-    return demos[:100], demos[100:]
-
-
-def _draw(pool, n, seed):
-    return random.Random(seed).sample(pool, n)
-
-
 def test_model_selection_prefers_the_context_that_generalises(naming_sets):
     """Cause 6: with five demonstrations a spurious smaller context (T+K) is as unambiguous
     as L+T+K; it must not win by order, and the choice is recorded with its runner-up."""
     train, held = naming_sets
-    m = learn(_draw(train, 5, 5000), ["CORRECT", "INCORRECT"])
+    m = learn(draw(train, 5, 5000), ["CORRECT", "INCORRECT"])
     g = m.group_of("PROMPT")
     assert "L" in g.features and g.selection["criterion"] == "leave-one-out"
     assert {"score", "runner_up", "runner_up_score"} <= set(g.selection)

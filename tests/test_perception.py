@@ -20,22 +20,8 @@ from tcg_bt.perception import (CLEAN_WEIGHT, PACE, LabelPerception, PerceptionCo
 from tcg_bt.programs.cli import main
 from tcg_bt.learning.statistics import count
 from tcg_bt.learning.turns import derive
+from tests.sessions import after_pick, decide
 
-
-def after_pick(model, perception=True, end=4.0):
-    """A packaging session at the decision after its first PICK (0 .. end)."""
-    sel = PolicySelector(model, perception=perception)
-    assert sel.start(0.0).action == "PICK"
-    sel.action_ended("PICK", end)
-    return sel
-
-
-def decide(sel, until=60.0):
-    while sel.deadline is not None and sel.deadline <= until:
-        d = sel.step(sel.deadline)
-        if d is not None:
-            return d
-    raise AssertionError("no decision")
 
 
 

@@ -12,6 +12,7 @@ from sim_humans import PerceptionNoise, profile
 from tcg_bt import Observation, PolicySelector
 from tcg_bt.demonstrations import Action
 from tcg_bt.perception import PerceptionFilter
+from tests.sessions import after_pick, decide
 
 
 def with_onset_floors(model, label, during, after):
@@ -140,21 +141,6 @@ def test_the_noisy_tree_human_without_noise_is_the_recording(naming):
 
 
 # --- onset windows learned from clean recordings ----------------------------------------------
-
-def after_pick(model, end=4.0):
-    sel = PolicySelector(model)
-    assert sel.start(0.0).action == "PICK"
-    sel.action_ended("PICK", end)
-    return sel
-
-
-def decide(sel, until=60.0):
-    while sel.deadline is not None and sel.deadline <= until:
-        d = sel.step(sel.deadline)
-        if d is not None:
-            return d
-    raise AssertionError("no decision")
-
 
 def test_the_window_pools_the_labels_of_one_action():
     from tcg_bt.perception import LabelPerception, PerceptionModel

@@ -6,8 +6,6 @@ human who varies, held-out sessions that are learnable (every step they take occ
 training after that action or after a member of its role group), and checks that the
 model reproduces them.
 """
-import random
-
 import pytest
 
 from sim_humans.operator import generate
@@ -17,20 +15,7 @@ from tcg_bt.demonstrations import Action as A
 from tcg_bt.demonstrations import Demonstration as D
 from tcg_bt.policy import predict
 from tcg_bt.replay import replay_one
-
-NAMING = dict(timing={"after": 0.4, "overlap": 0.3, "during": 0.3}, p_success=0.6,
-              after_delay=(0.1, 2.6), duration=(0.3, 2.0), react_gap=(0.5, 0.25), window=3.0)
-
-
-@pytest.fixture(scope="module")
-def naming_sets():
-    demos = generate("object_naming", 140, 5, **NAMING)
-    return demos[:100], demos[100:]
-
-
-def _draw(pool, n, seed):
-    return random.Random(seed).sample(pool, n)
-
+from tests.sessions import draw
 
 def _ctx(L, T, R="none", K=1, H="START"):
     return {"L": L, "T": T, "R": R, "K": str(K), "H": H}
@@ -41,7 +26,7 @@ def test_backoff_only_offers_what_the_graph_allows_after_the_trigger(naming_sets
     for the observed trigger (a reminder right after the person began answering is not)."""
     train, _ = naming_sets
     for seed in range(20):
-        m = learn(_draw(train, 5, 5000 + seed), ["CORRECT", "INCORRECT"])
+        m = learn(draw(train, 5, 5000 + seed), ["CORRECT", "INCORRECT"])
         for label in m.nodes:
             for trig in sorted(m.triggers.get(label, set()) | {TIMEOUT}):
                 for k in range(1, 8):
@@ -65,9 +50,9 @@ def test_renaming_a_label_changes_no_decision(naming_sets, old, new):
     trans = ["CORRECT", "INCORRECT"]
     trans_new = [new if t == old else t for t in trans]
     for seed in range(10):
-        draw = _draw(train, 3, 7000 + seed)
-        m1 = learn(draw, trans)
-        m2 = learn([_rename(d, old, new) for d in draw], trans_new)
+        drawn = draw(train, 3, 7000 + seed)
+        m1 = learn(drawn, trans)
+        m2 = learn([_rename(d, old, new) for d in drawn], trans_new)
         back = {new: old}
         for d in held:
             r1 = replay_one(m1, d)
