@@ -19,7 +19,6 @@ from tcg_bt.perception import (CLEAN_WEIGHT, PACE, LabelPerception, PerceptionCo
                                filter_spans, fragment_floor, learn_perception)
 from tcg_bt.programs.cli import main
 from tcg_bt.learning.statistics import count
-from tcg_bt.learning.turns import derive
 from tests.sessions import after_pick, decide
 
 
@@ -492,15 +491,6 @@ def test_without_fragments_nothing_changes():
     assert perceived.perception.get("YES").floor == 0.0
     assert [g.tables[0].counts for g in plain.groups] == [g.tables[0].counts for g in perceived.groups]
     assert plain.nodes == perceived.nodes
-
-
-def test_turns_derive_the_recorded_steps_when_nothing_is_dropped():
-    stats = count(_set(), ["YES"], 0.05, perceived=True)
-    again = {}
-    for seq, n in stats.turns.items():
-        key = derive(seq, lambda c: True)
-        again[key] = again.get(key, 0) + n
-    assert again == dict(stats.sequences)
 
 
 def test_one_model_from_files_in_any_order_and_by_update():

@@ -1,5 +1,27 @@
 """Edits of nested plain data (a model or statistics block as loaded from YAML), shared by
-the property tests that set fields of real files to any value."""
+the property tests that set fields of real files to any value and the tests of the checks
+that refuse them."""
+import copy
+
+import pytest
+
+
+def set_at(path, value):
+    """An edit that sets the value at `path` (dict keys, list indices) of the data it is given."""
+    def edit(d):
+        for k in path[:-1]:
+            d = d[k]
+        d[path[-1]] = value
+    return edit
+
+
+def refusal(check, d, edit, error):
+    """The `error` that `check` raises on a copy of `d` edited by `edit`."""
+    d = copy.deepcopy(d)
+    edit(d)
+    with pytest.raises(error) as err:
+        check(d)
+    return err.value
 
 
 def paths(d, prefix=()):

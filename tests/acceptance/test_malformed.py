@@ -5,6 +5,7 @@ from pathlib import Path
 import pytest
 
 from tcg_bt.programs.cli import main
+from tests.tree_edits import set_at
 
 HERE = Path(__file__).parent / "malformed"
 T = "CORRECT,INCORRECT"
@@ -213,14 +214,6 @@ def test_corpus_is_complete():
 # --- issue 23: hostile kept statistics (what `learn --update` merges and fits) -----------------
 # Each case edits the statistics block of a real model (learned from three simulated sessions
 # with --keep-statistics: nodes ABORT, COMMAND, PROMPT, REWARD; transitions CORRECT, INCORRECT).
-def _set(path, value):
-    def edit(s):
-        for k in path[:-1]:
-            s = s[k]
-        s[path[-1]] = value
-    return edit
-
-
 def _node_renamed(old, new):
     def edit(s):
         s["nodes"][new] = s["nodes"].pop(old)
@@ -252,16 +245,16 @@ def _transition_added(name):
 
 NAN = float("nan")
 STATISTICS_CASES = [
-    ("tolerance_nan", _set(["tolerance"], NAN), ["field 'statistics.tolerance'", "must be finite, got nan"]),
-    ("tolerance_negative", _set(["tolerance"], -0.05),
+    ("tolerance_nan", set_at(["tolerance"], NAN), ["field 'statistics.tolerance'", "must be finite, got nan"]),
+    ("tolerance_negative", set_at(["tolerance"], -0.05),
      ["field 'statistics.tolerance'", "must be at least 0, got -0.05"]),
-    ("tolerance_text", _set(["tolerance"], "soon"), ["field 'statistics.tolerance'", "expected float, got str"]),
+    ("tolerance_text", set_at(["tolerance"], "soon"), ["field 'statistics.tolerance'", "expected float, got str"]),
     ("missing_tolerance", _deleted("tolerance"), ["field 'statistics.tolerance'", "missing field"]),
-    ("longest_huge", _set(["longest"], 10**14),
+    ("longest_huge", set_at(["longest"], 10**14),
      ["field 'statistics.longest'", "must be at most 10000, got 100000000000000"]),
-    ("longest_disagrees", _set(["longest"], 7),
+    ("longest_disagrees", set_at(["longest"], 7),
      ["field 'statistics.longest'", "counts disagree: the longest sequence has 6 decisions, expected 7"]),
-    ("demonstrations_zero", _set(["demonstrations"], 0),
+    ("demonstrations_zero", set_at(["demonstrations"], 0),
      ["field 'statistics.demonstrations'", "must be at least 1, got 0"]),
     ("transition_reserved", _transition_added("TIMEOUT"),
      ["field 'statistics.transitions'", "'TIMEOUT' is reserved (the trigger of a timeout)"]),
@@ -269,55 +262,55 @@ STATISTICS_CASES = [
      ["field 'statistics.nodes.END'", "'END' is reserved (the model's own marker)"]),
     ("node_is_a_transition", _node_copied("REWARD", "CORRECT"),
      ["field 'statistics.nodes.CORRECT'", "'CORRECT' is both an action and a transition"]),
-    ("nodes_a_list", _set(["nodes"], []),
+    ("nodes_a_list", set_at(["nodes"], []),
      ["field 'statistics.nodes'", "expected a mapping of the nodes' counts"]),
-    ("node_a_list", _set(["nodes", "COMMAND"], [1]),
+    ("node_a_list", set_at(["nodes", "COMMAND"], [1]),
      ["field 'statistics.nodes.COMMAND'", "expected a mapping, got list"]),
-    ("duration_negative", _set(["nodes", "COMMAND", "duration"], ["-5/1", 3]),
+    ("duration_negative", set_at(["nodes", "COMMAND", "duration"], ["-5/1", 3]),
      ["field 'statistics.nodes.COMMAND.duration'", "a sum out of range for 3 values of at least 0"]),
-    ("duration_not_a_sum", _set(["nodes", "COMMAND", "duration"], ["abc", 3]),
+    ("duration_not_a_sum", set_at(["nodes", "COMMAND", "duration"], ["abc", 3]),
      ["field 'statistics.nodes.COMMAND.duration'", "expected a sum \"NUM/DEN\", got 'abc'"]),
-    ("duration_zero_denominator", _set(["nodes", "COMMAND", "duration"], ["1/0", 3]),
+    ("duration_zero_denominator", set_at(["nodes", "COMMAND", "duration"], ["1/0", 3]),
      ["field 'statistics.nodes.COMMAND.duration'", "a sum with denominator 0"]),
-    ("duration_huge", _set(["nodes", "COMMAND", "duration"], ["9" * 400 + "/1", 3]),
+    ("duration_huge", set_at(["nodes", "COMMAND", "duration"], ["9" * 400 + "/1", 3]),
      ["field 'statistics.nodes.COMMAND.duration'", "a sum out of range"]),
-    ("start_negative", _set(["nodes", "COMMAND", "start"], -1),
+    ("start_negative", set_at(["nodes", "COMMAND", "start"], -1),
      ["field 'statistics.nodes.COMMAND.start'", "must be at least 0, got -1"]),
-    ("starts_disagree", _set(["nodes", "PROMPT", "start"], 1),
+    ("starts_disagree", set_at(["nodes", "PROMPT", "start"], 1),
      ["field 'statistics.nodes'", "counts disagree: the nodes' starts add up to 4, expected 3"]),
-    ("gaps_disagree", _set(["nodes", "PROMPT", "gap", 1], 9),
+    ("gaps_disagree", set_at(["nodes", "PROMPT", "gap", 1], 9),
      ["field 'statistics.nodes.PROMPT.gap'", "counts disagree: 9 gaps + 0 endings, expected 10"]),
-    ("onset_nan", _set(["nodes", "PROMPT", "onset"], NAN),
+    ("onset_nan", set_at(["nodes", "PROMPT", "onset"], NAN),
      ["field 'statistics.nodes.PROMPT.onset'", "must be finite, got nan"]),
-    ("edge_unknown_node", _set(["edges", 0, 1], "DANCE"),
+    ("edge_unknown_node", set_at(["edges", 0, 1], "DANCE"),
      ["field 'statistics.edges[0]'", "unknown node 'DANCE' as destination"]),
-    ("edge_unknown_trigger", _set(["edges", 0, 2], "SNEEZE"),
+    ("edge_unknown_trigger", set_at(["edges", 0, 2], "SNEEZE"),
      ["field 'statistics.edges[0]'", "trigger 'SNEEZE' is neither a transition nor TIMEOUT"]),
     ("edge_twice", _edge_twice,
      ["field 'statistics.edges[7]'", "edge COMMAND -> PROMPT on INCORRECT is listed twice"]),
-    ("edge_count_disagrees", _set(["edges", 0, 4], 2),
+    ("edge_count_disagrees", set_at(["edges", 0, 4], 2),
      ["field 'statistics.nodes.COMMAND.gap'", "counts disagree: the edges from COMMAND count 4, the node's gaps 3"]),
-    ("sequence_unknown_node", _set(["sequences", 0, 1, 0, 0], "DANCE"),
+    ("sequence_unknown_node", set_at(["sequences", 0, 1, 0, 0], "DANCE"),
      ["field 'statistics.sequences[0][1][0]'", "unknown node 'DANCE'"]),
-    ("sequence_unknown_relation", _set(["sequences", 0, 1, 0, 2], "xx"),
+    ("sequence_unknown_relation", set_at(["sequences", 0, 1, 0, 2], "xx"),
      ["field 'statistics.sequences[0][1][0]'", "unknown relation 'xx' for relations 'allen'"]),
-    ("sequence_wrong_next", _set(["sequences", 0, 1, 0, 3], "ABORT"),
+    ("sequence_wrong_next", set_at(["sequences", 0, 1, 0, 3], "ABORT"),
      ["field 'statistics.sequences[0][1][0]'", "next action 'ABORT', expected 'PROMPT' (the following step)"]),
-    ("sequence_not_ended", _set(["sequences", 0, 1, 3, 3], "PROMPT"),
+    ("sequence_not_ended", set_at(["sequences", 0, 1, 3, 3], "PROMPT"),
      ["field 'statistics.sequences[0][1][3]'", "next action 'PROMPT', expected 'END' (the end)"]),
-    ("sequence_zero_times", _set(["sequences", 0, 0], 0),
+    ("sequence_zero_times", set_at(["sequences", 0, 0], 0),
      ["field 'statistics.sequences[0][0]'", "must be at least 1, got 0"]),
-    ("hist_bin_huge", _set(["perception", "labels", "INCORRECT", "hist", 0, 0], 10**14),
+    ("hist_bin_huge", set_at(["perception", "labels", "INCORRECT", "hist", 0, 0], 10**14),
      ["field 'statistics.perception.labels.INCORRECT.hist[0]'", "must be at most 71, got 100000000000000"]),
-    ("hist_bin_a_list", _set(["perception", "labels", "INCORRECT", "hist", 0], [[1], 1]),
+    ("hist_bin_a_list", set_at(["perception", "labels", "INCORRECT", "hist", 0], [[1], 1]),
      ["field 'statistics.perception.labels.INCORRECT.hist[0]'", "expected an integer bin, got list"]),
-    ("hist_disagrees", _set(["perception", "labels", "INCORRECT", "hist", 0, 1], 2),
+    ("hist_disagrees", set_at(["perception", "labels", "INCORRECT", "hist", 0, 1], 2),
      ["field 'statistics.perception.labels.INCORRECT.hist'", "counts disagree: the histogram counts 4, expected 3"]),
-    ("perception_no_lowest", _set(["perception", "labels", "INCORRECT", "lowest"], []),
+    ("perception_no_lowest", set_at(["perception", "labels", "INCORRECT", "lowest"], []),
      ["field 'statistics.perception.labels.INCORRECT.lowest'", "expected a list of the 3 shortest durations"]),
     ("perception_unknown_label", _perception_label_copied,
      ["field 'statistics.perception.labels.SNEEZE'", "'SNEEZE' is not a transition"]),
-    ("options_unknown_fallback", _set(["options", "fallback"], "SING"),
+    ("options_unknown_fallback", set_at(["options", "fallback"], "SING"),
      ["field 'statistics.options.fallback'", "fallback 'SING' is not a node, auto or null"]),
 ]
 
@@ -388,33 +381,33 @@ def _context_not_an_id(m):
 
 
 CONSISTENCY_CASES = [
-    ("node_outside_its_group", _set(["groups", 0, "members"], ["ABORT", "REWARD"]),
+    ("node_outside_its_group", set_at(["groups", 0, "members"], ["ABORT", "REWARD"]),
      ["field 'nodes.PROMPT.group'", "the node is a member of no group (its group says 0)"]),
-    ("member_of_two_groups", _set(["groups", 1, "members"], ["COMMAND", "PROMPT"]),
+    ("member_of_two_groups", set_at(["groups", 1, "members"], ["COMMAND", "PROMPT"]),
      ["field 'groups[1].members'", "node 'PROMPT' is a member of groups[0] and of groups[1]"]),
-    ("wrong_group_index", _set(["nodes", "PROMPT", "group"], 1),
+    ("wrong_group_index", set_at(["nodes", "PROMPT", "group"], 1),
      ["field 'nodes.PROMPT.group'", "group 1, but the node is a member of groups[0]"]),
-    ("no_start_node", _set(["nodes", "COMMAND", "start"], 0),
+    ("no_start_node", set_at(["nodes", "COMMAND", "start"], 0),
      ["field 'nodes'", "no start node (every node has start 0): a session could not begin"]),
-    ("no_terminal_node", lambda m: (_set(["nodes", "ABORT", "terminal"], 0)(m),
-                                    _set(["nodes", "REWARD", "terminal"], 0)(m)),
+    ("no_terminal_node", lambda m: (set_at(["nodes", "ABORT", "terminal"], 0)(m),
+                                    set_at(["nodes", "REWARD", "terminal"], 0)(m)),
      ["field 'nodes'", "no terminal node (every node has terminal 0): a session could never end"]),
-    ("starts_and_endings_disagree", _set(["nodes", "COMMAND", "start"], 100),
+    ("starts_and_endings_disagree", set_at(["nodes", "COMMAND", "start"], 100),
      ["field 'nodes'", "counts disagree: the nodes' starts add up to 100, their endings to 123"]),
-    ("summary_demonstrations_disagree", _set(["summary", "demonstrations"], 100),
+    ("summary_demonstrations_disagree", set_at(["summary", "demonstrations"], 100),
      ["field 'summary.demonstrations'", "counts disagree: 100 demonstrations, the nodes' starts add up to 123"]),
-    ("node_count_disagrees", _set(["nodes", "PROMPT", "count"], 300),
+    ("node_count_disagrees", set_at(["nodes", "PROMPT", "count"], 300),
      ["field 'nodes.PROMPT.count'", "the edges from PROMPT count 295 and it ended 0 demonstrations, "
                                     "so count should be 295, got 300"]),
     ("edge_twice", _edge_repeated,
      ["field 'edges[8]'", "edge COMMAND -> PROMPT on INCORRECT is also edges[0]"]),
     ("cycle_without_end", _edges_of_prompt_only_loop,
      ["field 'nodes.PROMPT'", "no path from this node to a terminal node: a session that gets here could never end"]),
-    ("unused_factor_id", _set(["groups", 1, "factors", "T", "TIMEOUT"], "3"),
+    ("unused_factor_id", set_at(["groups", 1, "factors", "T", "TIMEOUT"], "3"),
      ["field 'groups[1].factors.T'", "factor id(s) '3' of T that no context of groups[1].tables[0] uses"]),
     ("context_not_a_factor_id", _context_not_an_id,
      ["field 'groups[1].tables[0].counts'", "context value '7' of T is no factor id of groups[1].factors.T"]),
-    ("factors_of_an_unused_feature", _set(["groups", 1, "factors", "L"], {"COMMAND": "0"}),
+    ("factors_of_an_unused_feature", set_at(["groups", 1, "factors", "L"], {"COMMAND": "0"}),
      ["field 'groups[1].factors.L'", "factors of 'L', a feature the group does not use"]),
     ("k_factor_x", _k_factor("x"),
      ["field 'groups[0].factors.K'", "K values are occurrence numbers 1 to 10000, got 'x'"]),
@@ -422,13 +415,13 @@ CONSISTENCY_CASES = [
      ["field 'groups[0].factors.K'", "K values are occurrence numbers 1 to 10000, got '1e400'"]),
     ("k_factor_huge", _k_factor("10001"),
      ["field 'groups[0].factors.K'", "K values are occurrence numbers 1 to 10000, got '10001'"]),
-    ("table_counts_disagree", _set(["groups", 1, "tables", 1, "counts", "()"], {"PROMPT": 102, "REWARD": 20}),
+    ("table_counts_disagree", set_at(["groups", 1, "tables", 1, "counts", "()"], {"PROMPT": 102, "REWARD": 20}),
      ["field 'groups[1].tables[1].counts'", "counts disagree: the table counts 122 decisions, "
                                             "the group's members occurred 123 times"]),
-    ("first_table_not_the_groups", _set(["groups", 1, "tables", 0], {"features": [], "counts": {
+    ("first_table_not_the_groups", set_at(["groups", 1, "tables", 0], {"features": [], "counts": {
         "()": {"PROMPT": 102, "REWARD": 21}}}),
      ["field 'groups[1].tables[0].features'", "the first table's features are (none), the group's T"]),
-    ("summary_longest_huge", _set(["summary", "longest"], 10**6),
+    ("summary_longest_huge", set_at(["summary", "longest"], 10**6),
      ["field 'summary.longest'", "must be at most 10000, got 1000000"]),
 ]
 

@@ -9,6 +9,7 @@ from tcg_bt import ModelError, learn
 from tcg_bt.model import to_dict
 from tcg_bt.model.schema import check
 from tests.toy import fig2_demos
+from tests.tree_edits import refusal, set_at
 
 
 @pytest.fixture(scope="module")
@@ -21,41 +22,33 @@ def test_a_learned_model_passes(model):
     check(copy.deepcopy(model))
 
 
-def _set(path, value):
-    def edit(d):
-        for k in path[:-1]:
-            d = d[k]
-        d[path[-1]] = value
-    return edit
-
-
 TABLE = ["groups", 0, "tables", 0]
 EDITS = [
     # check_model: every field's type and range, part by part
-    ("top: unknown relations", _set(["relations"], "ring"),
+    ("top: unknown relations", set_at(["relations"], "ring"),
      "relations", "unknown relations 'ring', expected one of allen, point"),
-    ("summary: longest beyond MAX_ACTIONS", _set(["summary", "longest"], 10**5),
+    ("summary: longest beyond MAX_ACTIONS", set_at(["summary", "longest"], 10**5),
      "summary.longest", "must be at most 10000, got 100000"),
-    ("node: waits not a bool", _set(["nodes", "A", "waits"], 1), "nodes.A.waits", "expected bool, got int"),
-    ("edge: an unknown trigger", _set(["edges", 0, "trigger"], "y"),
+    ("node: waits not a bool", set_at(["nodes", "A", "waits"], 1), "nodes.A.waits", "expected bool, got int"),
+    ("edge: an unknown trigger", set_at(["edges", 0, "trigger"], "y"),
      "edges[0].trigger", "trigger 'y' is neither a transition nor TIMEOUT"),
-    ("group: factors of an unknown feature", _set(["groups", 0, "factors", "Q"], {}),
+    ("group: factors of an unknown feature", set_at(["groups", 0, "factors", "Q"], {}),
      "groups[0].factors", "unknown context feature 'Q'"),
-    ("table: a feature without factors", _set([*TABLE, "features"], ["T"]),
+    ("table: a feature without factors", set_at([*TABLE, "features"], ["T"]),
      "groups[0].tables[0].features", "feature 'T' has no factors"),
-    ("table: a count of 0", _set([*TABLE, "counts", "0|1|0", "A"], 0),
+    ("table: a count of 0", set_at([*TABLE, "counts", "0|1|0", "A"], 0),
      "groups[0].tables[0].counts.0|1|0.A", "must be at least 1, got 0"),
     # check_consistency: fields that must agree
-    ("membership: a node of no group", _set(["groups", 0, "members"], ["A", "B"]),
+    ("membership: a node of no group", set_at(["groups", 0, "members"], ["A", "B"]),
      "nodes.C.group", "the node is a member of no group (its group says 0)"),
-    ("starts and endings: summary", _set(["summary", "demonstrations"], 3),
+    ("starts and endings: summary", set_at(["summary", "demonstrations"], 3),
      "summary.demonstrations", "counts disagree: 3 demonstrations, the nodes' starts add up to 2"),
-    ("edge counts: a node's count", _set(["nodes", "B", "count"], 3),
+    ("edge counts: a node's count", set_at(["nodes", "B", "count"], 3),
      "nodes.B.count", "counts disagree: the edges from B count 1 and it ended 1 demonstrations, "
                       "so count should be 2, got 3"),
     ("every node ends: a cycle without end",
-     lambda d: (_set(["nodes", "C", "terminal"], 0)(d), _set(["nodes", "B", "terminal"], 2)(d),
-                _set(["nodes", "B", "count"], 3)(d), d["edges"].append(
+     lambda d: (set_at(["nodes", "C", "terminal"], 0)(d), set_at(["nodes", "B", "terminal"], 2)(d),
+                set_at(["nodes", "B", "count"], 3)(d), d["edges"].append(
                     {"origin": "C", "destination": "C", "trigger": "TIMEOUT", "wait": 1.0,
                      "count": 1})),
      "nodes.C", "no path from this node to a terminal node"),
@@ -64,8 +57,5 @@ EDITS = [
 
 @pytest.mark.parametrize("what, edit, field, message", EDITS, ids=[e[0] for e in EDITS])
 def test_each_check_names_the_field_and_the_problem(model, what, edit, field, message):
-    d = copy.deepcopy(model)
-    edit(d)
-    with pytest.raises(ModelError) as err:
-        check(d)
-    assert err.value.field == field and message in err.value.reason, (what, str(err.value))
+    err = refusal(check, model, edit, ModelError)
+    assert err.field == field and message in err.reason, (what, str(err))
