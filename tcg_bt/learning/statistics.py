@@ -112,6 +112,16 @@ class NodeStats:
         if nxt.start < trig.end - tol:
             self.overlapped += 1
 
+    @classmethod
+    def from_dict(cls, nd: Any, where: str) -> "NodeStats":
+        """A node's kept counts (checked by `check_statistics`)."""
+        onset = nd.get("onset")
+        return cls(Total.from_list(nd["duration"], f"{where}.duration"),
+                   Total.from_list(nd["timeout"], f"{where}.timeout"),
+                   Total.from_list(nd["gap"], f"{where}.gap"), int(nd["start"]),
+                   int(nd["terminal"]), int(nd["overlapped"]), int(nd["triggered"]),
+                   int(nd["late"]), None if onset is None else float(onset))
+
     def merged(self, o: "NodeStats") -> "NodeStats":
         onsets = [x for x in (self.onset, o.onset) if x is not None]
         return NodeStats(self.duration.merged(o.duration), self.timeout.merged(o.timeout),
@@ -244,7 +254,9 @@ class Statistics:
 
     @classmethod
     def from_dict(cls, d: Any) -> "Statistics":
-        """The statistics of a kept block, checked first (`check_statistics`)."""
+        """The statistics of a kept block, checked first (`check_statistics`); what the check
+        does not cover (the perceived counts: `clean`, `clean_sequences`, `turns`) is checked
+        as it is read, and anything else malformed is a `ModelError` naming the block."""
         where = "statistics"
         check_statistics(d, where)
         try:
@@ -252,37 +264,16 @@ class Statistics:
                     int(d["demonstrations"]), int(d["longest"]), float(d["longest_response"]),
                     [str(x) for x in d["sources"]])
             for label, nd in dict(d["nodes"]).items():
-                w = f"{where}.nodes.{label}"
-                onset = nd.get("onset")
-                s.nodes[str(label)] = NodeStats(
-                    Total.from_list(nd["duration"], f"{w}.duration"),
-                    Total.from_list(nd["timeout"], f"{w}.timeout"),
-                    Total.from_list(nd["gap"], f"{w}.gap"), int(nd["start"]), int(nd["terminal"]),
-                    int(nd["overlapped"]), int(nd["triggered"]), int(nd["late"]),
-                    None if onset is None else float(onset))
+                s.nodes[str(label)] = NodeStats.from_dict(nd, f"{where}.nodes.{label}")
             for i, row in enumerate(d["edges"]):
                 o, dst, t, text, n = row
                 s.edges[(str(o), str(dst), str(t))] = Total.from_list([text, n], f"{where}.edges[{i}]")
-            for i, (n, seq) in enumerate(d["sequences"]):
-                steps = tuple(tuple(str(x) for x in step) for step in seq)
-                if not steps or any(len(step) != 4 for step in steps) or int(n) < 1:
-                    raise ModelError("expected [count, [[action, trigger, relation, next], ...]]",
-                                     field=f"{where}.sequences[{i}]")
-                s.sequences[steps] += int(n)
-            try:
-                s.perception = PerceptionCounts.from_dict(d.get("perception"))
-                if d.get("clean") is not None:
-                    s.clean = PerceptionCounts.from_dict(d["clean"], f"{where}.clean")
-                for i, (n, seq) in enumerate(d.get("clean_sequences", [])):
-                    steps = tuple(tuple(str(x) for x in step) for step in seq)
-                    if not steps or any(len(step) != 4 for step in steps) or int(n) < 1 \
-                            or any(step[0] not in s.nodes for step in steps):
-                        raise ModelError("expected [count, [[action, trigger, relation, next], "
-                                         "...]] of known actions",
-                                         field=f"{where}.clean_sequences[{i}]")
-                    s.clean_sequences[steps] += int(n)
-            except ValueError as exc:
-                raise ModelError(exc.args[1], field=exc.args[0]) from None
+            s.sequences = _read_sequences(d["sequences"], f"{where}.sequences")
+            s.perception = _perception_counts(d.get("perception"), f"{where}.perception")
+            if d.get("clean") is not None:
+                s.clean = _perception_counts(d["clean"], f"{where}.clean")
+            s.clean_sequences = _read_sequences(d.get("clean_sequences", []),
+                                                f"{where}.clean_sequences", s.nodes)
             if "turns" in d:
                 s.turns = read_turns(d["turns"], s, f"{where}.turns")
         except ModelError:
@@ -290,6 +281,29 @@ class Statistics:
         except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as exc:
             raise ModelError(f"malformed statistics ({type(exc).__name__}: {exc})", field=where) from None
         return s
+
+
+def _read_sequences(items: Any, where: str, known: dict | None = None) -> Counter:
+    """[[count, [[action, trigger, relation, next], ...]], ...] as `Statistics.sequences`;
+    `known`: the actions must be among these (nodes)."""
+    out: Counter = Counter()
+    for i, (n, seq) in enumerate(items):
+        steps = tuple(tuple(str(x) for x in step) for step in seq)
+        if not steps or any(len(step) != 4 for step in steps) or int(n) < 1 \
+                or (known is not None and any(step[0] not in known for step in steps)):
+            raise ModelError("expected [count, [[action, trigger, relation, next], ...]]"
+                             + (" of known actions" if known is not None else ""),
+                             field=f"{where}[{i}]")
+        out[steps] += int(n)
+    return out
+
+
+def _perception_counts(d: Any, where: str) -> PerceptionCounts:
+    """`PerceptionCounts.from_dict`, its (field, message) refusal as a `ModelError`."""
+    try:
+        return PerceptionCounts.from_dict(d, where)
+    except ValueError as exc:
+        raise ModelError(exc.args[1], field=exc.args[0]) from None
 
 
 def count(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance: float,

@@ -1,6 +1,8 @@
 """Incremental learning: statistics that merge give the model of everything at once."""
+import pytest
+
 from sim_humans.operator import generate
-from tcg_bt import learn
+from tcg_bt import ModelError, learn
 from tcg_bt.learning import fit
 from tcg_bt.learning.statistics import Statistics, count
 
@@ -14,3 +16,26 @@ def test_shards_merge_in_any_order():
     assert fit(a) == fit(b) == learn(demos, ["INS"])
     # the plain-data form round-trips exactly
     assert Statistics.from_dict(a.to_dict()).to_dict() == a.to_dict()
+
+
+def test_a_kept_block_reads_back_as_counted():
+    demos = generate("object_naming", 20, 4)
+    stats = count(demos, ["CORRECT", "INCORRECT"], 0.05, perceived=True, clean=demos[:3])
+    assert Statistics.from_dict(stats.to_dict()).to_dict() == stats.to_dict()
+
+
+@pytest.mark.parametrize("edit, field, message", [
+    (lambda d: d["clean_sequences"][0][1][0].__setitem__(0, "NOPE"), "statistics.clean_sequences[0]",
+     "expected [count, [[action, trigger, relation, next], ...]] of known actions"),
+    (lambda d: d["clean_sequences"][0].__setitem__(0, "x"), "statistics",
+     "malformed statistics (ValueError: invalid literal for int() with base 10: 'x')"),
+    (lambda d: d["clean"].__setitem__("labels", 3), "statistics.clean", "malformed perception statistics"),
+])
+def test_malformed_perceived_counts_are_refused_naming_their_field(edit, field, message):
+    # what check_statistics leaves to the reader (an IndexError once, not a ModelError)
+    demos = generate("object_naming", 20, 4)
+    d = count(demos, ["CORRECT", "INCORRECT"], 0.05, perceived=True, clean=demos[:3]).to_dict()
+    edit(d)
+    with pytest.raises(ModelError) as err:
+        Statistics.from_dict(d)
+    assert err.value.field == field and err.value.reason == message
