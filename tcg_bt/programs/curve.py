@@ -29,6 +29,7 @@ from typing import Callable, Iterable, Sequence
 from ..context import END, recorded_steps
 from ..demonstrations import Demonstration
 from ..errors import InputError, TCGError
+from .plotting import PLOT_STYLE, panels, save_png
 
 START = "START"
 TASKS = ("object_naming", "packaging", "handover")   # sim_humans.TASKS, in the table's order
@@ -290,24 +291,16 @@ def format_summary(summary: Sequence[dict]) -> str:
 
 def plot_curve(summary: Sequence[dict], path) -> None:
     """Reproduced among learnable held-out sessions vs training size, one panel per task (PNG)."""
-    try:
-        import matplotlib
-    except ImportError as exc:
-        raise InputError("--plot needs matplotlib: pip install 'tcg-bt[plot]'", field="--plot") from exc
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     tasks = list(dict.fromkeys(s["task"] for s in summary))
-    fig, axes = plt.subplots(1, max(len(tasks), 1), figsize=(5 * max(len(tasks), 1), 3.8),
-                             squeeze=False)
-    from .experiments import PLOT_STYLE as style
-    for ax, task in zip(axes[0], tasks):
+    plt, fig, axes = panels(len(tasks))
+    for ax, task in zip(axes, tasks):
         rows = [s for s in summary if s["task"] == task]
         sizes = list(dict.fromkeys(s["size"] for s in rows))
         xs = range(len(sizes))
         for model in dict.fromkeys(s["model"] for s in rows):
             by = {s["size"]: s for s in rows if s["model"] == model}
             ax.plot(list(xs), [100 * by[z]["rate"] for z in sizes], label=model,
-                    **style.get(model, {}))
+                    **PLOT_STYLE.get(model, {}))
         first = {s["size"]: s for s in rows}
         ax.plot(list(xs), [100 * first[z]["learnable_rate"] for z in sizes], color="grey",
                 linestyle="-.", linewidth=1.0, label="learnable")
@@ -319,13 +312,7 @@ def plot_curve(summary: Sequence[dict], path) -> None:
         ax.set_ylim(-5, 105)
         ax.grid(alpha=0.3)
         ax.legend(loc="lower right")
-    fig.tight_layout()
-    import io
-    from ..files import atomic_write
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    plt.close(fig)
-    atomic_write(path, buf.getvalue(), "plot")     # as experiments: the old file or the new one
+    save_png(plt, fig, path)
 
 
 def terminal_progress(stream=None) -> Callable[[int, int, str], None]:

@@ -43,12 +43,9 @@ from ..policy import PolicySelector
 
 from ..replay import anchored_responses, decision_log, replay_one
 from ..tasks import PLACEMENTS, TRANSITIONS  # PLACEMENTS: P_DQA, P_SQA, P_BOX
+from .plotting import PLOT_STYLE, panels, save_png
 
 MODELS = ("tcg", "point", "fsm")
-# How each model is drawn in the plots (noise curves, learning curve): the TCG widest.
-PLOT_STYLE = {"tcg": dict(marker="o", linestyle="-", linewidth=3.0, markersize=8),
-              "point": dict(marker="s", linestyle="--", linewidth=1.5, markersize=5),
-              "fsm": dict(marker="^", linestyle=":", linewidth=1.5, markersize=5)}
 MODEL_OPTIONS = {"tcg": {}, "point": {"relations": "point"}, "fsm": {"features": ("L", "T")}}
 NOISE_LEVELS = (0.0, 0.05, 0.10, 0.20)
 CALIBRATION = 10   # clean training recordings a profile row's TCG calibrates its perception on
@@ -728,13 +725,6 @@ def to_json(rows: Sequence[Row]) -> dict:
 
 def plot(rows: Sequence[Row], path) -> None:
     """Success rate against noise, one panel per task, one curve per model (PNG)."""
-    try:
-        import matplotlib
-    except ImportError as exc:
-        from ..errors import InputError
-        raise InputError("--plot needs matplotlib: pip install 'tcg-bt[plot]'", field="--plot") from exc
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     curves: dict[str, dict[str, list[tuple[float, float]]]] = {}
     for r in rows:
         if r.set == "validation" and not r.kind:
@@ -742,15 +732,13 @@ def plot(rows: Sequence[Row], path) -> None:
     ceilings = ceiling_curves(rows)
     tasks = [t for t, by_model in curves.items() if any(len(v) > 1 for v in by_model.values())]
     tasks = tasks or list(curves)
-    fig, axes = plt.subplots(1, max(len(tasks), 1), figsize=(5 * max(len(tasks), 1), 3.8),
-                             squeeze=False)
-    style = PLOT_STYLE
-    for ax, task in zip(axes[0], tasks):
+    plt, fig, axes = panels(len(tasks))
+    for ax, task in zip(axes, tasks):
         for model in MODELS:   # tcg drawn widest, so a baseline on top of it leaves it visible
             pts = sorted(curves[task].get(model, []))
             if pts:
                 ax.plot([100 * x for x, _ in pts], [100 * y for _, y in pts], label=model,
-                        **style[model])
+                        **PLOT_STYLE[model])
         plot_ceiling(ax, ceilings.get(task, []))
         ax.set_title(f"{task} (validation)")
         ax.set_xlabel("perception noise (%)")
@@ -758,13 +746,7 @@ def plot(rows: Sequence[Row], path) -> None:
         ax.set_ylim(-5, 105)
         ax.grid(alpha=0.3)
         ax.legend(fontsize="small", loc="best")
-    fig.tight_layout()
-    import io
-    from ..files import atomic_write
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    plt.close(fig)
-    atomic_write(path, buf.getvalue(), "plot")     # like models: the old file or the new one
+    save_png(plt, fig, path)
 
 
 def ceiling_curves(rows: Sequence[Row]) -> dict[str, list[tuple[float, float, float]]]:
