@@ -326,3 +326,6 @@ def test_of_two_responses_to_an_action_answered_once_a_short_one_yields(naming):
         d = decide(sel)
         assert d.action == "REWARD"
         assert d.time == pytest.approx(end + naming.trigger_wait[("COMMAND", "CORRECT")])
+        if perception:      # explain says what happened: it did not keep the node listening
+            assert "counted, no other response to weigh it against" in d.explain()
+            assert "listened to the end of the window" not in d.explain()

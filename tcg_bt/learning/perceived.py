@@ -49,55 +49,14 @@ def through_perception(stats: Statistics, groups: dict[str, int] | None = None
     labels = sorted(stats.transitions)
     clean = clean_evidence(stats.clean, labels)
     floors: dict[str, int | None] = {}
-
-    keeper = _keeper
     evidence: dict = {}
     for _ in range(ROUNDS):
-        keep = keeper(floors)
-        table: dict[tuple, Counter] = defaultdict(Counter)
-        for seq, n in turns.items():
-            for a, t, r, nxt in derive(seq, keep):
-                table[(a, t, r)][nxt] += n
-
-        def share(key, nxt):
-            c = table.get(key)
-            return c[nxt] / sum(c.values()) if c else 0.0
-        acted: dict[str, Counter] = defaultdict(Counter)
-        ignored: dict[str, Counter] = defaultdict(Counter)
-        for seq, n in turns.items():
-            for a, nxt, pre, cands in seq:
-                if nxt == END:
-                    continue
-                alt_pre = (TIMEOUT, pre[1] if pre is not None and keep(pre) else NONE)
-                for i in range(len(cands) - 1, -1, -1):
-                    c = cands[i]
-                    before = next((d for d in reversed(cands[:i]) if keep(d)), None)
-                    alt = (before[0], before[1]) if before is not None else alt_pre
-                    with_c, without = share((a, c[0], c[1]), nxt), share((a, *alt), nxt)
-                    cls = ONSET.get(c[1], AFTER)
-                    if without >= with_c + DECISIVE:
-                        ignored[c[0]][c[2]] += n
-                        ignored[(c[0], cls)][c[2]] += n
-                    elif with_c >= without + DECISIVE:
-                        acted[c[0]][c[2]] += n
-                        acted[(c[0], cls)][c[2]] += n
-                    if keep(c):
-                        break       # the trigger: the detections before it decided nothing
-        new, evidence = {}, {}
-        for key in [*labels, *((label, cls) for label in labels for cls in (DURING, AFTER))]:
-            label = key if isinstance(key, str) else key[0]
-            act = dict(acted.get(key, {}))
-            for b, w in clean.get(label, {}).items():    # a clean response: either onset
-                act[b] = act.get(b, 0.0) + w
-            ign = dict(ignored.get(key, {}))
-            floor = fragment_floor(act, ign)
-            if floor is not None or isinstance(key, str):
-                new[key] = floor
-            evidence[key] = (round(sum(act.values()), 6), round(sum(ign.values()), 6))
+        acted, ignored = _judged(turns, _keeper(floors))
+        new, evidence = _floors(labels, acted, ignored, clean)
         if new == floors:
             break
         floors = new
-    keep = keeper(floors)
+    keep = _keeper(floors)
     out: Counter = Counter()
     for seq, n in turns.items():
         out[derive(seq, keep)] += n
@@ -112,6 +71,60 @@ def through_perception(stats: Statistics, groups: dict[str, int] | None = None
         out = _owned(out, groups, clean_seqs)
     return out, {key: (floors.get(key), evidence.get(key, (0.0, 0.0)))
                  for key in sorted(set(floors) | set(evidence), key=str)}
+
+
+def _judged(turns: Counter, keep) -> tuple[dict, dict]:
+    """Per label and per (label, onset): the duration bins of the detections the teacher
+    acted on and of those the teacher ignored, judged against the TCG counted from what
+    `keep` keeps (`through_perception`)."""
+    table: dict[tuple, Counter] = defaultdict(Counter)
+    for seq, n in turns.items():
+        for a, t, r, nxt in derive(seq, keep):
+            table[(a, t, r)][nxt] += n
+
+    def share(key, nxt):
+        c = table.get(key)
+        return c[nxt] / sum(c.values()) if c else 0.0
+    acted: dict = defaultdict(Counter)
+    ignored: dict = defaultdict(Counter)
+    for seq, n in turns.items():
+        for a, nxt, pre, cands in seq:
+            if nxt == END:
+                continue
+            alt_pre = (TIMEOUT, pre[1] if pre is not None and keep(pre) else NONE)
+            for i in range(len(cands) - 1, -1, -1):
+                c = cands[i]
+                before = next((d for d in reversed(cands[:i]) if keep(d)), None)
+                alt = (before[0], before[1]) if before is not None else alt_pre
+                with_c, without = share((a, c[0], c[1]), nxt), share((a, *alt), nxt)
+                cls = ONSET.get(c[1], AFTER)
+                if without >= with_c + DECISIVE:
+                    ignored[c[0]][c[2]] += n
+                    ignored[(c[0], cls)][c[2]] += n
+                elif with_c >= without + DECISIVE:
+                    acted[c[0]][c[2]] += n
+                    acted[(c[0], cls)][c[2]] += n
+                if keep(c):
+                    break       # the trigger: the detections before it decided nothing
+    return acted, ignored
+
+
+def _floors(labels: list[str], acted: dict, ignored: dict, clean: dict) -> tuple[dict, dict]:
+    """The floor bin per label and per (label, onset) where its evidence shows one, and the
+    evidence (acted on, ignored) of each (`fragment_floor`; a clean recording's responses
+    weigh as acted on at either onset)."""
+    new, evidence = {}, {}
+    for key in [*labels, *((label, cls) for label in labels for cls in (DURING, AFTER))]:
+        label = key if isinstance(key, str) else key[0]
+        act = dict(acted.get(key, {}))
+        ign = dict(ignored.get(key, {}))
+        for b, w in clean.get(label, {}).items():    # a clean response: either onset
+            act[b] = act.get(b, 0.0) + w
+        floor = fragment_floor(act, ign)
+        if floor is not None or isinstance(key, str):
+            new[key] = floor
+        evidence[key] = (round(sum(act.values()), 6), round(sum(ign.values()), 6))
+    return new, evidence
 
 
 def seconds(b: int | None) -> float:

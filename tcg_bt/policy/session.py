@@ -380,8 +380,11 @@ class PolicySelector:
                 if weak(o) and o is not trig]
         notes = [f"set aside weak {o.label} {o.start:.2f}-{o.end:.2f}" for o in mine]
         if trig is not None and weak(trig):
-            notes.append(f"weak {trig.label} {trig.start:.2f}-{trig.end:.2f}: "
-                         f"listened to the end of the window")
+            # only a doubted one keeps the node listening (`_waited`); one weak by one
+            # response at a time alone counts as soon as without the perception model
+            how = "listened to the end of the window" if self.perception.doubted(trig) \
+                else "counted, no other response to weigh it against"
+            notes.append(f"weak {trig.label} {trig.start:.2f}-{trig.end:.2f}: {how}")
         return "; ".join(notes) or None
 
     def _explain_perception(self, d: Decision, held: float | None, weak: str | None = None
