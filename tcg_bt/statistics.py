@@ -33,9 +33,10 @@ Step = tuple[str, str, str, str]      # (action, trigger T, relation R, next act
 # A decision as recorded through perception: (action, next action or END, the detection
 # before the action began or None, the detections begun during the turn), each detection
 # (label, relation R to the action, duration bin of `PerceptionCounts`, whether the next
-# action began before it ended) -- its duration as the filter merges it (same-label pieces
-# closer than max_dropout)
-Detected = tuple[str, str, int, bool]
+# action began before it ended, and the bin of how long after both it and the action had
+# ended the next action began: -1 at once or none; absent in statistics kept before issue
+# 21) -- its duration as the filter merges it (same-label pieces closer than max_dropout)
+Detected = tuple[str, str, int, bool, int]
 Turn = tuple[str, str, "Detected | None", "tuple[Detected, ...]"]
 MAX_SOURCES = 20
 
@@ -330,12 +331,14 @@ def _turns(robot: list, obs: list, tol: float, point: bool, dropout: float) -> t
         j = bisect_left(starts, nxt.start - tol if nxt is not None else a.end + tol) - 1
         k = bisect_left(starts, a.start - tol)
 
-        def det(m: int) -> tuple[str, str, int, bool]:
+        def det(m: int) -> tuple[str, str, int, bool, int]:
             g = spans[m]
             r = relation_of(g[0], g[1], a.start, a.end, tol)
-            # and whether the next action began while it was still going on
+            # whether the next action began while it was still going on, and how long after
+            # both it and the action had ended (a bin; -1: at once, or no next action)
             return (g[2], POINT[r] if point else r, bin_of(g[1] - g[0]),
-                    nxt is not None and nxt.start < g[1] - tol)
+                    nxt is not None and nxt.start < g[1] - tol,
+                    -1 if nxt is None else bin_of(nxt.start - max(g[1], a.end)))
         p = min(j, k - 1)
         out.append((a.label, END if nxt is None else nxt.label, det(p) if p >= 0 else None,
                     tuple(det(m) for m in range(k, j + 1))))
@@ -376,12 +379,14 @@ def _read_turns(v: Any, stats: "Statistics", where: str) -> Counter:
                 if a not in stats.nodes or (nxt != END and nxt not in stats.nodes):
                     raise ModelError(f"unknown action {token(a)} or {token(nxt)}", field=w)
                 dets = [tuple(x) for x in ([] if pre is None else [pre]) + list(cands)]
-                for lab, r, b, over in dets:
+                for lab, r, b, over, *wait in dets:     # wait: counted since issue 21
                     if lab not in stats.transitions or r not in names \
                             or isinstance(b, bool) or not isinstance(b, int) \
-                            or not isinstance(over, bool):
+                            or not isinstance(over, bool) or len(wait) > 1 \
+                            or any(isinstance(x, bool) or not isinstance(x, int) for x in wait):
                         raise ModelError(f"malformed detection [{token(lab)}, {token(r)}, "
-                                         f"{token(b)}, {token(over)}]", field=w)
+                                         f"{token(b)}, {token(over)}"
+                                         f"{''.join(', ' + token(x) for x in wait)}]", field=w)
                 turns.append((str(a), str(nxt), None if pre is None else tuple(pre),
                               tuple(tuple(c) for c in cands)))
             out[tuple(turns)] += n

@@ -646,3 +646,69 @@ def test_a_malformed_turns_block_is_refused_naming_its_field():
         with pytest.raises(ModelError) as err:
             update(dataclasses.replace(model, statistics=stats), [], ["YES"], check=False)
         assert err.value.field == field
+
+
+def _timed_set(fragment_wait: float = 3.0):
+    """ASK, then REPEAT after a NO or after silence, PRAISE after a YES: the teacher answers
+    a response 0.5 s after it ended and silence 3 s after ASK ended. Six recordings have a
+    0.2 s NO fragment inside ASK before a silence: the next action says nothing of it (REPEAT
+    follows a NO as it follows silence), the teacher's timing does (REPEAT came
+    `fragment_wait` after ASK ended, as after silence)."""
+    def demo(name, *acts):
+        return Demonstration(name, [Action(lab, s, e, lab in ("YES", "NO")) for lab, s, e in acts])
+    demos = []
+    for i in range(8):
+        demos.append(demo(f"y{i}", ("ASK", 0, 2), ("YES", 2.5, 3.4 + 0.05 * i), ("PRAISE", 3.9 + 0.05 * i, 5)))
+        demos.append(demo(f"n{i}", ("ASK", 0, 2), ("NO", 2.5, 3.3 + 0.05 * i), ("REPEAT", 3.8 + 0.05 * i, 5),
+                          ("YES", 5.5, 6.5), ("PRAISE", 7, 8)))
+        demos.append(demo(f"s{i}", ("ASK", 0, 2), ("REPEAT", 5, 6), ("YES", 6.5, 7.4 + 0.05 * i),
+                          ("PRAISE", 7.9 + 0.05 * i, 9)))
+    for i in range(6):
+        demos.append(demo(f"f{i}", ("ASK", 0, 2), ("NO", 1.0, 1.2 + 0.01 * i),
+                          ("REPEAT", 2 + fragment_wait, 3 + fragment_wait), ("YES", 5.5 + fragment_wait, 6.5 + fragment_wait),
+                          ("PRAISE", 7 + fragment_wait, 8 + fragment_wait)))
+    return demos
+
+
+def test_a_fragment_the_teacher_waited_past_as_after_silence_is_judged_ignored():
+    """Issue 21: what the teacher did next cannot tell a NO fragment from silence (both lead
+    to REPEAT), when the teacher did it can: REPEAT came as long after ASK as after silence,
+    not half a second after the NO. The fragments set a floor between them and the NOs."""
+    model = learn(_timed_set(), ["YES", "NO"], check=False, perceived=True)
+    p = model.perception.get("NO")
+    assert p.evidence[1] >= 6                       # the six fragments, ignored
+    assert p.evidence[0] >= 8                       # the real NOs, acted on by their timing
+    assert 0.21 < p.floor < 0.8
+    # answered as quickly as a real NO, the same detections tell nothing: no floor
+    quick = learn(_timed_set(fragment_wait=0.3), ["YES", "NO"], check=False, perceived=True)
+    assert quick.perception.get("NO").floor == 0.0
+    # without the timing (statistics kept before it was counted), no floor either
+    from tcg_bt.learning.perceived import _judged, _keeper
+    stats = count(_timed_set(), ["YES", "NO"], 0.05, perceived=True)
+    untimed = {tuple((a, nxt, pre, tuple(c[:4] for c in cands)) for a, nxt, pre, cands in seq): n
+               for seq, n in stats.turns.items()}
+    acted, ignored = _judged(untimed, _keeper({}))
+    assert sum(ignored["NO"].values()) == 0
+
+
+def test_the_timing_is_kept_and_merges_in_any_order():
+    demos = _timed_set()
+    one = dumps(learn(demos, ["YES", "NO"], check=False, perceived=True, keep_statistics=True))
+    rng = random.Random(5)
+    for _ in range(2):
+        shuffled = demos[:]
+        rng.shuffle(shuffled)
+        cut = rng.randrange(1, len(demos))
+        first = learn(shuffled[:cut], ["YES", "NO"], check=False, perceived=True, keep_statistics=True)
+        assert dumps(update(first, shuffled[cut:], ["YES", "NO"], check=False)) == one
+    # statistics kept before the timing was counted (four fields a detection) still load
+    import copy
+    model = loads(one)
+    old = copy.deepcopy(model.statistics)
+    for _, seq in old["turns"]:
+        for turn in seq:
+            turn[3] = [c[:4] for c in turn[3]]
+            if turn[2] is not None:
+                turn[2] = turn[2][:4]
+    again = update(dataclasses.replace(model, statistics=old), [], ["YES", "NO"], check=False)
+    assert again.perception.get("NO").floor == 0.0      # no timing: the fragments tell nothing

@@ -11,7 +11,7 @@ import dataclasses
 from collections import Counter, defaultdict
 
 from ..context import END, NONE, TIMEOUT
-from ..perception import CLEAN_WEIGHT, bin_edge, clean_evidence, fragment_floor
+from ..perception import CLEAN_WEIGHT, MIN_IGNORED, bin_edge, clean_evidence, fragment_floor
 from ..statistics import Statistics, derive
 
 __all__ = ["AFTER", "DURING", "overlaps", "seconds", "through_perception", "with_floors"]
@@ -50,8 +50,9 @@ def through_perception(stats: Statistics, groups: dict[str, int] | None = None
     clean = clean_evidence(stats.clean, labels)
     floors: dict[str, int | None] = {}
     evidence: dict = {}
+    waits = _silences(stats, turns)
     for _ in range(ROUNDS):
-        acted, ignored = _judged(turns, _keeper(floors))
+        acted, ignored = _judged(turns, _keeper(floors), waits)
         new, evidence = _floors(labels, acted, ignored, clean)
         if new == floors:
             break
@@ -73,10 +74,52 @@ def through_perception(stats: Statistics, groups: dict[str, int] | None = None
                  for key in sorted(set(floors) | set(evidence), key=str)}
 
 
-def _judged(turns: Counter, keep) -> tuple[dict, dict]:
+HASTE = 0.5     # the teacher answers a response within this share of the wait after silence
+
+
+def _silences(stats: Statistics, turns: Counter) -> dict[str, float]:
+    """Per robot action whose responses the teacher answered much sooner than silence: how
+    long the teacher waited after it when nothing was perceived (the mean timeout wait,
+    `NodeStats.timeout`). Sooner: the median wait after the detection that triggered a
+    decision, counted from when both it and the action had ended, is at most `HASTE` of
+    that. Elsewhere (the teacher acts as soon after a response as after silence, as
+    packaging's placements follow the PICK) the teacher's timing tells nothing."""
+    after: dict[str, Counter] = defaultdict(Counter)
+    for seq, n in turns.items():
+        for a, nxt, pre, cands in seq:
+            if nxt != END and cands and len(cands[-1]) > 4:
+                after[a][cands[-1][4]] += n
+    out = {}
+    for a, c in after.items():
+        node = stats.nodes.get(a)
+        if node is None or node.timeout.n < MIN_IGNORED:
+            continue
+        silence, run, half = node.timeout.mean(), 0, sum(c.values()) / 2
+        for b in sorted(c):
+            run += c[b]
+            if run >= half:
+                if bin_edge(b) <= HASTE * silence:
+                    out[a] = silence
+                break
+    return out
+
+
+def _timed(a: str, c: tuple, waits: dict[str, float]) -> int:
+    """Whether the teacher's timing shows detection `c` of a decision after action `a`
+    ignored (1: the next action came as late after it as after silence, `HASTE` of the
+    wait or later), acted on (-1: sooner), or tells nothing (0: see `_silences`)."""
+    silence = waits.get(a)
+    if silence is None or len(c) < 5:
+        return 0
+    return 1 if bin_edge(c[4]) >= HASTE * silence else -1
+
+
+def _judged(turns: Counter, keep, waits: dict[str, float] | None = None) -> tuple[dict, dict]:
     """Per label and per (label, onset): the duration bins of the detections the teacher
     acted on and of those the teacher ignored, judged against the TCG counted from what
-    `keep` keeps (`through_perception`)."""
+    `keep` keeps (`through_perception`); where the next action says neither (it is as
+    likely after the detection as without it), by the teacher's timing (`_timed`)."""
+    waits = waits or {}
     table: dict[tuple, Counter] = defaultdict(Counter)
     for seq, n in turns.items():
         for a, t, r, nxt in derive(seq, keep):
@@ -98,10 +141,11 @@ def _judged(turns: Counter, keep) -> tuple[dict, dict]:
                 alt = (before[0], before[1]) if before is not None else alt_pre
                 with_c, without = share((a, c[0], c[1]), nxt), share((a, *alt), nxt)
                 cls = ONSET.get(c[1], AFTER)
-                if without >= with_c + DECISIVE:
+                timed = 0 if abs(with_c - without) >= DECISIVE else _timed(a, c, waits)
+                if without >= with_c + DECISIVE or timed > 0:
                     ignored[c[0]][c[2]] += n
                     ignored[(c[0], cls)][c[2]] += n
-                elif with_c >= without + DECISIVE:
+                elif with_c >= without + DECISIVE or timed < 0:
                     acted[c[0]][c[2]] += n
                     acted[(c[0], cls)][c[2]] += n
                 if keep(c):
