@@ -1,7 +1,8 @@
 """Learning through perception: the recordings were made through the robot's recogniser.
 
-What the teacher did next is the label, perception errors are noise on the features:
-fragments the teacher ignored set a floor per label (and onset), the TCG is counted from
+What the teacher did next, and when, is the label, perception errors are noise on the
+features: fragments the teacher ignored (the next action was likelier without them, or came
+as late after them as after silence) set a floor per label (and onset), the TCG is counted from
 what that floor keeps, and the decisions the teacher evidently took on a missed or
 relabelled response are counted with the trigger that explains them.
 """

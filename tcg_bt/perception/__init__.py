@@ -27,7 +27,8 @@ also stores, per transition label, how perception looked in the demonstrations
   triggered (or, once the fragments before it are dropped, would trigger) a decision is
   judged against the TCG counted so far: *ignored* when the teacher's next action is
   likelier by `DECISIVE` after the alternative (the detection before it, or a timeout),
-  *acted on* when likelier after it. The floor keeps the fewest ignored detections plus
+  *acted on* when likelier after it; where neither, by the teacher's timing (the next
+  action came as late after it as after silence: ignored; sooner: acted on). The floor keeps the fewest ignored detections plus
   `REAL_COST` times the acted-on ones it drops (`fragment_floor`), or lies in the
   emptiest valley of the durations below which the ignored are at least half the
   acted-on (fragments where the real response was missed look acted on); clean
