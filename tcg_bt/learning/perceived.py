@@ -1,7 +1,8 @@
 """Learning through perception: the recordings were made through the robot's recogniser.
 
-What the teacher did next is the label, perception errors are noise on the features:
-fragments the teacher ignored set a floor per label (and onset), the TCG is counted from
+What the teacher did next, and when, is the label, perception errors are noise on the
+features: fragments the teacher ignored (the next action was likelier without them, or came
+as late after them as after silence) set a floor per label (and onset), the TCG is counted from
 what that floor keeps, and the decisions the teacher evidently took on a missed or
 relabelled response are counted with the trigger that explains them.
 """
@@ -11,7 +12,7 @@ import dataclasses
 from collections import Counter, defaultdict
 
 from ..context import END, NONE, TIMEOUT
-from ..perception import CLEAN_WEIGHT, bin_edge, clean_evidence, fragment_floor
+from ..perception import CLEAN_WEIGHT, MIN_IGNORED, bin_edge, clean_evidence, fragment_floor
 from .statistics import Statistics
 from .turns import derive
 
@@ -50,55 +51,15 @@ def through_perception(stats: Statistics, groups: dict[str, int] | None = None
     labels = sorted(stats.transitions)
     clean = clean_evidence(stats.clean, labels)
     floors: dict[str, int | None] = {}
-
-    keeper = _keeper
     evidence: dict = {}
+    waits = _silences(stats, turns)
     for _ in range(ROUNDS):
-        keep = keeper(floors)
-        table: dict[tuple, Counter] = defaultdict(Counter)
-        for seq, n in turns.items():
-            for a, t, r, nxt in derive(seq, keep):
-                table[(a, t, r)][nxt] += n
-
-        def share(key, nxt):
-            c = table.get(key)
-            return c[nxt] / sum(c.values()) if c else 0.0
-        acted: dict[str, Counter] = defaultdict(Counter)
-        ignored: dict[str, Counter] = defaultdict(Counter)
-        for seq, n in turns.items():
-            for a, nxt, pre, cands in seq:
-                if nxt == END:
-                    continue
-                alt_pre = (TIMEOUT, pre[1] if pre is not None and keep(pre) else NONE)
-                for i in range(len(cands) - 1, -1, -1):
-                    c = cands[i]
-                    before = next((d for d in reversed(cands[:i]) if keep(d)), None)
-                    alt = (before[0], before[1]) if before is not None else alt_pre
-                    with_c, without = share((a, c[0], c[1]), nxt), share((a, *alt), nxt)
-                    cls = ONSET.get(c[1], AFTER)
-                    if without >= with_c + DECISIVE:
-                        ignored[c[0]][c[2]] += n
-                        ignored[(c[0], cls)][c[2]] += n
-                    elif with_c >= without + DECISIVE:
-                        acted[c[0]][c[2]] += n
-                        acted[(c[0], cls)][c[2]] += n
-                    if keep(c):
-                        break       # the trigger: the detections before it decided nothing
-        new, evidence = {}, {}
-        for key in [*labels, *((label, cls) for label in labels for cls in (DURING, AFTER))]:
-            label = key if isinstance(key, str) else key[0]
-            act = dict(acted.get(key, {}))
-            for b, w in clean.get(label, {}).items():    # a clean response: either onset
-                act[b] = act.get(b, 0.0) + w
-            ign = dict(ignored.get(key, {}))
-            floor = fragment_floor(act, ign)
-            if floor is not None or isinstance(key, str):
-                new[key] = floor
-            evidence[key] = (round(sum(act.values()), 6), round(sum(ign.values()), 6))
+        acted, ignored = _judged(turns, _keeper(floors), waits)
+        new, evidence = _floors(labels, acted, ignored, clean)
         if new == floors:
             break
         floors = new
-    keep = keeper(floors)
+    keep = _keeper(floors)
     out: Counter = Counter()
     for seq, n in turns.items():
         out[derive(seq, keep)] += n
@@ -113,6 +74,103 @@ def through_perception(stats: Statistics, groups: dict[str, int] | None = None
         out = _owned(out, groups, clean_seqs)
     return out, {key: (floors.get(key), evidence.get(key, (0.0, 0.0)))
                  for key in sorted(set(floors) | set(evidence), key=str)}
+
+
+HASTE = 0.5     # the teacher answers a response within this share of the wait after silence
+
+
+def _silences(stats: Statistics, turns: Counter) -> dict[str, float]:
+    """Per robot action whose responses the teacher answered much sooner than silence: how
+    long the teacher waited after it when nothing was perceived (the mean timeout wait,
+    `NodeStats.timeout`). Sooner: the median wait after the detection that triggered a
+    decision, counted from when both it and the action had ended, is at most `HASTE` of
+    that. Elsewhere (the teacher acts as soon after a response as after silence, as
+    packaging's placements follow the PICK) the teacher's timing tells nothing."""
+    after: dict[str, Counter] = defaultdict(Counter)
+    for seq, n in turns.items():
+        for a, nxt, pre, cands in seq:
+            if nxt != END and cands and len(cands[-1]) > 4:
+                after[a][cands[-1][4]] += n
+    out = {}
+    for a, c in after.items():
+        node = stats.nodes.get(a)
+        if node is None or node.timeout.n < MIN_IGNORED:
+            continue
+        silence, run, half = node.timeout.mean(), 0, sum(c.values()) / 2
+        for b in sorted(c):
+            run += c[b]
+            if run >= half:
+                if bin_edge(b) <= HASTE * silence:
+                    out[a] = silence
+                break
+    return out
+
+
+def _timed(a: str, c: tuple, waits: dict[str, float]) -> int:
+    """Whether the teacher's timing shows detection `c` of a decision after action `a`
+    ignored (1: the next action came as late after it as after silence, `HASTE` of the
+    wait or later), acted on (-1: sooner), or tells nothing (0: see `_silences`)."""
+    silence = waits.get(a)
+    if silence is None or len(c) < 5:
+        return 0
+    return 1 if bin_edge(c[4]) >= HASTE * silence else -1
+
+
+def _judged(turns: Counter, keep, waits: dict[str, float] | None = None) -> tuple[dict, dict]:
+    """Per label and per (label, onset): the duration bins of the detections the teacher
+    acted on and of those the teacher ignored, judged against the TCG counted from what
+    `keep` keeps (`through_perception`); where the next action says neither (it is as
+    likely after the detection as without it), by the teacher's timing (`_timed`)."""
+    waits = waits or {}
+    table: dict[tuple, Counter] = defaultdict(Counter)
+    for seq, n in turns.items():
+        for a, t, r, nxt in derive(seq, keep):
+            table[(a, t, r)][nxt] += n
+
+    def share(key, nxt):
+        c = table.get(key)
+        return c[nxt] / sum(c.values()) if c else 0.0
+    acted: dict = defaultdict(Counter)
+    ignored: dict = defaultdict(Counter)
+    for seq, n in turns.items():
+        for a, nxt, pre, cands in seq:
+            if nxt == END:
+                continue
+            alt_pre = (TIMEOUT, pre[1] if pre is not None and keep(pre) else NONE)
+            for i in range(len(cands) - 1, -1, -1):
+                c = cands[i]
+                before = next((d for d in reversed(cands[:i]) if keep(d)), None)
+                alt = (before[0], before[1]) if before is not None else alt_pre
+                with_c, without = share((a, c[0], c[1]), nxt), share((a, *alt), nxt)
+                cls = ONSET.get(c[1], AFTER)
+                timed = 0 if abs(with_c - without) >= DECISIVE else _timed(a, c, waits)
+                if without >= with_c + DECISIVE or timed > 0:
+                    ignored[c[0]][c[2]] += n
+                    ignored[(c[0], cls)][c[2]] += n
+                elif with_c >= without + DECISIVE or timed < 0:
+                    acted[c[0]][c[2]] += n
+                    acted[(c[0], cls)][c[2]] += n
+                if keep(c):
+                    break       # the trigger: the detections before it decided nothing
+    return acted, ignored
+
+
+def _floors(labels: list[str], acted: dict, ignored: dict, clean: dict) -> tuple[dict, dict]:
+    """The floor bin per label and per (label, onset) where its evidence shows one, and the
+    evidence (acted on, ignored) of each (`fragment_floor`; a clean recording's responses
+    weigh as acted on at either onset)."""
+    new, evidence = {}, {}
+    for key in [*labels, *((label, cls) for label in labels for cls in (DURING, AFTER))]:
+        label = key if isinstance(key, str) else key[0]
+        act = dict(acted.get(key, {}))
+        ign = dict(ignored.get(key, {}))
+        for b, w in clean.get(label, {}).items():    # a clean response: either onset
+            act[b] = act.get(b, 0.0) + w
+        floor = fragment_floor(act, ign)
+        if floor is not None or isinstance(key, str):
+            new[key] = floor
+        evidence[key] = (round(sum(act.values()), 6), round(sum(ign.values()), 6))
+    return new, evidence
 
 
 def seconds(b: int | None) -> float:
