@@ -279,3 +279,26 @@ def test_update_reads_null_options_as_not_given(tmp_path):
     d["statistics"]["options"] = None
     merged = update(from_dict(d), demos[4:], TRANSITIONS["object_naming"])
     assert merged.nodes.keys() == learn(demos, TRANSITIONS["object_naming"]).nodes.keys()
+
+
+def test_a_rule_that_reads_all_five_features_is_learned_whole():
+    """No four of the five features decide these decisions (the target is the parity of all
+    five): the whole context is offered, and every training context is then predicted as
+    demonstrated (it was MAX_CONTEXT = 4 features at most, the least ambiguous four)."""
+    import itertools
+    from collections import Counter
+
+    from tcg_bt.context import FEATURES
+    from tcg_bt.learning import learn_group
+    from tcg_bt.model import Group
+    values = {"L": ("A", "B"), "T": ("x", "TIMEOUT"), "R": ("b", "none"), "K": ("1", "2"),
+              "H": ("A/x", "B/TIMEOUT")}
+    examples = Counter()
+    for combo in itertools.product(*(values[f] for f in FEATURES)):
+        parity = sum(combo[i] == values[f][1] for i, f in enumerate(FEATURES)) % 2
+        examples[(combo, "Y" if parity else "Z")] += 2
+    group = learn_group(("A", "B"), examples, FEATURES, "allen",
+                        lambda label, trigger, g: {"Y": 1, "Z": 1},
+                        {"A": {"Y", "Z"}, "B": {"Y", "Z"}})
+    assert isinstance(group, Group) and set(group.features) == set(FEATURES)
+    assert group.ambiguous == 0

@@ -51,7 +51,8 @@ def _candidates(examples: Counter, allowed: Sequence[str], interchangeable: bool
                 slack: float = 0.0) -> list[tuple[tuple[str, ...], int]]:
     """The contexts worth comparing: every unambiguous one of the smallest size and of one
     more feature (a spurious small context is often as unambiguous as the right one on a
-    handful of demonstrations); when none is unambiguous, the least ambiguous ones.
+    handful of demonstrations); when none is unambiguous, the least ambiguous ones, the
+    whole context among them (however many features it has beyond MAX_CONTEXT).
 
     A context without `L` treats the group's members as one (they share continuations and
     endings); that is offered only when the graph shows them `interchangeable`.
@@ -61,9 +62,15 @@ def _candidates(examples: Counter, allowed: Sequence[str], interchangeable: bool
     # recorded through perception, a share `slack` of the decisions may be wrong however
     # right the context (a missed or relabelled response): that many conflicts count as none
     allow = int(slack * sum(examples.values()))
-    for size in range(0, min(MAX_CONTEXT, len(allowed)) + 1):
+    for size in range(0, len(allowed) + 1):
         if smallest is not None and size > smallest + 1 and not slack:
             break                      # larger ones are never offered
+        if size > MAX_CONTEXT and (smallest is not None or slack):
+            break
+        # beyond MAX_CONTEXT only the whole context, and only when no smaller one decides
+        # the training decisions: a rule that reads the count, the previous step and the
+        # relation ("two silences in a row", "the fourth prompt") is then decided where it
+        # was demonstrated, instead of by the least ambiguous four of its five features
         for subset in itertools.combinations(allowed, size):
             if not interchangeable and "L" in allowed and "L" not in subset:
                 continue

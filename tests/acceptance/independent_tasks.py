@@ -316,7 +316,7 @@ class Session:
     lines: list[tuple[str, float, float]]      # (label, start, end), robot and replies
     actions: list[str]
     cases: list[tuple]                          # the case of each decision, in order
-    text: str = ""
+    replies: list[Reply] = field(default_factory=list)   # what the person did after each
 
 
 def simulate(task: Task, rng: random.Random, name: str, max_actions: int = 40) -> Session:
@@ -324,7 +324,7 @@ def simulate(task: Task, rng: random.Random, name: str, max_actions: int = 40) -
     pace = rng.uniform(*task.population)
     state: dict = {}
     t, action = 0.0, task.start
-    lines, actions, cases = [], [], []
+    lines, actions, cases, replies = [], [], [], []
     for _ in range(max_actions):
         d = task.durations[action] * rng.uniform(0.85, 1.15)
         s, e = t, t + d
@@ -352,11 +352,15 @@ def simulate(task: Task, rng: random.Random, name: str, max_actions: int = 40) -
             judged = re_ if task.teacher_waits else max(e, rs + 0.4)
             decided = max(e, judged) + rng.uniform(0.2, 0.5)
         nxt, case = task.decide(state, action, rep)
-        cases.append((task.name.rstrip("0123456789"),) + case)
+        # the case: the rule's branch and what it read, and always which reply it was (a
+        # rule that ends at a count whatever the reply was demonstrated only with silence
+        # does not teach what a reply there means)
+        cases.append((task.name.rstrip("0123456789"),) + case + ("reply", rep.label))
+        replies.append(rep)
         if nxt == END:
             break
         t, action = decided, nxt
-    return Session(name, lines, actions, cases)
+    return Session(name, lines, actions, cases, replies)
 
 
 def text_of(session: Session) -> str:
@@ -369,6 +373,27 @@ def text_of(session: Session) -> str:
         out.append((s, f"{label}_{k}_s {s:.3f}"))
         out.append((e, f"{label}_{k}_e {e:.3f}"))
     return "\n".join(line for _, line in sorted(out, key=lambda x: x[0])) + "\n"
+
+
+def check(session: Session, demo) -> list[str]:
+    """What the file read back says against what the rule read: the robot's actions, and
+    each reply's label and timing class, re-derived from the file's times (the reply of an
+    action is the one that began after it began and before the next began)."""
+    problems = []
+    robot = demo.robot_actions
+    if [a.label for a in robot] != session.actions:
+        problems.append(f"{demo.name}: actions {[a.label for a in robot]} != {session.actions}")
+    for i, (a, rep) in enumerate(zip(robot, session.replies)):
+        nxt = robot[i + 1].start if i + 1 < len(robot) else math.inf
+        mine = [r for r in demo.transitions if a.start < r.start < nxt]
+        if rep.label is None:
+            if mine:
+                problems.append(f"{demo.name}: a reply after silent action {i}")
+            continue
+        if len(mine) != 1 or mine[0].label != rep.label or \
+                WHEN_OF[allen(mine[0].start, mine[0].end, a.start, a.end)] != rep.when:
+            problems.append(f"{demo.name}: action {i}: {mine} is not {rep}")
+    return problems
 
 
 def pools(task: Task, seed: int, n_train: int, n_held: int) -> tuple[list[Session], list[Session]]:
@@ -430,6 +455,7 @@ class Outcome:
     failures: list = field(default_factory=list)     # (session, case at the parting, produced)
     unseen: Counter = field(default_factory=Counter)  # fallback behaviour on unseen cases
     counts_replies: bool = False
+    problems: list = field(default_factory=list)     # files that do not say what the rule read
 
 
 def judge(seed: int, demos: list[int | None], n_train: int = 80, n_held: int = 30,
@@ -450,6 +476,8 @@ def judge(seed: int, demos: list[int | None], n_train: int = 80, n_held: int = 3
             warnings.simplefilter("ignore")
             model = tcg_bt.learn(train_demos[:k], task.transitions)
         res = Outcome(task.name, k, counts_replies=task.counts_replies)
+        res.problems = [p for s, d in zip(train + held, train_demos + held_demos)
+                        for p in check(s, d)]
         targets: dict = {}
         for d in train_demos[:k]:
             for key, target in full_contexts(model, d):
@@ -467,9 +495,9 @@ def judge(seed: int, demos: list[int | None], n_train: int = 80, n_held: int = 3
                 res.reproduced += ok
                 if not ok:
                     ctxs = full_contexts(model, d)
-                    key = ctxs[part - 1][0] if 0 < part <= len(ctxs) else None
-                    seen_as = targets.get(key, ())
-                    beyond = ("beyond the context" if len(seen_as) > 1 else
+                    key, want = ctxs[part - 1] if 0 < part <= len(ctxs) else (None, None)
+                    seen_as = targets.get(key, set())
+                    beyond = ("beyond the context" if seen_as - {want} else
                               "new context" if not seen_as else "SEEN CONTEXT")
                     res.failures.append((s.name, case, r.produced, s.actions, r.reason, beyond))
             elif not ok:
@@ -500,6 +528,7 @@ def main(argv=None) -> int:
     totals = {(n, c): [0, 0, 0] for n in demos for c in (False, True)}
     fails: dict = {key: Counter() for key in totals}
     unseen: dict = {n: Counter() for n in demos}
+    family: dict = {}
     for seed in parse_seeds(a.seeds):
         for n, o in zip(demos, judge(seed, demos, n_held=a.held)):
             key = (n, o.counts_replies)
@@ -508,12 +537,19 @@ def main(argv=None) -> int:
             t[1] += o.learnable
             t[2] += o.reproduced
             unseen[n].update(o.unseen)
+            f = family.setdefault((n, o.task.rstrip("0123456789")), [0, 0])
+            f[0] += o.learnable
+            f[1] += o.reproduced
             for name, case, prod, rec, reason, beyond in o.failures:
                 fails[key][(beyond,) + case[:3]] += 1
                 if a.verbose:
                     print(f"  seed {seed} {o.task} demos {o.demos} {name}: {case} "
                           f"{beyond}\n"
                           f"     recorded {rec}\n     produced {prod}  ({reason})")
+    for n in demos:
+        print(f"demos {n or 'all'} by task: " + ", ".join(
+            f"{name} {ok}/{learnable}" for (m, name), (learnable, ok) in sorted(family.items(), key=str)
+            if m == n))
     for (n, c), (held, learnable, ok) in totals.items():
         if not held:
             continue
