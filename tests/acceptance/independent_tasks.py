@@ -319,9 +319,11 @@ class Session:
     replies: list[Reply] = field(default_factory=list)   # what the person did after each
 
 
-def simulate(task: Task, rng: random.Random, name: str, max_actions: int = 40) -> Session:
-    """One session: the teacher runs the protocol with one person of the population."""
-    pace = rng.uniform(*task.population)
+def simulate(task: Task, rng: random.Random, name: str, max_actions: int = 40,
+             pace_scale: float = 1.0) -> Session:
+    """One session: the teacher runs the protocol with one person of the population (its
+    pace scaled by `pace_scale`: a person quicker or slower than any in training)."""
+    pace = rng.uniform(*task.population) * pace_scale
     state: dict = {}
     t, action = 0.0, task.start
     lines, actions, cases, replies = [], [], [], []
@@ -396,10 +398,11 @@ def check(session: Session, demo) -> list[str]:
     return problems
 
 
-def pools(task: Task, seed: int, n_train: int, n_held: int) -> tuple[list[Session], list[Session]]:
+def pools(task: Task, seed: int, n_train: int, n_held: int, held_pace: float = 1.0
+          ) -> tuple[list[Session], list[Session]]:
     rng = random.Random(seed * 7919 + 5)
     train = [simulate(task, rng, f"train_{i:03d}") for i in range(n_train)]
-    held = [simulate(task, rng, f"held_{i:03d}") for i in range(n_held)]
+    held = [simulate(task, rng, f"held_{i:03d}", pace_scale=held_pace) for i in range(n_held)]
     return train, held
 
 
@@ -456,15 +459,17 @@ class Outcome:
     unseen: Counter = field(default_factory=Counter)  # fallback behaviour on unseen cases
     counts_replies: bool = False
     problems: list = field(default_factory=list)     # files that do not say what the rule read
+    perception_differs: list = field(default_factory=list)   # clean sessions it changes
 
 
 def judge(seed: int, demos: list[int | None], n_train: int = 80, n_held: int = 30,
-          workdir: str | None = None) -> list[Outcome]:
+          workdir: str | None = None, held_pace: float = 1.0) -> list[Outcome]:
     import tcg_bt
+    from tcg_bt.policy import PolicySelector
     from tcg_bt.replay import replay_one
 
     task = draw(seed)
-    train, held = pools(task, seed, n_train, n_held)
+    train, held = pools(task, seed, n_train, n_held, held_pace)
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         train_demos = write_read(task, train, os.path.join(tmp, "train"))
         held_demos = write_read(task, held, os.path.join(tmp, "held"))
@@ -485,6 +490,9 @@ def judge(seed: int, demos: list[int | None], n_train: int = 80, n_held: int = 3
         for s, d in zip(held, held_demos):
             res.held += 1
             r = replay_one(model, d)
+            off = replay_one(model, d, selector=PolicySelector(model, perception=False))
+            if (off.produced, off.outcome) != (r.produced, r.outcome):
+                res.perception_differs.append(s.name)
             ok = r.match
             part = next((i for i, (a, b) in enumerate(zip(r.produced, s.actions)) if a != b),
                         min(len(r.produced), len(s.actions)))
@@ -500,9 +508,21 @@ def judge(seed: int, demos: list[int | None], n_train: int = 80, n_held: int = 3
                     beyond = ("beyond the context" if seen_as - {want} else
                               "new context" if not seen_as else "SEEN CONTEXT")
                     res.failures.append((s.name, case, r.produced, s.actions, r.reason, beyond))
-            elif not ok:
-                first_unseen = next(c for c in s.cases if c not in seen)
-                res.unseen[(first_unseen == case, first_unseen[0])] += 1
+            else:
+                # the fallback: what the policy did at the first decision never demonstrated
+                i = next(j for j, c in enumerate(s.cases) if c not in seen)
+                if part < i + 1 and not ok:
+                    how = "parted before it"        # (an earlier, learnable decision)
+                else:
+                    want = s.actions[i + 1] if i + 1 < len(s.actions) else END
+                    got = r.produced[i + 1] if i + 1 < len(r.produced) else \
+                        (END if r.outcome == "success" else r.outcome)
+                    how = ("as the rule" if got == want else
+                           "ended early" if got == END else
+                           "went on" if want == END else f"another action")
+                    if not ok and r.outcome != "success":
+                        how += f", then {r.outcome}"
+                res.unseen[how] += 1
         out.append(res)
     return out
 
@@ -522,6 +542,8 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", default="0-59")
     p.add_argument("--demos", default="5,10,all")
     p.add_argument("--held", type=int, default=30)
+    p.add_argument("--held-pace", type=float, default=1.0,
+                   help="the held-out people's pace against the training population's")
     p.add_argument("-v", "--verbose", action="store_true")
     a = p.parse_args(argv)
     demos = [None if x == "all" else int(x) for x in a.demos.split(",")]
@@ -529,14 +551,16 @@ def main(argv=None) -> int:
     fails: dict = {key: Counter() for key in totals}
     unseen: dict = {n: Counter() for n in demos}
     family: dict = {}
+    differs: Counter = Counter()
     for seed in parse_seeds(a.seeds):
-        for n, o in zip(demos, judge(seed, demos, n_held=a.held)):
+        for n, o in zip(demos, judge(seed, demos, n_held=a.held, held_pace=a.held_pace)):
             key = (n, o.counts_replies)
             t = totals[key]
             t[0] += o.held
             t[1] += o.learnable
             t[2] += o.reproduced
             unseen[n].update(o.unseen)
+            differs[n] += len(o.perception_differs)
             f = family.setdefault((n, o.task.rstrip("0123456789")), [0, 0])
             f[0] += o.learnable
             f[1] += o.reproduced
@@ -560,8 +584,9 @@ def main(argv=None) -> int:
         for case, k in fails[(n, c)].most_common(12):
             print(f"    {k:4d}  {case}")
         if not c:
-            print(f"    not learnable and not reproduced, (parted at the first unseen case, "
-                  f"family): {dict(unseen[n])}")
+            print(f"    not learnable: at the first decision never demonstrated the policy "
+                  f"did {dict(unseen[n].most_common())}")
+            print(f"    perception model on and off differ on {differs[n]} clean sessions")
     return 0
 
 

@@ -35,6 +35,11 @@ def test_every_file_says_what_the_rule_read(judged):
         assert outcomes[0].problems == []
 
 
+def test_the_perception_model_changes_no_clean_session(judged):
+    assert [o.perception_differs for outcomes in judged.values() for o in outcomes
+            if o.perception_differs] == []
+
+
 def test_each_kind_of_task_is_drawn_and_teaches_learnable_sessions(judged):
     kinds = {o[-1].task.rstrip("0123456789") for o in judged.values()}
     assert kinds == {"quiz", "handover", "coach", "menu", "story", "metronome", "replycount"}
