@@ -85,7 +85,11 @@ class Task:
     teacher_waits: bool = True        # wait for a reply to end, or act once judged
     reply_length: dict[str, float] = field(default_factory=dict)
     population: tuple[float, float] = (0.6, 1.8)
-    counts_replies: bool = False      # a rule no feature of the TCG's context holds
+    # what the rule needs of the TCG's context: "holds" (L, T, R, K, H as learned can say
+    # it), "counts one action" (the N-th of one action with others of its role group in
+    # between: K counts the whole group), "counts replies" (K counts robot actions only)
+    reach: str = "holds"
+    run: Callable | None = None       # a session of its own kind (see `cleaner`)
 
 
 def _pick(rng, weighted):
@@ -126,7 +130,9 @@ def quiz(rng: random.Random) -> Task:
 
     return Task("quiz", {"ASK": 2.5, "HINT": 3.0, "REPEAT": 2.5, "PRAISE": 1.5, "STOP": 1.5},
                 ["CORRECT", "WRONG"], "ASK", reply, decide, wait=rng.uniform(2.5, 4.0),
-                teacher_waits=rng.random() < 0.7, reply_length={"CORRECT": 0.8, "WRONG": 0.9})
+                teacher_waits=rng.random() < 0.7, reply_length={"CORRECT": 0.8, "WRONG": 0.9},
+                # the interruption's REPEAT is no hint, but shares the hints' role group
+                reach="counts one action" if interrupt else "holds")
 
 
 def handover(rng: random.Random) -> Task:
@@ -201,7 +207,8 @@ def coach(rng: random.Random, count_replies: bool = False) -> Task:
     return Task("replycount" if count_replies else "coach", {"SHOW": 3.0, "CUE": 2.0, "SLOWER": 2.0, "DONE": 1.5, "REST": 1.5,
                           "ALERT": 1.0}, ["RAISE", "PAIN"], "SHOW", reply, decide,
                 wait=rng.uniform(2.5, 4.0), teacher_waits=True,
-                reply_length={"RAISE": 1.2, "PAIN": 0.6}, counts_replies=count_replies)
+                reply_length={"RAISE": 1.2, "PAIN": 0.6},
+                reach="counts replies" if count_replies else "counts one action")
 
 
 def counting_coach(rng: random.Random) -> Task:
@@ -263,7 +270,8 @@ def story(rng: random.Random) -> Task:
 
     return Task("story", {"TELL": 4.0, "LISTEN": 2.0, "ANSWER": 2.5, "BYE": 1.0},
                 ["COMMENT", "QUESTION"], "TELL", reply, decide, wait=rng.uniform(1.5, 2.5),
-                teacher_waits=True, reply_length={"COMMENT": 1.0, "QUESTION": 1.2})
+                teacher_waits=True, reply_length={"COMMENT": 1.0, "QUESTION": 1.2},
+                reach="counts one action")
 
 
 def metronome(rng: random.Random) -> Task:
@@ -292,7 +300,68 @@ def metronome(rng: random.Random) -> Task:
                 reply_length={"STOP": 0.5, "FASTER": 0.6})
 
 
-FAMILIES = [quiz, handover, coach, menu, story, metronome, counting_coach]
+def cleaner(rng: random.Random) -> Task:
+    """Parallel work, as the paper's packaging: the robot WIPEs a table `wipes` times while
+    a person WORKs at it now and then, long stretches that begin while the robot wipes and
+    may go on through the robot's next actions. After a WIPE or a PAUSE: if the person is
+    still working when the robot finishes (a WORK begun now or before, not yet ended), it
+    PAUSEs; else it WIPEs again; after the last wipe it is DONE. The teacher acts at once
+    (never waits for a WORK to end): the decision reads the relation of the latest WORK to
+    the action (`oi`/`di` still going on, `d`/`o` ended during it, `b` before it)."""
+    wipes = rng.randint(2, 6)
+    task = Task("cleaner", {"WIPE": 2.5, "PAUSE": 2.0, "DONE": 1.0}, ["WORK"], "WIPE",
+                reply=lambda r, st, a: SILENCE, decide=lambda st, a, rep: (END, ()),
+                wait=rng.uniform(0.3, 0.6), teacher_waits=False,
+                reply_length={"WORK": 4.0}, reach="counts one action")
+
+    def run(task, rng, name, max_actions, pace_scale):
+        pace = rng.uniform(*task.population) * pace_scale
+        t, action, done = 0.0, "WIPE", 0
+        work: tuple[float, float] | None = None       # the latest WORK
+        lines, actions, cases, replies = [], [], [], []
+        for _ in range(max_actions):
+            d = task.durations[action] * rng.uniform(0.85, 1.15)
+            s, e = t, t + d
+            lines.append((action, s, e))
+            actions.append(action)
+            rep = SILENCE
+            going = work is not None and work[1] > s
+            if action != "DONE" and not going and rng.random() < 0.55:
+                ws = rng.uniform(s + 0.3, e - 0.6)
+                length = task.reply_length["WORK"] * pace * rng.uniform(0.5, 1.5)
+                we = ws + length
+                if abs(we - e) < 0.3:                 # no end point within a tolerance's reach
+                    we = e + 0.3 if we >= e else e - 0.3
+                work = (ws, we)
+                lines.append(("WORK", ws, we))
+                rep = Reply("WORK", WHEN_OF[allen(ws, we, s, e)])
+            replies.append(rep)
+            if action == "DONE":
+                cases.append(("cleaner", "DONE", "reply", None))
+                break
+            if work is not None and abs(work[1] - e) < 0.3:    # began before: keep clear too
+                work = (work[0], e + 0.3 if work[1] >= e else e - 0.3)
+                lines = [ln if ln[0] != "WORK" or ln[1] != work[0] else ("WORK", work[0], work[1])
+                         for ln in lines]
+            if action == "WIPE":
+                done += 1
+            still = work is not None and work[0] < e < work[1]
+            rel = "none" if work is None else WHEN_OF.get(allen(work[0], work[1], s, e), "ended")
+            if action == "WIPE" and done >= wipes:
+                nxt, case = "DONE", ("WIPE", "wipes", wipes, still)
+            else:
+                nxt = "PAUSE" if still else "WIPE"
+                case = (action, "working" if still else "free", rel, done if action == "WIPE" else "")
+            cases.append(("cleaner",) + case + ("reply", rep.label))
+            t, action = e + rng.uniform(0.3, 0.6), nxt
+        return Session(name, lines, actions, cases, replies)
+
+    task.run = run
+    return task
+
+
+REACH = ("holds", "counts one action", "counts replies")
+FAMILIES = [quiz, handover, coach, menu, story, metronome, counting_coach, cleaner]
 
 
 def draw(seed: int) -> Task:
@@ -323,6 +392,8 @@ def simulate(task: Task, rng: random.Random, name: str, max_actions: int = 40,
              pace_scale: float = 1.0) -> Session:
     """One session: the teacher runs the protocol with one person of the population (its
     pace scaled by `pace_scale`: a person quicker or slower than any in training)."""
+    if task.run is not None:
+        return task.run(task, rng, name, max_actions, pace_scale)
     pace = rng.uniform(*task.population) * pace_scale
     state: dict = {}
     t, action = 0.0, task.start
@@ -457,7 +528,7 @@ class Outcome:
     reproduced: int = 0
     failures: list = field(default_factory=list)     # (session, case at the parting, produced)
     unseen: Counter = field(default_factory=Counter)  # fallback behaviour on unseen cases
-    counts_replies: bool = False
+    reach: str = "holds"
     problems: list = field(default_factory=list)     # files that do not say what the rule read
     perception_differs: list = field(default_factory=list)   # clean sessions it changes
 
@@ -480,7 +551,7 @@ def judge(seed: int, demos: list[int | None], n_train: int = 80, n_held: int = 3
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             model = tcg_bt.learn(train_demos[:k], task.transitions)
-        res = Outcome(task.name, k, counts_replies=task.counts_replies)
+        res = Outcome(task.name, k, reach=task.reach)
         res.problems = [p for s, d in zip(train + held, train_demos + held_demos)
                         for p in check(s, d)]
         targets: dict = {}
@@ -547,14 +618,14 @@ def main(argv=None) -> int:
     p.add_argument("-v", "--verbose", action="store_true")
     a = p.parse_args(argv)
     demos = [None if x == "all" else int(x) for x in a.demos.split(",")]
-    totals = {(n, c): [0, 0, 0] for n in demos for c in (False, True)}
+    totals = {(n, c): [0, 0, 0] for n in demos for c in REACH}
     fails: dict = {key: Counter() for key in totals}
     unseen: dict = {n: Counter() for n in demos}
     family: dict = {}
     differs: Counter = Counter()
     for seed in parse_seeds(a.seeds):
         for n, o in zip(demos, judge(seed, demos, n_held=a.held, held_pace=a.held_pace)):
-            key = (n, o.counts_replies)
+            key = (n, o.reach)
             t = totals[key]
             t[0] += o.held
             t[1] += o.learnable
@@ -578,12 +649,12 @@ def main(argv=None) -> int:
         if not held:
             continue
         rate = ok / learnable if learnable else math.nan
-        what = "rules that count replies (beyond the context)" if c else "expressible rules"
+        what = f"rules the context {c}" if c == "holds" else f"rules that {c}"
         print(f"demos {n or 'all'}, {what}: held-out {held}, learnable {learnable}, "
               f"reproduced {ok} ({100 * rate:.1f} %)")
         for case, k in fails[(n, c)].most_common(12):
             print(f"    {k:4d}  {case}")
-        if not c:
+        if c == REACH[-1]:
             print(f"    not learnable: at the first decision never demonstrated the policy "
                   f"did {dict(unseen[n].most_common())}")
             print(f"    perception model on and off differ on {differs[n]} clean sessions")
