@@ -58,3 +58,31 @@ def test_rules_beyond_the_context_are_measured_apart(judged, size, floor, reach)
     # step (a known limit: these floors say where it stands)
     learnable, reproduced = _rate(judged, size, reach)
     assert learnable > 100 and reproduced / learnable >= floor, (reproduced, learnable)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "a node that acts during responses (the teacher acted once the response was judged, "
+    "before it ended) decides only when its silence window ends (tcg_bt/policy/session.py, "
+    "deadline: only a node that waits reads its trigger): the take that overlapped HOLD's "
+    "start in the recording has ended by then, its relation to HOLD is b instead of o, and "
+    "the robot retracts. Every failure of rules the context holds comes from it."))
+def test_a_node_that_acts_during_responses_decides_on_the_response():
+    from tcg_bt.policy import PolicySelector
+    from tcg_bt.replay import replay_one
+    import tempfile
+    import warnings
+    import tcg_bt
+    task = it.draw(41)
+    train, held = it.pools(task, 41, 80, 30)
+    with tempfile.TemporaryDirectory() as tmp:
+        train_demos = it.write_read(task, train[:10], tmp + "/train")
+        held_demo = it.write_read(task, [held[19]], tmp + "/held")[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = tcg_bt.learn(train_demos, task.transitions)
+    assert not model.nodes["OFFER"].waits
+    sel = PolicySelector(model)
+    r = replay_one(model, held_demo, selector=sel)
+    take = held_demo.transitions[0]
+    assert sel.decisions[1].time < take.end       # HOLD begins while the take goes on
+    assert r.produced == ["OFFER", "HOLD", "RELEASE"]
