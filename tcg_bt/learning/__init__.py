@@ -4,7 +4,8 @@
    trigger} with a transition label or TIMEOUT as trigger; mean durations and waits.
 2. Contexts: for each decision (after each robot action) the features of
    `tcg_bt.context`; role groups are the actions that are alternatives at one
-   decision (they share an occurrence counter).
+   decision (they share an occurrence counter), split where the members are better
+   counted apart (`counted_apart`).
 3. Per role group, the context (n-gram order) is the smallest feature subset at
    which the training decisions are unambiguous; ITR factoring then merges the
    values of each feature that never lead to different actions in a shared
@@ -32,12 +33,12 @@ from ..errors import InputError
 from ..files import MAX_SECONDS
 from ..model import Edge, Group, TCGModel, allowed_destinations, mates
 from ..statistics import Statistics, count
-from .ngrams import HISTORY_COST, MAX_CONTEXT, SLACK, examples_of, learn_group
+from .ngrams import HISTORY_COST, MAX_CONTEXT, SLACK, examples_of, learn_group, score
 from .perceived import overlaps, through_perception, with_floors
 from .structure import nodes as structure_nodes, role_groups
 
-__all__ = ["HISTORY_COST", "MAX_CONTEXT", "SLACK", "checked", "fit", "learn", "through_perception",
-           "update"]
+__all__ = ["HISTORY_COST", "MAX_CONTEXT", "SLACK", "checked", "counted_apart", "fit", "learn",
+           "through_perception", "update"]
 
 
 def learn(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance: float = 0.05,
@@ -83,6 +84,33 @@ def learn(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance:
     finally:
         if enabled:
             gc.enable()
+
+
+def counted_apart(members, examples, sequences, longest, groups, usable, relations, allowed,
+                  continuations) -> list[tuple[str, ...]]:
+    """The role groups whose members are better counted apart: each its own group, so that
+    K is the occurrence of the action itself ("the sixth wipe, however often the robot
+    paused between"), not of any member ("the sixth placement, whatever placement").
+    Chosen by leave-one-out, as contexts are: apart must predict more than HISTORY_COST
+    training decisions better than together (a count has many values too)."""
+    out = []
+    for gi, group in enumerate(members):
+        total = sum(examples[gi].values())
+        if len(group) < 2 or not total:
+            continue
+        alone = {label: i for i, label in enumerate(group)}
+        index = {label: alone.get(label, len(group)) for label in
+                 {lab for seq in sequences for lab, *_ in seq}}
+        apart = examples_of(sequences, len(group) + 1, index, longest)[:len(group)]
+        right = 0.0
+        for i, label in enumerate(group):
+            if apart[i]:
+                g = learn_group((label,), apart[i], usable, relations, allowed, continuations)
+                right += score(g, apart[i], allowed) * sum(apart[i].values())
+        together = score(groups[gi], examples[gi], allowed) * total
+        if right > together + HISTORY_COST:
+            out.append(group)
+    return out
 
 
 def checked(demos: Iterable[Demonstration], checker: Checker | None) -> Iterator[Demonstration]:
@@ -168,6 +196,17 @@ def fit(stats: Statistics, features: Sequence[str] = FEATURES, fallback: str | N
     slack = SLACK if stats.turns is not None and sequences != stats.sequences else 0.0
     groups = [learn_group(group, examples[gi], usable, relations, allowed, continuations, slack)
               for gi, group in enumerate(members)]
+    if not slack and stats.turns is None:
+        split = counted_apart(members, examples, sequences, stats.longest, groups, usable,
+                              relations, allowed, continuations)
+        if split:
+            members = [g for g in members if g not in split] + [(m,) for g in split for m in g]
+            members.sort()
+            group_index = {label: gi for gi, group in enumerate(members) for label in group}
+            nodes, dests = structure_nodes(stats, group_index)
+            examples = examples_of(sequences, len(members), group_index, stats.longest)
+            groups = [learn_group(group, examples[gi], usable, relations, allowed, continuations)
+                      for gi, group in enumerate(members)]
 
     option = fallback
     if fallback == "auto":

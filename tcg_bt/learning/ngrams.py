@@ -15,7 +15,7 @@ from ..context import BACKOFF_ORDER, FEATURES, PREFERENCE, TIMEOUT, step_token
 from ..intervals import COMPARISONS, signs
 from ..model import Group, Table
 
-__all__ = ["HISTORY_COST", "MAX_CONTEXT", "SLACK", "examples_of", "learn_group"]
+__all__ = ["HISTORY_COST", "MAX_CONTEXT", "SLACK", "examples_of", "learn_group", "score"]
 
 MAX_CONTEXT = 4
 SLACK = 0.10         # learned through perception: this share of conflicts counts as noise
@@ -253,6 +253,12 @@ def _loo(group: Group, examples: Counter, allowed) -> float:
                 right += n * (target in tied) / len(tied)
                 break
     return right / total if total else 1.0
+
+
+def score(group: Group, examples: Counter, allowed) -> float:
+    """The share of the group's training decisions that leave-one-out predicts right (each
+    from the counts without it, backing off as at run time)."""
+    return _loo(group, examples, allowed)
 
 
 def learn_group(members: tuple[str, ...], examples: Counter, allowed_features: Sequence[str],

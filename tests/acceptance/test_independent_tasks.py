@@ -48,16 +48,29 @@ def test_rules_the_context_holds_are_learned(judged, size, floor):
     assert learnable > 300 and reproduced / learnable >= floor, (reproduced, learnable)
 
 
-@pytest.mark.parametrize("size,floor,reach", [
-    (10, 0.55, "counts one action"), (None, 0.68, "counts one action"),
-    (10, 0.6, "counts replies"), (None, 0.72, "counts replies")])
-def test_rules_beyond_the_context_are_measured_apart(judged, size, floor, reach):
-    # K counts a role group's actions, never one action among them nor responses: "the
-    # fourth chunk of the story, whatever questions came between" and "the third raise ends
-    # the set" are learned only where they coincide with the group's count or the previous
-    # step (a known limit: these floors say where it stands)
-    learnable, reproduced = _rate(judged, size, reach)
+@pytest.mark.parametrize("size,floor", [(5, 0.79), (10, 0.81), (None, 0.88)])
+def test_a_count_of_one_action_among_alternatives_is_learned_mostly(judged, size, floor):
+    # a role group whose members are better counted apart is split (the cleaner: "the sixth
+    # wipe, however often the robot paused"); a count of one action read after another ("after
+    # the answer, if that was the last chunk") is still beyond the context
+    learnable, reproduced = _rate(judged, size, "counts one action")
+    assert learnable > 200 and reproduced / learnable >= floor, (reproduced, learnable)
+
+
+@pytest.mark.parametrize("size,floor", [(10, 0.6), (None, 0.75)])
+def test_a_count_of_responses_is_measured_apart(judged, size, floor):
+    # K counts robot actions, never responses: "the third raise ends the set" is learned only
+    # where it coincides with a count of actions or the previous step (a known limit)
+    learnable, reproduced = _rate(judged, size, "counts replies")
     assert learnable > 100 and reproduced / learnable >= floor, (reproduced, learnable)
+
+
+def test_the_nth_of_one_action_is_counted_apart_from_its_alternatives():
+    """The cleaner wipes `wipes` times, pausing while the person works: WIPE, PAUSE and DONE
+    follow a WIPE, so they were one role group and K counted pauses as wipes; counted
+    apart, every held-out session is reproduced from all demonstrations."""
+    [outcome] = it.judge(15, [None])
+    assert outcome.task == "cleaner15" and outcome.learnable == outcome.reproduced == 30
 
 
 @pytest.mark.xfail(strict=True, reason=(
