@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import gc
-from collections import defaultdict
+from collections import Counter, defaultdict
 from typing import Iterable, Iterator, Sequence
 
 from .. import counting
@@ -94,20 +94,24 @@ def counted_apart(members, examples, sequences, longest, groups, usable, relatio
     Chosen by leave-one-out, as contexts are: apart must predict more than HISTORY_COST
     training decisions better than together (a count has many values too)."""
     out = []
+    labels = {lab for seq in sequences for lab, *_ in seq}
     for gi, group in enumerate(members):
         total = sum(examples[gi].values())
         if len(group) < 2 or not total:
             continue
+        together = score(groups[gi], examples[gi], allowed) * total
+        if together >= total - HISTORY_COST:
+            continue                    # nothing apart could predict better by the margin
         alone = {label: i for i, label in enumerate(group)}
-        index = {label: alone.get(label, len(group)) for label in
-                 {lab for seq in sequences for lab, *_ in seq}}
+        index = {label: alone.get(label, len(group)) for label in labels}
         apart = examples_of(sequences, len(group) + 1, index, longest)[:len(group)]
+        if sum(apart, Counter()) == examples[gi]:
+            continue                    # the counts agree: no member came after another
         right = 0.0
         for i, label in enumerate(group):
             if apart[i]:
                 g = learn_group((label,), apart[i], usable, relations, allowed, continuations)
                 right += score(g, apart[i], allowed) * sum(apart[i].values())
-        together = score(groups[gi], examples[gi], allowed) * total
         if right > together + HISTORY_COST:
             out.append(group)
     return out
