@@ -46,7 +46,8 @@ def _open(path: Path):
         reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
         reader.open()
     except Exception as exc:   # rosbags raises several unrelated types for unreadable bags
-        raise InputError(f"cannot read bag: {exc}", str(path)) from None
+        reason = " ".join(str(exc).split()) or type(exc).__name__      # one line
+        raise InputError(f"cannot read bag: {reason}", str(path)) from None
     return reader
 
 
@@ -75,6 +76,29 @@ def read_bag(path: str | Path, robot_topic: str, human_topic: str,
 def _read(reader, path: Path, robot_topic: str, human_topic: str,
           session_topic: str | None) -> tuple[list[Demonstration], bool]:
     src = str(path)
+    by_topic = _check_topics(reader, src, robot_topic, human_topic, session_topic)
+    cut = _Segments(path, robot_topic, human_topic, session_topic)
+    last = None
+    for conn, t, msg in _messages(reader, src, robot_topic, human_topic, session_topic):
+        last = t
+        if conn.topic == session_topic:
+            cut.boundary(t, getattr(msg, "data", None))
+            continue
+        try:
+            cut.feed(conn.topic, parse(msg.data), t)
+        except Malformed as exc:
+            raise InputError(f"message at {t / 1e9:.9f} s: {exc}", src, field=conn.topic) from None
+    if last is not None:
+        cut.finish(last)
+    if not cut.demos:
+        raise InputError(f"no actions on {robot_topic}", src)
+    return cut.demos, human_topic in by_topic
+
+
+def _check_topics(reader, src: str, robot_topic: str, human_topic: str,
+                  session_topic: str | None) -> dict:
+    """The bag's connections by topic: the robot topic (and the session topic) must be there,
+    the action topics must be `std_msgs/String`."""
     by_topic = {c.topic: c for c in reader.connections}
     topics = sorted(by_topic)
     if robot_topic not in by_topic:
@@ -84,36 +108,19 @@ def _read(reader, path: Path, robot_topic: str, human_topic: str,
         raise InputError(f"no session topic {session_topic!r} in the bag (topics: "
                          f"{', '.join(topics) or 'none'})", src, field="--session-topic")
     for topic in (robot_topic, human_topic):
-        conns = [c for c in reader.connections if c.topic == topic]
-        for c in conns:
-            if c.msgtype != STRING:
+        for c in reader.connections:
+            if c.topic == topic and c.msgtype != STRING:
                 raise InputError(f"topic {topic} has type {c.msgtype}, expected {STRING}",
                                  src, field=topic)
+    return by_topic
+
+
+def _messages(reader, src: str, robot_topic: str, human_topic: str, session_topic: str | None):
+    """(connection, log time in ns, message) of the three topics in time order, boundaries
+    first at equal times (a marker and the first action of the next session may share a
+    stamp); an action message must carry text."""
     wanted = [c for c in reader.connections
               if c.topic in (robot_topic, human_topic, session_topic)]
-    trackers = {robot_topic: LevelTracker(), human_topic: LevelTracker()}
-    demos: list[Demonstration] = []
-    spans: list[tuple[str, int, int, bool]] = []
-    name = None
-    last = None
-    index = 0
-
-    def finish(t: int) -> None:
-        nonlocal spans, index
-        for topic, tr in trackers.items():
-            for _, label, s, e in tr.close_all(t):
-                spans.append((label, s, e, topic == human_topic))
-        if spans:
-            if not any(not x[3] for x in spans):
-                raise InputError(f"the demonstration ending at {t / 1e9:.3f} s has human "
-                                 f"actions but no robot action on {robot_topic}", src)
-            demos.append(_segment(name or (path.stem if session_topic is None
-                                           else f"{path.stem}_{index:03d}"), src, spans))
-            index += 1
-        spans = []
-
-    # Boundaries first at equal times: a marker and the first action of the next
-    # session may share a stamp.
     order = {session_topic: 0, robot_topic: 1, human_topic: 2}
     try:
         messages = sorted(reader.messages(connections=wanted),
@@ -121,31 +128,58 @@ def _read(reader, path: Path, robot_topic: str, human_topic: str,
     except Exception as exc:   # AnyReaderError and the storage plugins' own errors
         raise InputError(f"cannot read the messages: {type(exc).__name__}", src) from None
     for conn, t, raw in messages:
-        last = t
         try:
             msg = reader.deserialize(raw, conn.msgtype)
         except Exception as exc:   # a corrupt message: AnyReaderError, serde errors
             raise InputError(f"corrupt message at {t / 1e9:.9f} s ({type(exc).__name__})",
                              src, field=conn.topic) from None
         if conn.topic != session_topic and not isinstance(getattr(msg, "data", None), str):
-            raise InputError(f"message at {t / 1e9:.9f} s has no text data", src, field=conn.topic)
-        if conn.topic == session_topic:
-            finish(t)
-            data = getattr(msg, "data", None)
-            name = data.strip() if isinstance(data, str) and data.strip() else None
-            continue
-        try:
-            changes = trackers[conn.topic].feed(parse(msg.data), t)
-        except Malformed as exc:
-            raise InputError(f"message at {t / 1e9:.9f} s: {exc}", src, field=conn.topic) from None
-        for ch in changes:
+            raise InputError(f"message at {t / 1e9:.9f} s has no text data", src,
+                             field=conn.topic)
+        yield conn, t, msg
+
+
+class _Segments:
+    """The demonstrations of one bag, cut at the session topic's boundaries: each action
+    message's changes are kept as spans, and a boundary (or the bag's end) closes the
+    actions still going on and makes the spans one demonstration."""
+
+    def __init__(self, path: Path, robot_topic: str, human_topic: str,
+                 session_topic: str | None) -> None:
+        self.path, self.src = path, str(path)
+        self.robot_topic, self.human_topic, self.session_topic = \
+            robot_topic, human_topic, session_topic
+        self.trackers = {robot_topic: LevelTracker(), human_topic: LevelTracker()}
+        self.demos: list[Demonstration] = []
+        self.spans: list[tuple[str, int, int, bool]] = []
+        self.name: str | None = None
+        self.index = 0
+
+    def feed(self, topic: str, event, t: int) -> None:
+        for ch in self.trackers[topic].feed(event, t):
             if ch[0] == "offset":
-                spans.append((ch[1], ch[2], ch[3], conn.topic == human_topic))
-    if last is not None:
-        finish(last)
-    if not demos:
-        raise InputError(f"no actions on {robot_topic}", src)
-    return demos, human_topic in by_topic
+                self.spans.append((ch[1], ch[2], ch[3], topic == self.human_topic))
+
+    def boundary(self, t: int, data) -> None:
+        """A session marker at `t`: what came before is a demonstration; a non-empty text
+        names the next one."""
+        self.finish(t)
+        self.name = data.strip() if isinstance(data, str) and data.strip() else None
+
+    def finish(self, t: int) -> None:
+        for topic, tr in self.trackers.items():
+            for _, label, s, e in tr.close_all(t):
+                self.spans.append((label, s, e, topic == self.human_topic))
+        if self.spans:
+            if not any(not x[3] for x in self.spans):
+                raise InputError(f"the demonstration ending at {t / 1e9:.3f} s has human "
+                                 f"actions but no robot action on {self.robot_topic}", self.src)
+            stem = self.path.stem
+            name = self.name or (stem if self.session_topic is None
+                                 else f"{stem}_{self.index:03d}")
+            self.demos.append(_segment(name, self.src, self.spans))
+            self.index += 1
+        self.spans = []
 
 
 def read_bags(bags: Iterable[str | Path], robot_topic: str = "/robot/action",

@@ -140,60 +140,76 @@ def parse(data: object, convention: str = "level") -> Event:
     if not text:
         return Event("empty" if convention == "oneshot" else "level", "")
     if text[0] == "{":
-        if _depth(text) > MAX_DEPTH:
-            raise Malformed(f"JSON nested deeper than {MAX_DEPTH} levels in {_short(text)}")
-        try:
-            obj = json.loads(text)
-        except RecursionError:
-            raise Malformed(f"JSON nested too deeply in {_short(text)}") from None
-        except ValueError as exc:
-            raise Malformed(f"invalid JSON ({exc.msg}) in {_short(text)}") from None
-        if not isinstance(obj, dict):
-            raise Malformed(f"JSON event must be an object: {_short(text)}")
-        unknown = set(obj) - set(JSON_FIELDS)
-        if unknown:
-            raise Malformed(f"unknown JSON fields {sorted(unknown)} in {_short(text)} "
-                            f"(known: {', '.join(JSON_FIELDS)})")
-        label = _label(obj.get("label"), text)
-        conf = obj.get("confidence")
-        if conf is not None:
-            if isinstance(conf, bool) or not isinstance(conf, (int, float)) \
-                    or not math.isfinite(conf) or not 0.0 <= conf <= 1.0:
-                raise Malformed(f"confidence must be a number in [0, 1], got {conf!r}")
-            conf = float(conf)
-        ident = obj.get("id")
-        if ident is not None and (isinstance(ident, bool) or not isinstance(ident, (str, int))
-                                  or isinstance(ident, str) and len(ident) > 128
-                                  or isinstance(ident, int) and abs(ident) >= 2 ** 63):
-            raise Malformed(f"id must be a string (at most 128 characters) or an integer, "
-                            f"got {_short(repr(ident))}")
-        source = obj.get("source")
-        if source is not None and (not isinstance(source, str) or not LABEL.match(source)):
-            raise Malformed(f"source must be a name such as speech or vision, got {source!r}")
-        start, end, duration, age = (_time(obj, k) for k in ("start", "end", "duration", "age"))
-        timed = any(v is not None for v in (start, end, duration, age))
-        event = obj.get("event", "complete" if timed else None)
-        if event not in ("onset", "offset", "complete"):
-            raise Malformed(f"JSON event must be 'onset', 'offset' or 'complete' (or give start "
-                            f"and end, or duration), got {event!r}")
-        if timed:
-            if event != "complete":
-                raise Malformed(f"start, end, duration and age belong to a complete response "
-                                f"(event 'complete'), not to an {event}")
-            absolute, relative = (start, end) != (None, None), (duration, age) != (None, None)
-            if absolute and relative:
-                raise Malformed("give either start and end (ROS time) or duration and age "
-                                "(before arrival), not both")
-            if absolute and (start is None or end is None):
-                raise Malformed("a complete response with ROS times needs both start and end")
-            if absolute and end < start:
-                raise Malformed(f"end {end!r} is before start {start!r}")
-            if relative and duration is None:
-                raise Malformed("age needs a duration (how long the response lasted)")
-        return Event(event, label, conf, ident, source, start, end, duration, age)
+        return _json_event(_json_object(text), text)
     if text[0] in "+-":
         return Event("onset" if text[0] == "+" else "offset", _label(text[1:].strip(), text))
     return Event("complete" if convention == "oneshot" else "level", _label(text, text))
+
+
+def _json_object(text: str) -> dict:
+    """The JSON object of a message, within the depth bound and with known fields only."""
+    if _depth(text) > MAX_DEPTH:
+        raise Malformed(f"JSON nested deeper than {MAX_DEPTH} levels in {_short(text)}")
+    try:
+        obj = json.loads(text)
+    except RecursionError:
+        raise Malformed(f"JSON nested too deeply in {_short(text)}") from None
+    except ValueError as exc:
+        raise Malformed(f"invalid JSON ({exc.msg}) in {_short(text)}") from None
+    if not isinstance(obj, dict):
+        raise Malformed(f"JSON event must be an object: {_short(text)}")
+    unknown = set(obj) - set(JSON_FIELDS)
+    if unknown:
+        raise Malformed(f"unknown JSON fields {sorted(unknown)} in {_short(text)} "
+                        f"(known: {', '.join(JSON_FIELDS)})")
+    return obj
+
+
+def _json_event(obj: dict, text: str) -> Event:
+    """The event of a JSON message: each field checked (label, confidence, id, source, the
+    timing of a complete response)."""
+    label = _label(obj.get("label"), text)
+    conf = obj.get("confidence")
+    if conf is not None:
+        if isinstance(conf, bool) or not isinstance(conf, (int, float)) \
+                or not math.isfinite(conf) or not 0.0 <= conf <= 1.0:
+            raise Malformed(f"confidence must be a number in [0, 1], got {conf!r}")
+        conf = float(conf)
+    ident = obj.get("id")
+    if ident is not None and (isinstance(ident, bool) or not isinstance(ident, (str, int))
+                              or isinstance(ident, str) and len(ident) > 128
+                              or isinstance(ident, int) and abs(ident) >= 2 ** 63):
+        raise Malformed(f"id must be a string (at most 128 characters) or an integer, "
+                        f"got {_short(repr(ident))}")
+    source = obj.get("source")
+    if source is not None and (not isinstance(source, str) or not LABEL.match(source)):
+        raise Malformed(f"source must be a name such as speech or vision, got {source!r}")
+    start, end, duration, age = (_time(obj, k) for k in ("start", "end", "duration", "age"))
+    timed = any(v is not None for v in (start, end, duration, age))
+    event = obj.get("event", "complete" if timed else None)
+    if event not in ("onset", "offset", "complete"):
+        raise Malformed(f"JSON event must be 'onset', 'offset' or 'complete' (or give start "
+                        f"and end, or duration), got {event!r}")
+    if timed:
+        _check_timing(event, start, end, duration, age)
+    return Event(event, label, conf, ident, source, start, end, duration, age)
+
+
+def _check_timing(event: str, start, end, duration, age) -> None:
+    """A complete response gives start and end (ROS time), or duration (and age)."""
+    if event != "complete":
+        raise Malformed(f"start, end, duration and age belong to a complete response "
+                        f"(event 'complete'), not to an {event}")
+    absolute, relative = (start, end) != (None, None), (duration, age) != (None, None)
+    if absolute and relative:
+        raise Malformed("give either start and end (ROS time) or duration and age "
+                        "(before arrival), not both")
+    if absolute and (start is None or end is None):
+        raise Malformed("a complete response with ROS times needs both start and end")
+    if absolute and end < start:
+        raise Malformed(f"end {end!r} is before start {start!r}")
+    if relative and duration is None:
+        raise Malformed("age needs a duration (how long the response lasted)")
 
 
 class LevelTracker:

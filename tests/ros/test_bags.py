@@ -142,3 +142,34 @@ def test_cli_bad_bag_exits_2(tmp_path):
                        capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert r.returncode == 2 and "no such bag" in r.stderr and not r.stdout
     assert "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("storage", ["sqlite3", "mcap"])
+@pytest.mark.parametrize("damage, message", [
+    ("truncated to 90 %", "cannot read "),
+    ("truncated to 10 %", "cannot read bag: "),
+    ("emptied", "cannot read bag: "),
+    ("data file removed", "cannot read bag: Some database files are missing"),
+    ("metadata not YAML", "cannot read bag: Could not load YAML from "),
+    ("metadata without its keys", "cannot read bag: A metadata key is missing"),
+])
+def test_a_damaged_bag_is_one_line_naming_it(tmp_path, storage, damage, message):
+    """issue 23: truncated, emptied or half-described bags (each storage) are an InputError of
+    one line naming the bag, never a traceback nor a demonstration learned from part of it."""
+    bag = write_bag(tmp_path / "bag", generate("object_naming", 3, seed=1), storage=storage)
+    data = next(f for f in bag.iterdir() if f.name != "metadata.yaml")
+    raw = data.read_bytes()
+    if damage.startswith("truncated"):
+        data.write_bytes(raw[:len(raw) * int(damage.split()[2]) // 100])
+    elif damage == "emptied":
+        data.write_bytes(b"")
+    elif damage == "data file removed":
+        data.unlink()
+    elif damage == "metadata not YAML":
+        (bag / "metadata.yaml").write_text("[")
+    else:
+        (bag / "metadata.yaml").write_text("rosbag2_bagfile_information: {version: 9}\n")
+    with pytest.raises(InputError, match=message) as exc:
+        read_bags([bag], session_topic="/session")
+    text = str(exc.value)
+    assert text.startswith(str(bag)) and "\n" not in text, text
