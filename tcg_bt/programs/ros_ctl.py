@@ -17,6 +17,7 @@ full name, ``/tcg`` by default (``/nao/tcg`` for ``-r __ns:=/nao``). Use the nod
 from __future__ import annotations
 
 import os
+import re
 import sys
 import time
 
@@ -28,10 +29,16 @@ COMMANDS = (*TRIGGERS, "state", *TRANSITIONS)
 MAX_TIMEOUT = 3600.0
 
 
+_FULL_NAME = re.compile(r"(/[A-Za-z_][A-Za-z0-9_]*)+")
+
+
 def _node_name(name: str) -> str:
+    """A node's full name as ROS spells it (each part a letter or _ then letters, digits and
+    _): anything else would make rclpy raise when the client is made."""
     name = name.strip()
-    if not name.startswith("/") or name.endswith("/") or " " in name or "//" in name:
-        raise InputError(f"a node's full name such as /nao/tcg, got {name!r}", field="--node")
+    if len(name) > 255 or not _FULL_NAME.fullmatch(name):
+        raise InputError(f"a node's full name such as /nao/tcg, got {name[:80]!r}",
+                         field="--node")
     return name
 
 

@@ -3,6 +3,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from tests.ros_harness import ROOT, harness, models, ros  # noqa: F401
 
 
@@ -48,3 +50,13 @@ def test_ros_ctl_without_a_node_fails_naming_the_service(ros):
     assert r.returncode == 2 and "--node" in r.stderr, r
     r = _ctl("jump")
     assert r.returncode == 2, r
+
+
+@pytest.mark.parametrize("node", ["/a/../b", "/ok~", "/a/1b", "/a b", "/" + "x" * 300])
+def test_ros_ctl_a_name_ros_refuses_exits_2(node):
+    """issue 23: names the old check let through made rclpy raise InvalidServiceNameException
+    when the client was made (a traceback, exit 1)."""
+    r = _ctl("state", "--node", node, "--timeout", "1.0")
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r
+    assert r.stderr.strip().splitlines()[-1].startswith(
+        "tcg-bt ros-ctl: error: field '--node': a node's full name such as /nao/tcg, got "), r
