@@ -204,6 +204,24 @@ class Harness:
         finally:
             self.node.destroy_client(client)
 
+    def triggers(self, timeout=30.0):
+        """(start, stop): calls of the node's ~/start and ~/stop through persistent clients
+        (one discovery each), each returning the response; the node must be alive."""
+        from std_srvs.srv import Trigger
+        clients = [self.node.create_client(Trigger, f"{self.base}/{name}")
+                   for name in ("start", "stop")]
+        self.spin(lambda: all(c.service_is_ready() for c in clients)
+                  or self.proc.poll() is not None, timeout)
+
+        def caller(client):
+            def call():
+                future = client.call_async(Trigger.Request())
+                self.spin(lambda: future.done() or self.proc.poll() is not None, timeout)
+                assert self.proc.poll() is None, f"the node died:\n{self.output()}"
+                return future.result()
+            return call
+        return tuple(caller(c) for c in clients)
+
     def log_has(self, text):
         return text in self.output()
 

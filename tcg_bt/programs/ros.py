@@ -3,7 +3,8 @@
 Bad input never ends in a traceback: the parameters files are read first
 (`tcg_bt.ros.parameters.check_params_files`), then rclpy starts, then the node
 checks its parameters, model, tree and goals file; each problem is one line on
-stderr naming the file or field, and exit status 2. SIGINT and SIGTERM stop the
+stderr naming the file or field, and exit status 2. Once it runs, a callback that raises
+is one warning line and the node spins on (`_spin_once`). SIGINT and SIGTERM stop the
 running session (outcome ``stopped``, the robot told to stop), let the last
 messages go out and exit 0. This module imports rclpy only when it runs.
 """
@@ -23,6 +24,22 @@ def _error(text: str) -> int:
     return 2
 
 
+def _spin_once(executor, node) -> None:
+    """One turn of the executor. A callback that raises (rclpy's own included: a request or
+    message the node's guards did not foresee) is logged as one error line, and the node
+    spins on: no request ends the process."""
+    try:
+        executor.spin_once(timeout_sec=0.05)
+    except Exception as exc:      # noqa: BLE001 - the node outlives any one callback
+        where = exc.__traceback__
+        while where is not None and where.tb_next is not None:
+            where = where.tb_next
+        at = (f" at {where.tb_frame.f_code.co_filename.rsplit('/', 1)[-1]}:{where.tb_lineno}"
+              if where is not None else "")
+        node.warnings.warn("callback", f"a callback raised {type(exc).__name__}{at}: "
+                                       f"{str(exc)[:200]} (ignored; the node runs on)")
+
+
 def run(overrides: dict, ros_args: Sequence[str] = (), lifecycle: bool = False) -> int:
     """Spin the node until SIGINT/SIGTERM (or the last session with exit_when_done, or a
     lifecycle shutdown): the exit status."""
@@ -32,10 +49,11 @@ def run(overrides: dict, ros_args: Sequence[str] = (), lifecycle: bool = False) 
         return _error(str(exc))
     try:
         import rclpy
-        from ..ros.node import TCGLifecycleNode, TCGNode
+        from ..ros.lifecycle_node import TCGLifecycleNode
+        from ..ros.node import TCGNode
     except ImportError as exc:
         return _error(f"needs rclpy ({exc}): pip install 'tcg-bt[ros]'")
-    from rclpy.exceptions import ParameterException
+    from rclpy.exceptions import NameValidationException, ParameterException
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
@@ -58,10 +76,12 @@ def run(overrides: dict, ros_args: Sequence[str] = (), lifecycle: bool = False) 
                 node = (TCGLifecycleNode if lifecycle else TCGNode)("tcg", overrides)
             except (TCGError, ValueError, ParameterException) as exc:
                 return _error(str(exc))
+            except NameValidationException as exc:    # a name rclpy refuses (say, a server's)
+                return _error(" ".join(str(exc).split(":")[0:2]).strip())
             executor = SingleThreadedExecutor()
             executor.add_node(node)
             while not stop and not node.book.finished and rclpy.ok():
-                executor.spin_once(timeout_sec=0.05)
+                _spin_once(executor, node)
             if stop:
                 name = signal.Signals(stop[0]).name
                 node.get_logger().info(f"{name}: shutting down; {node.summary()}")

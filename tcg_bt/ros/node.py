@@ -1,9 +1,12 @@
-"""`tcg-bt ros` / `python -m tcg_bt.programs.ros`: a learned TCG tree as an rclpy node.
+"""`TCGNode`: a learned TCG tree as an rclpy node (`tcg-bt ros`, `tcg_bt.programs.ros`).
 
-`TCGNode` (a plain `rclpy.node.Node`) and `TCGLifecycleNode` (``--lifecycle``, an
-`rclpy.lifecycle.LifecycleNode`) are module-level classes: import them, subclass
-them (override `make_executor` or `make_tree` for your robot), or spin several in
-one process (each gets a blackboard observation list of its own).
+`TCGNode` (a plain `rclpy.node.Node`) and `tcg_bt.ros.lifecycle_node.TCGLifecycleNode`
+(``--lifecycle``) share the wiring of `TCGNodeMixin`: import them, subclass them (override
+`make_executor` or `make_tree` for your robot), or spin several in one process (each gets a
+blackboard observation list of its own). What the wiring drives has no rclpy:
+`tcg_bt.ros.session` (sessions, outcomes, counts, health) and `tcg_bt.ros.observations`
+(perception messages to observations); `tcg_bt.ros.diagnostics` makes the health a message, and
+`tcg_bt.ros.request_guards` answers what rclpy would let end the process.
 
 The tree is a `py_trees.trees.BehaviourTree` ticked on a ROS timer with the ROS
 clock, so ``use_sim_time`` with a ``/clock`` publisher works; its
@@ -21,12 +24,9 @@ Topics (relative to the node: ``~/x`` is ``/<namespace>/<node name>/x``):
   actions, level-style, as explicit events or as complete responses
   (`tcg_bt.ros.levels`; ``observation_convention`` says what a bare label means),
   and ``observation2_topic`` when set (a second feed with a convention of its own);
-  each source has a stream state of its own (`tcg_bt.ros.streams`: ids, judged
-  durations of one-shot results, ``level_timeout``), onsets and offsets are stamped
-  with the ROS time of arrival, and all are appended to the node's blackboard list
-  (``/tcg/observations`` by default). Malformed messages and labels that are not
-  transitions of the model are counted and ignored (warnings rate-limited);
-  observations that arrive outside a session are dropped and counted.
+  stamped with the ROS time of arrival and handed to `tcg_bt.ros.observations`, which
+  appends them to the node's blackboard list (``/tcg/observations`` by default) and
+  counts and ignores what cannot be used.
 - ``~/action``, ``~/decision`` (pub): each action the TCG selects, each decision
   explained; ``~/tree`` (pub, transient local, depth 1): the ASCII tree and the
   TCG status line whenever a status changes.
@@ -38,7 +38,7 @@ Topics (relative to the node: ``~/x`` is ``/<namespace>/<node name>/x``):
   the node is active and none runs: ``sessions`` bounds only what ``autostart`` runs), stop
   the running one (its action is stopped or its goal canceled).
 - the robot: ``command_topic`` / ``done_topic`` (`tcg_bt.ros.executor`) or action
-  servers (`tcg_bt.ros.actions`).
+  servers (`tcg_bt.ros.action_executor`).
 
 Session outcomes: ``success`` (the model ended the session after a terminal
 action), ``failed`` (fallback ending, no inference, a failed action), ``stopped``
@@ -55,7 +55,6 @@ from typing import Any
 
 import py_trees
 import rclpy
-import rclpy.lifecycle
 import rclpy.node
 from py_trees.common import Status
 from rcl_interfaces.msg import ParameterDescriptor
@@ -65,15 +64,16 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
-from ..bt import OBSERVATIONS, status_line
-from ..errors import InputError, TCGError
-from ..model import load
+from ..bt import status_line
 from ..bt.actions import SimExecutor
+from ..errors import InputError
+from ..model import load
+from .diagnostics import diagnostic_array
 from .executor import RosClock, TopicExecutor, Warnings
-from .levels import Malformed, parse
+from .observations import ObservationInput, claim_key, release_key
 from .parameters import PARAMETERS, check, resolve_model, unknown_parameters
+from .request_guards import guard_clock, namesakes_warned, refuse_undeclared
 from .session import SessionBook, outcome_of
-from .streams import Streams
 from .trees import build_tree, policy_of
 
 OUTCOME_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -81,17 +81,15 @@ OUTCOME_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
 TREE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 OBSERVATION_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-MAX_QUEUED = 10_000       # observations waiting for a tick; more are dropped and counted
 BACKWARDS = 1e-3          # s: ROS time going back by more than this is a jump
-_KEYS: dict[str, str] = {}    # blackboard observation keys in use in this process -> node
 
 
 class TCGNodeMixin:
     """The node's rclpy wiring, shared by `TCGNode` and `TCGLifecycleNode` (mixed before the
     rclpy class): parameters, timers, topics and services around a `SessionBook` (``book``:
-    sessions, outcomes, counts, health; no rclpy). `configure` loads model, tree and
-    executor; `activate` starts ticking; `deactivate` stops the session; `cleanup` releases
-    the tree and the executor."""
+    sessions, outcomes, counts, health) and an `ObservationInput` (``observations``), neither
+    of which needs rclpy. `configure` loads model, tree and executor; `activate` starts
+    ticking; `deactivate` stops the session; `cleanup` releases the tree and the executor."""
 
     # parameters a subclass declares itself (after construction): not reported as unknown
     own_parameters: tuple[str, ...] = ()
@@ -106,11 +104,11 @@ class TCGNodeMixin:
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)     # how long things are missing
         self.period = 1.0 / self.p["tick_hz"]
         self.warnings = Warnings(self.get_logger())
-        self.streams: Streams | None = None
-        self.heard: dict[str, str] = {}     # label -> how its last complete response was timed
+        self.observations = ObservationInput(
+            self.book, self.warnings.warn,
+            lambda text: self.get_logger().info(text, throttle_duration_sec=1.0),
+            self.p["oneshot_duration"], self.p["level_timeout"])
         self.last_now: float | None = None
-        self.obs_key: str | None = None
-        self.bb = None
         self.timer = self.oneshot = None
         self.oneshot_at: float | None = None
         self.next_tick = 0.0
@@ -141,6 +139,8 @@ class TCGNodeMixin:
         self._jump = self.get_clock().create_jump_callback(
             JumpThreshold(min_forward=None, min_backward=Duration(nanoseconds=-1_000_000),
                           on_clock_change=False), post_callback=self._on_jump)
+        self.add_on_set_parameters_callback(lambda ps: refuse_undeclared(self, ps, self.warnings))
+        guard_clock(self, self.warnings)
 
     def _read_parameters(self) -> dict:
         p = {}
@@ -157,6 +157,11 @@ class TCGNodeMixin:
         if unknown:
             raise InputError("; ".join(unknown) + " (tcg-bt ros --help lists the parameters)")
         return check(p)
+
+    @property
+    def obs_key(self) -> str | None:
+        """The blackboard key of this node's observation list (set by `configure`)."""
+        return self.observations.key
 
     @property
     def use_sim_time(self) -> bool:
@@ -177,7 +182,8 @@ class TCGNodeMixin:
                                  timeout_means=p["action_timeout_means"],
                                  driver_grace=p["driver_grace"])
         if p["executor"] == "action":
-            from .actions import ActionExecutor, load_goals
+            from .action_executor import ActionExecutor
+            from .action_goals import load_goals
             goals = load_goals(p["action_goals"], self.model.actions)
             return ActionExecutor(self, goals, self.clock, server_timeout=p["server_timeout"],
                                   timeout_for=timeout_for, on_done=self._tick,
@@ -205,11 +211,12 @@ class TCGNodeMixin:
             raise InputError(f"fallback {fallback!r} is not an action of the model "
                              f"(actions: {', '.join(self.model.actions)})", field="fallback")
         self.robot = self.make_executor()
+        me, key = self.get_fully_qualified_name(), None
         try:
             root, self.selector = self.make_tree()
-            self.obs_key = self._claim_key(p["observations_key"])
-            if self.selector.observations_key != self.obs_key:
-                self.selector.use_observations_key(self.obs_key)
+            key = claim_key(p["observations_key"], me)
+            if self.selector.observations_key != key:
+                self.selector.use_observations_key(key)
             self.tree = py_trees.trees.BehaviourTree(root)
             self.snapshot = py_trees.visitors.SnapshotVisitor()
             self.tree.add_visitor(self.snapshot)
@@ -219,11 +226,11 @@ class TCGNodeMixin:
             if destroy is not None:
                 destroy()
             self.robot = None
-            self._release()
+            release_key(key, me)
             raise
-        self.bb = py_trees.blackboard.Client(name=f"ros_observations {self.get_fully_qualified_name()}")
-        self.bb.register_key(self.obs_key, access=py_trees.common.Access.WRITE)
-        self.bb.set(self.obs_key, [])
+        bb = py_trees.blackboard.Client(name=f"ros_observations {me}")
+        bb.register_key(key, access=py_trees.common.Access.WRITE)
+        self.observations.attach(self.model, key, bb)
         self.tree_text = None
         self.configured = True
         self._publish_tree(force=True)
@@ -267,7 +274,8 @@ class TCGNodeMixin:
         destroy = getattr(self.robot, "destroy", None)
         if destroy is not None:
             destroy()
-        self._release()
+        release_key(self.obs_key, self.get_fully_qualified_name())
+        self.observations.detach()
         self.model = self.robot = self.tree = self.selector = None
         self.configured = False
 
@@ -275,22 +283,6 @@ class TCGNodeMixin:
         """Stop a running session (the robot is told to stop) and the timers."""
         if self.active:
             self.deactivate(reason)
-
-    def _claim_key(self, wanted: str) -> str:
-        me = self.get_fully_qualified_name()
-        key = wanted or (OBSERVATIONS if _KEYS.get(OBSERVATIONS, me) == me
-                         else f"/tcg{me}/observations")
-        owner = _KEYS.get(key)
-        if owner is not None and owner != me:
-            raise InputError(f"blackboard key {key} is already used by node {owner} in this "
-                             "process", field="observations_key")
-        _KEYS[key] = me
-        return key
-
-    def _release(self) -> None:
-        if self.obs_key is not None and _KEYS.get(self.obs_key) == self.get_fully_qualified_name():
-            del _KEYS[self.obs_key]
-        self.obs_key = None
 
     # --- services -----------------------------------------------------------------------------
     def _on_start(self, _request, response):
@@ -310,85 +302,10 @@ class TCGNodeMixin:
         return response
 
     # --- observations -------------------------------------------------------------------------
-    def _judge(self, label: str) -> float:
-        """How long a complete response without timing lasted: its label's median duration in
-        the model's perception statistics (never below the gate), else oneshot_duration."""
-        perception = getattr(self.model, "perception", None)
-        stats = perception.get(label) if perception is not None else None
-        return stats.durations[3] if stats is not None and stats.durations[3] > 0 \
-            else self.p["oneshot_duration"]
-
     def _on_observation(self, msg, source: str = "observation", convention: str = "level") -> None:
-        """One perception message (never raises: anything unexpected is counted and ignored)."""
-        try:
-            self._observation(msg, source, convention)
-        except Exception as exc:      # noqa: BLE001 - a callback must not end the node
-            self.book.counts["malformed"] += 1
-            self.warnings.warn("malformed", f"ignored observation {getattr(msg, 'data', '')!r:.60}: "
-                                            f"{type(exc).__name__}: {exc}")
-
-    def _observation(self, msg, source: str, convention: str) -> None:
-        book, counts = self.book, self.book.counts
-        counts["messages"] += 1
-        t = self.clock.now()
-        book.last_message_at = t
-        if self.model is None:
-            counts["outside_session"] += 1
-            return
-        known = self.model.transitions
-        try:
-            event = parse(msg.data, convention)
-            if book.running:
-                changes = self.streams.feed(event, t, source)
-            else:
-                changes = [("unknown", event.label)] if event.label and \
-                    event.label not in known and event.kind != "offset" else []
-        except Malformed as exc:
-            counts["malformed"] += 1
-            self.warnings.warn("malformed", f"ignored malformed observation on {source}: {exc}")
-            return
-        for ch in changes:
-            if isinstance(ch, tuple) and ch[0] == "unknown":
-                counts["unknown"] += 1
-                self.warnings.warn("unknown", f"ignored observation {ch[1]}: not a transition "
-                                              f"of the model ({', '.join(known)})")
-        if not book.running:
-            if event.kind != "empty" and (event.label in known or not event.label):
-                counts["outside_session"] += 1
-                self.warnings.warn("outside_session", "dropped an observation: no session "
-                                                      "is running")
-            return
-        for ch in changes:
-            if isinstance(ch, tuple):
-                if ch[0] == "early":
-                    counts["outside_session"] += 1
-                    self.warnings.warn("outside_session", f"dropped {ch[1]}: it ended before "
-                                                          "the session began")
-                continue
-            if event.kind == "complete":
-                counts["complete"] += 1
-                judged = event.start is None and event.duration is None
-                self.heard[ch.label] = (f"{ch.label} heard {ch.start:.2f}-{ch.end:.2f} s on "
-                                        f"{source}, timing " + ("judged" if judged else "given"))
-                if judged:
-                    counts["judged"] += 1
-                    self.get_logger().info(
-                        f"{ch.label} on {source}: a complete response without timing, taken "
-                        f"as {ch.end - ch.start:.2f} s ending at {ch.end:.3f} (id {ch.id})",
-                        throttle_duration_sec=1.0)
-            self._post(ch)
-
-    def _post(self, obs) -> None:
-        items = self.bb.get(self.obs_key) if self.bb.exists(self.obs_key) else None
-        if not isinstance(items, list):
-            items = []
-            self.bb.set(self.obs_key, items)
-        if len(items) >= MAX_QUEUED:
-            self.book.counts["overflow"] += 1
-            self.warnings.warn("overflow", f"dropped an observation: {MAX_QUEUED} wait for a tick")
-            return
-        self.book.counts["observations"] += 1
-        items.append(obs)
+        """One perception message, stamped with the ROS time of its arrival (never raises)."""
+        self.observations.receive(getattr(msg, "data", None), self.clock.now(), source,
+                                  convention)
 
     # --- ticking ------------------------------------------------------------------------------
     def _on_timer(self) -> None:
@@ -430,7 +347,7 @@ class TCGNodeMixin:
             if not self._may_start(now):
                 return
             self._begin_session(now)
-        self._expire(now)
+        self.observations.expire(now)
         self.tree.tick()
         self._publish_decisions()
         self._publish_tree()
@@ -439,19 +356,10 @@ class TCGNodeMixin:
             return
         self._schedule(now)
 
-    def _expire(self, now: float) -> None:
-        """End the refreshed level-style labels a feed stopped repeating (level_timeout)."""
-        for obs in self.streams.expire(now):
-            self.book.counts["expired"] += 1
-            self._post(obs)
-
     def _begin_session(self, now: float) -> None:
         number = self.book.begin(now)
         self.published = 0
-        self.heard.clear()
-        self.streams = Streams(self.model.transitions, self._judge, self.p["level_timeout"],
-                               session_start=now)
-        self.bb.set(self.obs_key, [])
+        self.observations.begin(now)
         self.get_logger().info(f"session {number} starting")
 
     def _publish_decisions(self) -> None:
@@ -461,7 +369,7 @@ class TCGNodeMixin:
         decisions = policy_of(sel).decisions
         for d in decisions[self.published:]:
             text = d.explain()
-            heard = self.heard.pop(d.context.get("T"), None)
+            heard = self.observations.heard_as(d.context.get("T"))
             if heard is not None:      # the trigger was a complete response: how it was timed
                 text += f" [{heard}]"
             self.get_logger().info(f"session {self.book.number}: {text}")
@@ -503,7 +411,7 @@ class TCGNodeMixin:
     def _schedule(self, now: float) -> None:
         """Tick again at the TCG deadline or action timeout if that comes before the next tick."""
         times = [t for t in (policy_of(self.selector).deadline, getattr(self.robot, "pending", None),
-                             self.streams.next_expiry() if self.streams is not None else None)
+                             self.observations.next_expiry())
                  if t is not None]
         at = min(times) if times else None
         if at is None or at >= self.next_tick:
@@ -543,20 +451,9 @@ class TCGNodeMixin:
         """Whether another node on the graph has this node's name and namespace (two such
         nodes would both command one driver and answer one ~/start): warned about once on the
         log, as soon as discovery shows it (checked with each diagnostics report)."""
-        if self.name_taken:
-            return True
-        try:
-            me = (self.get_name(), self.get_namespace())
-            n = sum(1 for entry in self.get_node_names_and_namespaces() if tuple(entry) == me)
-        except Exception:           # the graph is not there (shutting down): nothing to say
-            return False
-        if n > 1:
-            self.name_taken = True
-            full = me[1].rstrip("/") + "/" + me[0]
-            self.get_logger().warning(f"{n} nodes are named {full}: they would both command one "
-                                      f"driver and answer one ~/start; give each its own name "
-                                      f"or namespace (--ros-args -r __node:=NAME or -r __ns:=NS)")
-        return n > 1
+        if not self.name_taken:
+            self.name_taken = namesakes_warned(self)
+        return self.name_taken
 
     def state(self) -> str:
         """unconfigured, inactive, running, waiting, finished or idle (`SessionBook.state`)."""
@@ -578,20 +475,10 @@ class TCGNodeMixin:
             else None)
 
     def _publish_diagnostics(self, now: float) -> None:
-        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
         errors, warnings, values = self.health(now)
-        name = self.get_fully_qualified_name()
-        level = DiagnosticStatus.ERROR if errors else \
-            DiagnosticStatus.WARN if warnings else DiagnosticStatus.OK
-        problems = errors + warnings
-        status = DiagnosticStatus(
-            level=level, name=f"tcg_bt: {name}", hardware_id=name,
-            message="; ".join(problems) if problems else f"{values['state']}, session "
-                                                         f"{self.book.number}",
-            values=[KeyValue(key=k, value=v) for k, v in values.items()])
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self.pub_diagnostics.publish(msg)
+        self.pub_diagnostics.publish(diagnostic_array(
+            self.get_fully_qualified_name(), errors, warnings, values, self.book.number,
+            self.get_clock().now().to_msg()))
 
 
 class TCGNode(TCGNodeMixin, rclpy.node.Node):
@@ -611,80 +498,4 @@ class TCGNode(TCGNodeMixin, rclpy.node.Node):
         self.activate()
 
 
-class TCGLifecycleNode(TCGNodeMixin, rclpy.lifecycle.LifecycleNode):
-    """The node as a managed node (``--lifecycle``): starts unconfigured; configure loads
-    the model and tree, activate starts ticking, deactivate stops the session and its
-    action, cleanup releases them, shutdown ends the process (exit 0)."""
-
-    def __init__(self, node_name: str = "tcg", overrides: dict | None = None, **kwargs: Any):
-        super().__init__(node_name, parameter_overrides=[
-            Parameter(k, value=v) for k, v in (overrides or {}).items()], **kwargs)
-        try:
-            self._tcg_init()
-        except BaseException:
-            self.destroy_node()
-            raise
-        service = getattr(self, "_service_change_state", None)
-        if service is not None:       # rclpy's handler raises for a transition not valid now
-            self._rclpy_change_state, service.callback = service.callback, self._on_change_state
-
-    def _on_change_state(self, request, response):
-        """``~/change_state``, guarded: a transition that is not valid from the current state
-        (rclpy 7.1.6 lets rcl raise "Transition is not registered", which ends the process)
-        is answered with success false and a warning; the state does not change."""
-        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-        sm = self._state_machine
-        state = sm.current_state[1]
-        valid = {t[0]: t[1] for t in sm.available_transitions}
-        tid, label = request.transition.id, request.transition.label
-        wanted = label or str(tid)
-        if label:
-            tid = next((i for i, lab in valid.items() if lab == label), None)
-        if tid not in valid:
-            self.get_logger().warning(
-                f"refused lifecycle transition {wanted!r}: not valid from state {state!r} "
-                f"(valid: {', '.join(f'{lab} ({i})' for i, lab in valid.items()) or 'none'})")
-            response.success = False
-            return response
-        request.transition.id, request.transition.label = tid, ""
-        try:
-            return self._rclpy_change_state(request, response)
-        except (_rclpy.RCLError, RuntimeError) as exc:     # never let a request end the node
-            self.get_logger().error(f"lifecycle transition {wanted!r} from state {state!r} "
-                                    f"failed: {exc}")
-            response.success = False
-            return response
-
-    def _transition(self, name: str, fn) -> Any:
-        from rclpy.lifecycle import TransitionCallbackReturn
-        try:
-            fn()
-        except (TCGError, ValueError) as exc:
-            self.get_logger().error(f"{name} failed: {exc}")
-            return TransitionCallbackReturn.FAILURE
-        self.get_logger().info(f"{name}: {self.state()}")
-        return TransitionCallbackReturn.SUCCESS
-
-    def on_configure(self, state):
-        return self._transition("configure", self.configure)
-
-    def on_activate(self, state):
-        super().on_activate(state)
-        return self._transition("activate", self.activate)
-
-    def on_deactivate(self, state):
-        super().on_deactivate(state)
-        return self._transition("deactivate", self.deactivate)
-
-    def on_cleanup(self, state):
-        return self._transition("cleanup", self.cleanup)
-
-    def on_shutdown(self, state):
-        def shutdown() -> None:
-            if self.configured:
-                self.cleanup()
-            self.book.finished = True
-        return self._transition("shutdown", shutdown)
-
-
-__all__ = ["PARAMETERS", "TCGLifecycleNode", "TCGNode", "TCGNodeMixin"]
+__all__ = ["PARAMETERS", "TCGNode", "TCGNodeMixin"]

@@ -10,11 +10,15 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 from typing import Any, Sequence
 
 from ..errors import InputError
 
 EXECUTORS = ("topics", "sim", "action")
+# a topic name rclpy takes (absolute, relative or private); anything else makes rclpy raise
+# when the node makes its publisher or subscription
+TOPIC = re.compile(r"(~|~/[A-Za-z_][A-Za-z0-9_]*|/?[A-Za-z_][A-Za-z0-9_]*)(/[A-Za-z_][A-Za-z0-9_]*)*")
 TIMEOUT_MEANS = ("failed", "done")
 
 # name: (default, description). Every one can be set with `--ros-args -p name:=value`.
@@ -154,6 +158,11 @@ def check(p: dict[str, Any]) -> dict[str, Any]:
     if p["executor"] == "action" and not p["action_goals"]:
         raise InputError("executor action needs a goals file: -p action_goals:=FILE",
                          field="action_goals")
+    for name in ("command_topic", "done_topic", "observation2_topic"):
+        if (p[name] or name != "observation2_topic") and not TOPIC.fullmatch(p[name]):
+            raise InputError(f"must be a ROS topic name (parts of letters, digits and _, not "
+                             f"beginning with a digit: /nao/done, ~/done, done), got "
+                             f"{p[name][:80]!r}", field=name)
     if p["observations_key"] and not p["observations_key"].startswith("/"):
         raise InputError(f"must be an absolute blackboard key (/...), got "
                          f"{p['observations_key']!r}", field="observations_key")

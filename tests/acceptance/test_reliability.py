@@ -341,7 +341,7 @@ BOMB = "\n".join(["a0: &a0 [x, x, x, x, x, x, x, x, x]"] + [
 @pytest.mark.parametrize("kind", ["fifo", "bomb", "digits"])
 def test_params_and_goal_files_are_read_with_the_limits(tmp_path, kind):
     pytest.importorskip("rclpy")
-    from tcg_bt.ros.actions import load_goals
+    from tcg_bt.ros.action_goals import load_goals
     from tcg_bt.ros.parameters import check_params_files
     path = tmp_path / "f.yaml"
     if kind == "fifo":

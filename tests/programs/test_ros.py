@@ -70,3 +70,35 @@ def test_print_params_writes_a_params_file_the_node_runs_with(ros, harness, tmp_
     assert h.wait_exit() == 0, h.output()
     assert h.sequence == ["COMMAND", "REWARD"], h.output()
     assert "tcg_bt/models/object_naming.yaml" in h.output()
+
+
+def test_a_callback_that_raises_is_one_warning_and_the_node_spins_on():
+    """The last guard (issue 23): whatever a callback raises (rclpy's own included) is one
+    rate-limited warning naming the exception and where it was raised, never the process's
+    end; the next turn spins as usual."""
+    from tcg_bt.programs.ros import _spin_once
+
+    class Executor:
+        turns = 0
+
+        def spin_once(self, timeout_sec):
+            self.turns += 1
+            if self.turns == 1:
+                raise ValueError("Seconds value must not be negative")
+
+    class Warnings:
+        said = []
+
+        def warn(self, kind, text):
+            self.said.append((kind, text))
+
+    class Node:
+        warnings = Warnings()
+
+    ex, node = Executor(), Node()
+    _spin_once(ex, node)
+    _spin_once(ex, node)
+    assert ex.turns == 2
+    (kind, text), = node.warnings.said
+    assert kind == "callback" and text.startswith("a callback raised ValueError at test_ros.py:")
+    assert text.endswith(": Seconds value must not be negative (ignored; the node runs on)")

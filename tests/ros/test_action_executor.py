@@ -1,7 +1,7 @@
-"""Robot actions as ROS 2 action goals (`executor:=action`, `tcg_bt.ros.actions`) against a real
-Fibonacci action server (test_msgs) in another process: through the node (success, abort, no
-server, stop and shutdown cancel the goal), from a Python tree in this process (preemption
-cancels), and the goals file's errors (exit 2 naming the file and field)."""
+"""Robot actions as ROS 2 action goals (`executor:=action`, `tcg_bt.ros.action_executor`) against
+a real Fibonacci action server (test_msgs) in another process: through the node (success, abort,
+no server, stop and shutdown cancel the goal), and from a Python tree in this process
+(preemption cancels). The goals file is tested in `test_action_goals`."""
 import os
 import signal
 import subprocess
@@ -65,6 +65,14 @@ def goals_file(tmp_path, goals):
     return path
 
 
+def first_outcome(h, timeout=90):
+    """The node's session (exit_when_done, no driver) run to the node's exit 0: its outcome."""
+    h.start(driver=False)
+    assert h.wait_exit(timeout) == 0, h.output()
+    h.spin(lambda: h.outcomes, 10)
+    return h.outcomes[0]
+
+
 def action_params(path, **more):
     return {"executor": "action", "action_goals": str(path), "action_timeout": 600.0,
             "server_timeout": 600.0, **more}
@@ -76,36 +84,29 @@ def test_goals_through_the_node(harness, server, tmp_path):
     path = goals_file(tmp_path, {"default": {"server": server.name, "type": FIB, "goal": {"order": 2}},
                                  "COMMAND": {"goal": {"order": 3}}})
     h = harness("object_naming", speed=20.0, params=action_params(path, exit_when_done=True))
-    h.start(driver=False)
-    assert h.wait_exit(90) == 0, h.output()
+    o = first_outcome(h)
     assert h.sequence == NEVER_CORRECT
     log = server.log()
     assert log.count("goal order=3") == 1 and log.count("goal order=2") == 5, log
     assert log.count("succeeded") == 6, log
     assert "COMMAND feedback from" in h.output()
-    h.spin(lambda: h.outcomes, 10)
-    assert h.outcomes[0]["outcome"] == "success" and h.outcomes[0]["actions"] == NEVER_CORRECT
+    assert o["outcome"] == "success" and o["actions"] == NEVER_CORRECT
 
 
 def test_aborted_goal_fails_the_session(harness, server, tmp_path):
     path = goals_file(tmp_path, {"default": {"server": server.name, "type": FIB, "goal": {"order": 1}},
                                  "PROMPT": {"goal": {"order": 100}}})
     h = harness("object_naming", speed=20.0, params=action_params(path, exit_when_done=True))
-    h.start(driver=False)
-    assert h.wait_exit(90) == 0, h.output()
+    o = first_outcome(h)
     assert h.sequence == ["COMMAND", "PROMPT"]
-    h.spin(lambda: h.outcomes, 10)
-    o = h.outcomes[0]
     assert o["outcome"] == "failed" and "aborted" in o["reason"] and server.name in o["reason"], o
 
 
 def test_rejected_goal_fails_the_session(harness, server, tmp_path):
     path = goals_file(tmp_path, {"default": {"server": server.name, "type": FIB, "goal": {"order": 99}}})
     h = harness("object_naming", speed=20.0, params=action_params(path, exit_when_done=True))
-    h.start(driver=False)
-    assert h.wait_exit(90) == 0, h.output()
-    h.spin(lambda: h.outcomes, 10)
-    assert h.outcomes[0]["outcome"] == "failed" and "rejected" in h.outcomes[0]["reason"]
+    o = first_outcome(h)
+    assert o["outcome"] == "failed" and "rejected" in o["reason"]
 
 
 def test_no_server_fails_the_action_naming_it(harness, tmp_path):
@@ -113,11 +114,8 @@ def test_no_server_fails_the_action_naming_it(harness, tmp_path):
                                              "goal": {"order": 1}}})
     h = harness("object_naming", speed=20.0,
                 params=action_params(path, exit_when_done=True, server_timeout=2.0))
-    h.start(driver=False)
-    assert h.wait_exit(90) == 0, h.output()
+    o = first_outcome(h)
     assert h.sequence == ["COMMAND"]
-    h.spin(lambda: h.outcomes, 10)
-    o = h.outcomes[0]
     assert o["outcome"] == "failed", o
     assert "action server /nobody_serves_this not available within 2 s" in o["reason"], o
 
@@ -149,26 +147,17 @@ def test_no_goal_overlap_over_50_stop_start_cycles(harness, server, tmp_path):
     goal 0.2 s after its cancel and refuses the cancel of the others (they succeed 0.2 s
     later): each next goal is sent only once the previous one has ended (the server never
     runs two at once), and none is lost."""
-    from std_srvs.srv import Trigger
     path = goals_file(tmp_path, {"default": {"server": server.name, "type": FIB,
                                              "goal": {"order": 5002}}})
     h = harness("object_naming", speed=SPEED_SLOW,
                 params=action_params(path, sessions=0, cancel_timeout=60.0))
-    start = h.node.create_client(Trigger, f"{h.base}/start")
-    stop = h.node.create_client(Trigger, f"{h.base}/stop")
-
-    def call(client):
-        future = client.call_async(Trigger.Request())
-        h.spin(lambda: future.done() or h.proc.poll() is not None, 30)
-        assert h.proc.poll() is None, h.output()
-        return future.result()
     h.start(driver=False)
-    h.spin(lambda: start.service_is_ready() and stop.service_is_ready(), 30)
+    start, stop = h.triggers()
     cycles = 50
     for i in range(1, cycles + 1):
         h.spin(lambda: server.log().count("goal order=5002") == i, 60)
-        assert call(stop).success
-        assert call(start).success
+        assert stop().success
+        assert start().success
     h.spin(lambda: server.log().count("goal order=5002") == cycles + 1, 60)
     log = server.log()
     assert "overlap" not in log, log
@@ -222,25 +211,16 @@ def test_a_respawned_server_gets_the_first_goal(harness, server, tmp_path, death
     the lost goal at once, saying so, rather than waiting for a result that never comes).
     Each time the next session's first goal reaches the new server (none is lost to
     discovery, nor kept waiting for the dead server's goal)."""
-    from std_srvs.srv import Trigger
     path = goals_file(tmp_path, {"default": {"server": server.name, "type": FIB,
                                              "goal": {"order": 1000}}})
     h = harness("object_naming", speed=SPEED_SLOW,
                 params=action_params(path, sessions=0, autostart=False, server_timeout=20.0))
-    start = h.node.create_client(Trigger, f"{h.base}/start")
-    stop = h.node.create_client(Trigger, f"{h.base}/stop")
-
-    def call(client):
-        future = client.call_async(Trigger.Request())
-        h.spin(lambda: future.done() or h.proc.poll() is not None, 30)
-        assert h.proc.poll() is None, h.output()
-        return future.result()
     h.start(driver=False)
-    h.spin(lambda: start.service_is_ready() and stop.service_is_ready(), 30)
+    start, stop = h.triggers()
     current = server
     for i in range(4):          # the first server, then three respawned ones
         n = len(h.outcomes)
-        assert call(start).success          # the goal waits for the new server, if need be
+        assert start().success          # the goal waits for the new server, if need be
         h.spin(lambda: "goal order=1000" in current.log() or len(h.outcomes) > n, 60)
         assert "goal order=1000" in current.log(), (i, h.outcomes, h.output())
         if death == "killed_mid_goal" and i < 3:
@@ -253,7 +233,7 @@ def test_a_respawned_server_gets_the_first_goal(harness, server, tmp_path, death
             assert o["outcome"] == "failed" and f"action server {server.name} restarted " \
                 "while the goal of COMMAND ran: the goal is lost" in o["reason"], o
             continue
-        assert call(stop).success
+        assert stop().success
         h.spin(lambda: "canceled order=1000" in current.log(), 30)
         current.close()
         if i < 3:
@@ -273,10 +253,7 @@ def test_unanswered_goal_fails_at_server_timeout(harness, server, tmp_path):
                                              "goal": {"order": 4400}}})
     h = harness("object_naming", speed=SPEED_SLOW,
                 params=action_params(path, exit_when_done=True, server_timeout=15.0))
-    h.start(driver=False)
-    assert h.wait_exit(90) == 0, h.output()
-    h.spin(lambda: h.outcomes, 10)
-    o = h.outcomes[0]
+    o = first_outcome(h)
     assert o["outcome"] == "failed", o
     assert f"action server {server.name} did not answer the goal of COMMAND within " \
         "server_timeout 15 s" in o["reason"], o
@@ -287,10 +264,8 @@ def test_action_timeout_cancels_the_goal(harness, server, tmp_path):
                                              "goal": {"order": 1000}}})
     h = harness("object_naming", speed=SPEED_SLOW,
                 params=action_params(path, exit_when_done=True, action_timeout=4.0))
-    h.start(driver=False)
-    assert h.wait_exit(90) == 0, h.output()
-    h.spin(lambda: h.outcomes and "canceled order=1000" in server.log(), 30)
-    o = h.outcomes[0]
+    o = first_outcome(h)
+    h.spin(lambda: "canceled order=1000" in server.log(), 30)
     assert o["outcome"] == "failed" and "goal canceled" in o["reason"], o
     assert h.sequence == ["COMMAND"]
 
@@ -304,7 +279,8 @@ def test_python_tree_preemption_cancels(ros, server):
     from py_trees.common import Status
 
     from tcg_bt.bt import NaoAction
-    from tcg_bt.ros.actions import ActionExecutor, load_goals
+    from tcg_bt.ros.action_executor import ActionExecutor
+    from tcg_bt.ros.action_goals import load_goals
     from tcg_bt.ros.executor import RosClock
     node = rclpy.create_node(f"tree_{uuid.uuid4().hex[:6]}")
     ex = rclpy.executors.SingleThreadedExecutor()
@@ -343,33 +319,6 @@ def test_python_tree_preemption_cancels(ros, server):
         node.destroy_node()
 
 
-@pytest.mark.parametrize("goals, message, field", [
-    (None, "cannot read action goals", None),
-    ({"default": {"server": "/s", "type": "nope_msgs/action/Dance", "goal": {}}},
-     "cannot import action type nope_msgs/action/Dance", "default.type"),
-    ({"default": {"server": "/s", "type": "test_msgs/Fibonacci"}}, "pkg/action/Type", "default.type"),
-    ({"default": {"server": "/s", "type": FIB}, "COMMAND": {"goal": {"speed": 3}}},
-     "has no field 'speed'", "COMMAND.goal.speed"),
-    ({"default": {"server": "/s", "type": FIB, "goal": {"order": "{phrase}"}}},
-     "does not fit int32", "default.goal.order"),
-    ({"default": {"server": "/s", "type": FIB}, "DANCE": {}}, "not an action of the model", "DANCE"),
-    ({"COMMAND": {"server": "/s", "type": FIB}}, "no server for ABORT", "ABORT.server"),
-])
-def test_bad_goals_file_exits_2(ros, models, tmp_path, goals, message, field):
-    path = tmp_path / "goals.yaml"
-    if goals is not None:
-        path.write_text(yaml.safe_dump(goals))
-    r = subprocess.run([sys.executable, "-m", "tcg_bt.programs.cli", "ros", "--model",
-                        str(models["object_naming"][0]), "--ros-args", "-p", "executor:=action",
-                        "-p", f"action_goals:={path}"], capture_output=True, text=True, cwd=ROOT,
-                       timeout=60, env={**os.environ, "PYTHONPATH": str(ROOT)})
-    assert r.returncode == 2, r.stderr
-    last = r.stderr.strip().splitlines()[-1]
-    assert str(path) in last and message in last and "Traceback" not in r.stderr, r.stderr
-    if field:
-        assert f"field {field!r}" in last, last
-
-
 def test_diagnostics_warn_when_a_server_is_gone(harness, server, tmp_path):
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     path = goals_file(tmp_path, {"default": {"server": server.name, "type": FIB,
@@ -392,3 +341,55 @@ def test_diagnostics_warn_when_a_server_is_gone(harness, server, tmp_path):
     h.spin(lambda: got[-1].level == DiagnosticStatus.ERROR, 60)
     assert f"action server {server.name} is gone for" in got[-1].message, got[-1].message
     assert "server_timeout 3 s" in got[-1].message, got[-1].message
+
+
+def test_another_publisher_on_the_status_topic_never_puts_two_goals_on_the_server(harness, server,
+                                                                                  tmp_path):
+    """issue 23: a node publishing on the server's status topic (a bridge, a second server of
+    the same name, an attacker) looked like a restarted server: the running goal was dropped
+    without a cancel, and the next session's goal ran beside it (``overlap active=2``). Now the
+    running action fails, its goal is canceled, and the next goal waits until it has ended."""
+    from action_msgs.msg import GoalStatusArray
+    path = goals_file(tmp_path, {"default": {"server": server.name, "type": FIB,
+                                             "goal": {"order": 2005}}})      # slow cancel
+    h = harness("object_naming", speed=SPEED_SLOW,
+                params=action_params(path, sessions=0, autostart=False, cancel_timeout=60.0))
+    h.start(driver=False)
+    start, _stop = h.triggers()
+    assert start().success
+    h.spin(lambda: "goal order=2005" in server.log(), 60)
+    fake = h.node.create_publisher(GoalStatusArray, f"{server.name}/_action/status", 10)
+    h.spin(lambda: h.outcomes, 60)
+    assert h.outcomes[0]["outcome"] == "failed" and "restarted while the goal of COMMAND ran" \
+        in h.outcomes[0]["reason"], h.outcomes
+    assert start().success
+    h.spin(lambda: server.log().count("goal order=2005") == 2, 60)
+    log = server.log()
+    assert "overlap" not in log, log
+    events = [line.split(" order")[0] for line in log.splitlines() if "order=2005" in line]
+    assert events == ["goal", "canceled", "goal"], log
+    assert "Traceback" not in h.output() and "a callback raised" not in h.output()
+    h.node.destroy_publisher(fake)
+
+
+def test_an_action_started_or_polled_after_destroy_fails_without_raising(ros):
+    """A Python tree ticking an executor its program already destroyed: the action fails with
+    a reason (a KeyError was raised inside the tick)."""
+    from py_trees.common import Status
+
+    from tcg_bt.bt.actions import Command
+    from tcg_bt.ros.action_executor import ActionExecutor
+    from tcg_bt.ros.action_goals import load_goals
+    node = rclpy.create_node(f"gone_{uuid.uuid4().hex[:6]}")
+    try:
+        goals = load_goals({"default": {"server": "/nobody", "type": FIB, "goal": {"order": 1}}},
+                           ["COMMAND"])
+        robot = ActionExecutor(node, goals, server_timeout=60.0)
+        robot.start(Command("COMMAND", "robot"), 0.0)        # waits for its server
+        robot.destroy()
+        assert robot.poll(0.1) == Status.FAILURE
+        assert robot.reason == "no action client for COMMAND: the executor was destroyed"
+        robot.start(Command("COMMAND", "robot"), 0.2)
+        assert robot.poll(0.3) == Status.FAILURE and "destroyed" in robot.reason
+    finally:
+        node.destroy_node()

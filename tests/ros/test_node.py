@@ -1,5 +1,7 @@
-"""The ROS 2 node with real rclpy: the node runs as a separate process, this test process
-plays the robot driver and the simulated human over topics (see `ros_harness`)."""
+"""The ROS 2 node (`tcg_bt.ros.node`) with real rclpy: mostly the node runs as a separate
+process, and this test process plays the robot driver and the simulated human over topics (see
+`ros_harness`); at the end, node classes inside this process (importable and subclassable, two
+nodes with observation lists of their own, two nodes of one name warned about)."""
 import json
 import os
 import signal
@@ -14,6 +16,11 @@ rclpy = pytest.importorskip("rclpy")
 from tests.ros_harness import (ROOT, SPEED, Harness, harness, models, protocol,  # noqa: E402,F401
                          ros, run_session)
 from sim_humans import Inspector, Participant  # noqa: E402
+import py_trees  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+from tcg_bt.bt.actions import SimExecutor  # noqa: E402
+from tcg_bt.ros.node import TCGNode  # noqa: E402
 
 
 # --- the protocol over topics ------------------------------------------------------------------
@@ -143,6 +150,13 @@ def test_burst(harness, models):
      "'sessions': must be an integer in [0, 1000000000] (a count), got 0.5"),
     (["--model", "MODEL", "--ros-args", "-p", "sessions:=-1"], "'sessions'"),
     (["--model", "MODEL", "--ros-args", "-p", "sessions:=1e300"], "'sessions'"),
+    # topic names rclpy refuses ended in its traceback (issue 23), now exit 2 naming them
+    (["--model", "MODEL", "--ros-args", "-p", "done_topic:=/a//b"],
+     "field 'done_topic': must be a ROS topic name"),
+    (["--model", "MODEL", "--ros-args", "-p", "observation2_topic:=1x"],
+     "field 'observation2_topic': must be a ROS topic name"),
+    (["--model", "MODEL", "--ros-args", "-p", "command_topic:=~x"],
+     "field 'command_topic': must be a ROS topic name"),
     # a parameter the node does not declare (rclpy would ignore it): the closest one named
     (["--model", "MODEL", "--ros-args", "-p", "action_timout:=3.0"],
      "unknown parameter 'action_timout' (did you mean 'action_timeout'?)"),
@@ -277,21 +291,6 @@ def test_start_always_starts_a_session(harness):
     assert {o["outcome"] for o in h.outcomes} == {"success"}, h.outcomes
 
 
-def test_done_report_forms():
-    from tcg_bt.ros.executor import BadReport, parse_done
-    assert parse_done("COMMAND") == ("COMMAND", False, None)
-    assert parse_done(" !PROMPT ") == ("PROMPT", True, None)
-    assert parse_done("COMMAND#12") == ("COMMAND", False, 12)
-    assert parse_done("!PROMPT#3") == ("PROMPT", True, 3)
-    assert parse_done('{"action": "A", "id": 4}') == ("A", False, 4)
-    assert parse_done('{"action": "A", "failed": true}') == ("A", True, None)
-    for bad in ["A#x", "A#\u00b2", "A#" + "9" * 30, '{"action": 1}', '{"action": "A", "id": true}',
-                '{"action": "A", "id": 1e400}', '{"action": "A", "more": 1}', "{bad",
-                '{"action": "A", "id": ' + "9" * 5000 + "}", "x" * 5000]:
-        with pytest.raises(BadReport):
-            parse_done(bad)
-
-
 @pytest.mark.parametrize("fmt", ["json", "label_id"])
 def test_late_done_of_a_stopped_action_is_ignored(harness, fmt):
     """Commands carry an action id; a driver that echoes it has a stopped action's late done
@@ -328,6 +327,16 @@ def test_late_done_of_a_stopped_action_is_ignored(harness, fmt):
     report(second)                                          # its own report ends it
     h.spin(lambda: len(h.sequence) >= 3, 30)
     assert h.sequence[2] == "PROMPT", h.sequence
+    h.spin(lambda: len(ids()) >= 3, 20)                      # PROMPT's command
+    third = ids()[2]
+    report(second)                                          # a duplicate: PROMPT runs on
+    report(third, "COMMAND")                                # the right id, the wrong label
+    h.spin(lambda: h.output().count("ignored done report") >= 3, 20)
+    assert f"action {second} is not running (PROMPT#{third} is)" in h.output()
+    assert f"ignored done report 'COMMAND#{third}'" in h.output() or fmt == "json", h.output()
+    t = h.now()
+    h.spin(lambda: h.now() > t + 2.0, 20)
+    assert h.sequence[3:] == [] and "Traceback" not in h.output(), h.output()
 
 
 def test_diagnostics(harness):
@@ -411,132 +420,6 @@ def test_waiting_for_clock_is_logged(harness):
     h = harness("object_naming", speed=SPEED)
     h.spin(lambda: h.log_has("waiting for /clock") or h.proc.poll() is not None, 30)
     assert h.proc.poll() is None and "waiting for /clock" in h.output()
-
-
-def test_lifecycle_transitions(harness):
-    from lifecycle_msgs.msg import State, Transition
-    from lifecycle_msgs.srv import ChangeState, GetState
-    h = harness("object_naming", speed=20.0, extra=["--lifecycle"],       # COMMAND lasts 280 s
-                params={"executor": "sim", "sessions": 0, "time_scale": 100.0})
-    h.clock_start()
-
-    def change(transition):
-        return h.call(ChangeState, "change_state",
-                      ChangeState.Request(transition=Transition(id=transition))).success
-
-    assert h.call(GetState, "get_state").current_state.id == State.PRIMARY_STATE_UNCONFIGURED
-    t = h.now()
-    h.spin(lambda: h.now() > t + 2.0, 20)
-    assert h.actions == [] and h.trees == []                 # nothing before configure
-    assert change(Transition.TRANSITION_CONFIGURE)
-    h.spin(lambda: h.trees, 20)                              # the tree is built
-    t = h.now()
-    h.spin(lambda: h.now() > t + 2.0, 20)
-    assert h.actions == []                                   # configured, not ticking
-    assert change(Transition.TRANSITION_ACTIVATE)
-    h.spin(lambda: len(h.actions) >= 1, 30)
-    assert change(Transition.TRANSITION_DEACTIVATE)
-    h.spin(lambda: h.outcomes, 20)
-    assert h.outcomes[0]["outcome"] == "stopped" and h.outcomes[0]["reason"] == "deactivated"
-    n = len(h.actions)
-    t = h.now()
-    h.spin(lambda: h.now() > t + 2.0, 20)
-    assert len(h.actions) == n                               # inactive: no ticking
-    assert change(Transition.TRANSITION_CLEANUP)
-    assert h.call(GetState, "get_state").current_state.id == State.PRIMARY_STATE_UNCONFIGURED
-    assert change(Transition.TRANSITION_CONFIGURE) and change(Transition.TRANSITION_ACTIVATE)
-    h.spin(lambda: len(h.actions) >= n + 1, 30)              # configured again: a new session
-    assert change(Transition.TRANSITION_ACTIVE_SHUTDOWN)
-    assert h.wait_exit(20) == 0, h.output()
-    assert "Traceback" not in h.output()
-
-
-# every transition id rcl knows (primary, the callbacks' results, create/destroy), and junk ids
-ALL_TRANSITIONS = [0, 1, 2, 3, 4, 5, 6, 7, 8, 10, 11, 12, 20, 21, 22, 30, 31, 32, 40, 41, 42,
-                   50, 51, 52, 60, 61, 62, 97, 98, 99, 200, 255]
-VALID = {1: {1, 5}, 2: {2, 3, 6}, 3: {4, 7}}      # primary state -> transitions valid from it
-
-
-class Lifecycle:
-    """Persistent ChangeState/GetState clients of the harness node (one discovery each)."""
-
-    def __init__(self, h):
-        from lifecycle_msgs.srv import ChangeState, GetState
-        self.h, self.ChangeState, self.GetState = h, ChangeState, GetState
-        self.change_client = h.node.create_client(ChangeState, f"{h.base}/change_state")
-        self.get_client = h.node.create_client(GetState, f"{h.base}/get_state")
-        h.spin(lambda: self.change_client.service_is_ready() and self.get_client.service_is_ready()
-               or h.proc.poll() is not None, 30)
-        assert h.proc.poll() is None, h.output()
-
-    def _call(self, client, request):
-        future = client.call_async(request)
-        self.h.spin(lambda: future.done() or self.h.proc.poll() is not None, 30)
-        assert self.h.proc.poll() is None, f"the node died:\n{self.h.output()}"
-        return future.result()
-
-    def change(self, tid=0, label=""):
-        from lifecycle_msgs.msg import Transition
-        return self._call(self.change_client, self.ChangeState.Request(
-            transition=Transition(id=tid, label=label))).success
-
-    def state(self):
-        return self._call(self.get_client, self.GetState.Request()).current_state.id
-
-
-def test_lifecycle_invalid_transitions_are_refused(harness):
-    """From each primary state, every transition that is not valid there (by id or by label)
-    is answered with success false and a warning; the node lives on in the same state, and
-    the valid ones still work: unconfigured -> inactive -> active -> inactive -> unconfigured
-    -> inactive -> finalized (exit 0)."""
-    h = harness("object_naming", speed=20.0, extra=["--lifecycle"],
-                params={"executor": "sim", "sessions": 0, "time_scale": 100.0})
-    h.clock_start()
-    lc = Lifecycle(h)
-
-    def refuse_all_invalid(state):
-        assert lc.state() == state
-        for tid in ALL_TRANSITIONS:
-            if tid not in VALID[state]:
-                assert not lc.change(tid), (state, tid)
-                assert lc.state() == state, (state, tid)
-        labels = {1: ("configure", "shutdown"), 2: ("cleanup", "activate", "shutdown"),
-                  3: ("deactivate", "shutdown")}[state]
-        for label in ("configure", "cleanup", "activate", "deactivate", "create", "destroy",
-                      "bogus", "transition_success", "x" * 300):
-            if label not in labels:
-                assert not lc.change(label=label), (state, label)
-                assert lc.state() == state, (state, label)
-
-    refuse_all_invalid(1)
-    assert lc.change(1) and lc.state() == 2                   # configure
-    refuse_all_invalid(2)
-    assert lc.change(label="activate") and lc.state() == 3
-    refuse_all_invalid(3)
-    h.spin(lambda: h.actions, 30)                              # active: it ticks
-    assert lc.change(4) and lc.state() == 2                   # deactivate
-    assert lc.change(label="cleanup") and lc.state() == 1
-    assert lc.change(1) and lc.state() == 2
-    assert lc.change(label="shutdown")                        # inactive -> finalized
-    assert h.wait_exit(20) == 0, h.output()
-    out = h.output()
-    assert "Traceback" not in out and "RCLError" not in out, out
-    assert "refused lifecycle transition '3': not valid from state 'unconfigured'" in out, out
-    assert "refused lifecycle transition 'bogus'" in out, out
-
-
-@pytest.mark.parametrize("steps", [(), (1,), (1, 3)], ids=["unconfigured", "inactive", "active"])
-def test_lifecycle_shutdown_from_every_state(harness, steps):
-    """The shutdown transition valid in each primary state finalizes the node: exit 0."""
-    h = harness("object_naming", speed=20.0, extra=["--lifecycle"],
-                params={"executor": "sim", "sessions": 0, "time_scale": 100.0})
-    h.clock_start()
-    lc = Lifecycle(h)
-    for tid in steps:
-        assert lc.change(tid)
-    assert lc.change({(): 5, (1,): 6, (1, 3): 7}[steps])
-    assert h.wait_exit(20) == 0, h.output()
-    assert "Traceback" not in h.output()
 
 
 # --- params files ---------------------------------------------------------------------------------
@@ -647,3 +530,71 @@ def test_a_driver_discovered_within_the_grace_gets_the_command(harness):
     assert h.sequence == ["COMMAND", "REWARD"], h.output()
     assert "sending it again" in h.output()
     assert [c for _, c in h.commands] == ["COMMAND", "REWARD"]
+
+
+# --- node classes in this process (real rclpy, no spinning needed) ------------------------------
+class RecordingNode(TCGNode):
+    """A user's subclass: its own executor, and a hook on each session's end."""
+
+    def make_executor(self):
+        self.made = SimExecutor(time_scale=100.0)
+        return self.made
+
+    def on_session_end(self, outcome):
+        self.ended.append(outcome)
+
+
+@pytest.fixture
+def nodes(ros, models):
+    made = []
+
+    def make(cls=TCGNode, ns="/a", **params):
+        node = cls("tcg", {"model": str(models["object_naming"][0]), "executor": "sim",
+                           "autostart": False, **params}, namespace=ns)
+        node.ended = []
+        made.append(node)
+        return node
+    yield make
+    for n in made:
+        n.close()
+        n.cleanup()
+        n.destroy_node()
+
+
+def listed(key):
+    return py_trees.blackboard.Blackboard.storage.get(key)
+
+
+def test_two_nodes_do_not_share_observations(nodes):
+    a, b = nodes(ns="/a"), nodes(RecordingNode, ns="/b")
+    assert a.obs_key == "/tcg/observations" and b.obs_key == "/tcg/b/tcg/observations"
+    assert a.selector.observations_key == a.obs_key and b.selector.observations_key == b.obs_key
+    assert isinstance(b.robot, SimExecutor) and b.robot is b.made
+    for n in (a, b):
+        assert n._on_start(None, Trigger.Response()).success and n.book.running
+    a._on_observation(String(data="+CORRECT"))
+    assert [o.label for o in listed(a.obs_key)] == ["CORRECT"] and listed(b.obs_key) == []
+    b._on_stop(None, Trigger.Response())
+    assert b.ended == [{"session": 1, "outcome": "stopped", "reason": "stop requested (~/stop)",
+                        "actions": ["COMMAND"]}]
+    assert a.book.running
+
+
+def test_an_explicit_key_used_twice_is_an_error(nodes):
+    nodes(ns="/a", observations_key="/mine")
+    with pytest.raises(ValueError, match="already used by node /a/tcg"):
+        nodes(ns="/b", observations_key="/mine")
+
+
+def test_two_nodes_of_one_name_and_namespace_are_warned_about(nodes):
+    """issue 23: two nodes named /a/tcg both commanded one driver, with no warning."""
+    import time
+    a = nodes(ns="/a")
+    assert not a.check_name_taken()
+    b = nodes(ns="/a")
+    deadline = time.monotonic() + 10.0          # discovery: within a generous bound
+    while not (a.check_name_taken() and b.check_name_taken()) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert a.name_taken and b.name_taken
+    c = nodes(ns="/c")
+    assert not c.check_name_taken()
