@@ -15,20 +15,7 @@ nodes talk to skills) and never blocks the tick:
 - feedback is logged (at most twice a second per action) and kept in
   `last_feedback`.
 
-Which server, type and goal each action uses comes from a goals map, usually a
-YAML file (`load_goals`)::
-
-    default: {server: /nao/skill, type: test_msgs/action/Fibonacci, goal: {order: 1}}
-    COMMAND: {goal: {order: 3}}
-    PROMPT: {server: /nao/say, type: my_msgs/action/Say, goal: {text: "{phrase}"}}
-
-Every action may override ``server``, ``type`` and ``goal`` of ``default``. Types are
-imported when the file is loaded, from their ``pkg/action/Type`` names. String goal
-fields are templates over the robot leaf's command: ``{label}``, ``{phrase}``,
-``{gesture}``, ``{motion}``. Every goal is built once at load time, so an unknown
-type, a field the type lacks, a value of the wrong type or an unknown placeholder
-is an `InputError` naming the file and the field, before any session.
-
+Which server, type and goal each action uses is a goals map (`tcg_bt.ros.action_goals`).
 From a Python tree or program, with any rclpy node::
 
     goals = load_goals("skills.yaml", model.actions)
@@ -37,177 +24,17 @@ From a Python tree or program, with any rclpy node::
 """
 from __future__ import annotations
 
-import importlib
-import string
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
 from py_trees.common import Status
 
 from ..errors import InputError
+from .action_goals import GoalSpec, goal_message, import_action_type
 from .executor import RosClock
 
-PLACEHOLDERS = ("label", "phrase", "gesture", "motion")
-MAX_GOALS_FILE = 1 << 20
 FEEDBACK_PERIOD = 0.5          # s between two feedback log lines of one action
-
-
-@dataclass(frozen=True)
-class GoalSpec:
-    """One action's server, type (``pkg/action/Type``) and goal template."""
-
-    server: str
-    type: str
-    goal: Mapping[str, Any] = field(default_factory=dict)
-
-
-def import_action_type(name: str, path: str | None = None, where: str = "type"):
-    """The action class of ``pkg/action/Type``; `InputError` when it cannot be imported."""
-    parts = name.split("/") if isinstance(name, str) else []
-    if len(parts) != 3 or parts[1] != "action" or not all(p.isidentifier() for p in parts[::2]):
-        raise InputError(f"an action type is pkg/action/Type, got {name!r}", path=path, field=where)
-    try:
-        module = importlib.import_module(f"{parts[0]}.action")
-    except ImportError as exc:
-        raise InputError(f"cannot import action type {name}: {exc} (is the package installed?)",
-                         path=path, field=where) from None
-    cls = getattr(module, parts[2], None)
-    if cls is None or not hasattr(cls, "Goal"):
-        raise InputError(f"cannot import action type {name}: {parts[0]}.action has no action "
-                         f"{parts[2]}", path=path, field=where)
-    return cls
-
-
-class _Values(dict):
-    def __missing__(self, key: str) -> str:
-        raise KeyError(key)
-
-
-def _fill(template: Any, values: Mapping[str, str]) -> Any:
-    if isinstance(template, str):
-        return template.format_map(_Values(values))
-    if isinstance(template, list):
-        return [_fill(v, values) for v in template]
-    return template
-
-
-_INTS = {"byte", "char", "octet", "int8", "uint8", "int16", "uint16", "int32", "uint32",
-         "int64", "uint64"}
-_FLOATS = {"float", "double", "float32", "float64", "long double"}
-
-
-def _typed(kind: str, value: Any) -> Any:
-    """`value` checked against a rosidl field type (the generated setters check nothing
-    unless ROS_PYTHON_CHECK_FIELDS is set): a ValueError when it does not fit."""
-    base = kind
-    if base.startswith("sequence<") or "[" in base:
-        if not isinstance(value, list):
-            raise ValueError(f"expected a list for {kind}")
-        base = base[len("sequence<"):].split(",")[0].rstrip(">") if base.startswith("sequence<") \
-            else base.split("[")[0]
-        return [_typed(base, v) for v in value]
-    if base in _INTS:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ValueError(f"expected an integer for {kind}")
-    elif base in _FLOATS:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"expected a number for {kind}")
-        value = float(value)
-    elif base == "boolean":
-        if not isinstance(value, bool):
-            raise ValueError(f"expected true or false for {kind}")
-    elif base.startswith("string") or base.startswith("wstring"):
-        if not isinstance(value, str):
-            raise ValueError(f"expected a string for {kind}")
-    else:
-        raise ValueError(f"{kind} is a message: give a map of its fields")
-    return value
-
-
-def _set_fields(msg, goal: Mapping[str, Any], values: Mapping[str, str], where: str) -> None:
-    fields = msg.get_fields_and_field_types()
-    for key, template in goal.items():
-        name = f"{where}.{key}"
-        if key not in fields:
-            raise InputError(f"{type(msg).__name__} has no field {key!r} (fields: "
-                             f"{', '.join(fields) or 'none'})", field=name)
-        if isinstance(template, Mapping):
-            _set_fields(getattr(msg, key), template, values, name)
-            continue
-        try:
-            setattr(msg, key, _typed(fields[key], _fill(template, values)))
-        except KeyError as exc:
-            raise InputError(f"unknown placeholder {{{exc.args[0]}}} (known: "
-                             f"{', '.join('{' + p + '}' for p in PLACEHOLDERS)})",
-                             field=name) from None
-        except (AssertionError, TypeError, ValueError, IndexError) as exc:
-            raise InputError(f"value {template!r} does not fit {fields[key]}: {exc}",
-                             field=name) from None
-
-
-def goal_message(action_type, spec: GoalSpec, command: Any):
-    """The goal for one command: the template filled from the command's label, phrase,
-    gesture and motion (missing ones are empty)."""
-    values = {"label": command.action, **{k: getattr(command, k, None) or ""
-                                          for k in PLACEHOLDERS[1:]}}
-    goal = action_type.Goal()
-    _set_fields(goal, spec.goal, values, f"{command.action}.goal")
-    return goal
-
-
-def load_goals(source: str | Path | Mapping, actions) -> dict[str, GoalSpec]:
-    """The goal of each action in `actions` from a YAML file (or an already read mapping):
-    ``default`` plus per-action overrides; `InputError` naming the file and field."""
-    path = None
-    if isinstance(source, Mapping):
-        data = source
-    else:
-        path = str(source)
-        # tcg_bt.files: a regular UTF-8 file (never a FIFO), YAML with alias and digit limits
-        from ..files import check_regular, load_yaml, read_text
-        if check_regular(path, "action goals").st_size > MAX_GOALS_FILE:
-            raise InputError(f"action goals file larger than {MAX_GOALS_FILE} bytes", path=path)
-        data = load_yaml(read_text(path, "action goals"), path)
-    if not isinstance(data, Mapping):
-        raise InputError("action goals map robot actions (and default) to {server, type, goal}",
-                         path=path)
-    actions = list(actions)
-    unknown = [k for k in data if k != "default" and k not in actions]
-    if unknown:
-        raise InputError(f"not an action of the model: {unknown[0]!r} (actions: "
-                         f"{', '.join(actions)})", path=path, field=str(unknown[0]))
-    for key, entry in data.items():
-        if not isinstance(entry, Mapping) or set(entry) - {"server", "type", "goal"}:
-            raise InputError("each entry is a map with server, type and goal (only)", path=path,
-                             field=str(key))
-        if "goal" in entry and not isinstance(entry["goal"], Mapping):
-            raise InputError("goal must be a map of goal fields", path=path, field=f"{key}.goal")
-    default = data.get("default", {})
-    out: dict[str, GoalSpec] = {}
-    types: dict[str, Any] = {}
-    from ..bt.actions import Command
-    for label in actions:
-        entry = {**default, **data.get(label, {})}
-        for need in ("server", "type"):
-            if not isinstance(entry.get(need), str) or not entry[need]:
-                raise InputError(f"no {need} for {label} (give it there or in default)",
-                                 path=path, field=f"{label}.{need}")
-        spec = GoalSpec(entry["server"], entry["type"], dict(entry.get("goal") or {}))
-        if spec.type not in types:
-            where = f"{label if 'type' in data.get(label, {}) else 'default'}.type"
-            types[spec.type] = import_action_type(spec.type, path, where)
-        try:
-            goal_message(types[spec.type], spec,
-                         Command(label, "robot", phrase="p", gesture="g", motion="m"))
-        except InputError as exc:     # named where the goal is written: the action or default
-            where = exc.field or ""
-            top = where.split(".")[2] if where.count(".") >= 2 else None
-            if top is not None and top not in (data.get(label, {}).get("goal") or {}):
-                where = "default" + where[len(label):]
-            raise InputError(exc.reason, path=path, field=where) from None
-        out[label] = spec
-    return out
+CANCEL_RETRY = 1.0             # s (ROS time) before an unanswered cancel is asked again
 
 
 @dataclass
@@ -223,6 +50,8 @@ class _Ending:
     refused: bool = False        # the server refused to cancel it
     reported: bool = False       # the action that waited for it failed
     lost: bool = False           # the server went away meanwhile (its goals with it)
+    asked: float | None = None   # ROS time its cancel was last requested
+    answered: bool = False       # the server answered that cancel
 
 
 class ActionExecutor:
@@ -241,7 +70,8 @@ class ActionExecutor:
     no longer blocks it, and a running goal sent to the old instance fails at once with a
     reason saying so; the next goal goes to the new instance. `on_done` is called when a
     result (or a rejection) arrives, and when a server becomes free, so the caller can
-    tick at once.
+    tick at once. A cancel request that gets no answer within `CANCEL_RETRY` s (sent before
+    the server's cancel service was matched) is sent again while a goal waits for it.
     """
 
     def __init__(self, node, goals: Mapping[str, GoalSpec], clock=None,
@@ -279,7 +109,7 @@ class ActionExecutor:
         self.counts = {"started": 0, "succeeded": 0, "failed": 0, "rejected": 0, "aborted": 0,
                        "canceled": 0, "no_server": 0, "timeouts": 0, "cancelled": 0,
                        "unanswered": 0, "cancel_refused": 0, "cancel_waits": 0,
-                       "cancel_timeouts": 0, "restarts": 0}
+                       "cancel_timeouts": 0, "restarts": 0, "cancel_retries": 0}
 
     # --- what the node asks ------------------------------------------------------------------
     @property
@@ -351,6 +181,11 @@ class ActionExecutor:
             self._finish(Status.FAILURE, f"no action goal for {command.action}", now)
             return
         self._spec, self._key = spec, (spec.server, spec.type)
+        if self._key not in self.clients:     # destroyed (a lifecycle cleanup): no client
+            self._key = None
+            self._finish(Status.FAILURE, f"no action client for {command.action}: the "
+                                         "executor was destroyed", now)
+            return
         try:
             self._goal = goal_message(self.types[spec.type], spec, command)
         except InputError as exc:     # checked at load time; a command field of another type
@@ -410,9 +245,6 @@ class ActionExecutor:
         self.label = None
 
     # --- internals ----------------------------------------------------------------------------
-    def _client(self):
-        return self.clients[self._key]
-
     def _restarted(self, key) -> bool:
         """True when an instance of server `key` has appeared since the last look: its status
         topic has a publisher (endpoint GID) not seen before. A server killed and respawned
@@ -428,21 +260,34 @@ class ActionExecutor:
         return seen is not None and bool(gids - seen)
 
     def _check_restart(self, now: float) -> None:
-        """A restarted server has lost the goals of its old instance: the one it was still
-        ending is taken as gone (its server is free), and the running action's goal, sent to
-        the old instance, fails at once (its result will never come)."""
+        """A restarted server has lost the goals of its old instance: the running action's
+        goal, sent to the old instance, fails at once (its result will never come). Its
+        goals are canceled all the same, and the server stays taken until the cancel is
+        answered: a new instance answers at once that it does not know them, and when the
+        new publisher was not a new instance (another node publishing on the status topic,
+        a second server of the same name) the old one still ends its goal, so no two goals
+        ever run on it. A goal whose request was never answered has nothing to cancel: its
+        server is free (should the answer still come, that goal is canceled at once)."""
         key = self._key
         if not self._restarted(key):
             return
         self.counts["restarts"] += 1
-        e = self.ending.pop(key, None)
-        if e is not None:
+        e = self.ending.get(key)
+        if e is not None and e.handle is None:
+            del self.ending[key]
             self.node.get_logger().warning(
                 f"action server {key[0]} restarted: the goal of {e.label} it had not ended is "
                 "taken as gone")
+        elif e is not None:
+            self.node.get_logger().warning(
+                f"action server {key[0]} restarted: asking it again to cancel the goal of "
+                f"{e.label} it had not ended (a new instance does not know it)")
+            self._request_cancel(key, e, now)
         if self.label is not None and self.result is None and self._sent:
-            self._token += 1          # its callbacks no longer concern the running action
-            self._handle = None
+            if self._acked:
+                self._give_up(now)
+            else:                     # never answered: no goal to cancel, nothing to wait for
+                self._token += 1      # (an answer still coming is canceled at once)
             self._finish(Status.FAILURE, f"action server {key[0]} restarted while the goal of "
                                          f"{self.label} ran: the goal is lost", now)
 
@@ -454,7 +299,11 @@ class ActionExecutor:
         return why
 
     def _try_send(self, now: float) -> None:
-        client = self._client()
+        client = self.clients.get(self._key)
+        if client is None:                    # destroyed while the action waited
+            self._finish(Status.FAILURE, f"no action client for {self.label}: the executor "
+                                         "was destroyed", now)
+            return
         ready = client.server_is_ready()
         e = self.ending.get(self._key)
         if e is not None:                 # one goal at a time per server
@@ -466,6 +315,10 @@ class ActionExecutor:
                     f"{e.label} it had not ended is taken as gone")
                 del self.ending[self._key]
             if self._key in self.ending:
+                if ready and e.handle is not None and not e.answered and e.asked is not None \
+                        and now - e.asked >= CANCEL_RETRY:
+                    self.counts["cancel_retries"] += 1
+                    self._request_cancel(self._key, e, now)
                 return
         if not ready:
             return
@@ -485,9 +338,10 @@ class ActionExecutor:
         self._handle = None
         self._token += 1              # its callbacks no longer concern the running action
         if e.handle is not None:
-            self._request_cancel(self._key, e)
+            self._request_cancel(self._key, e, now)
 
-    def _request_cancel(self, key, e: _Ending) -> None:
+    def _request_cancel(self, key, e: _Ending, now: float | None = None) -> None:
+        e.asked, e.answered = self.clock.now() if now is None else now, False
         try:
             future = e.handle.cancel_goal_async()
         except Exception as exc:      # noqa: BLE001 - a broken client must not raise in a tick
@@ -507,6 +361,7 @@ class ActionExecutor:
             self.node.get_logger().error(f"no answer to the cancel of {e.label} from {key[0]}: "
                                          f"{exc}")
             return
+        e.answered = True
         # rclpy's server answers a refused cancel with ERROR_NONE and without the goal
         if code == CancelGoal.Response.ERROR_REJECTED or \
                 code == CancelGoal.Response.ERROR_NONE and not canceling:
