@@ -29,14 +29,15 @@ import heapq
 from array import array
 from bisect import bisect_left
 from itertools import compress, repeat
+import operator
 from operator import lt, sub
 from types import SimpleNamespace
-from typing import Iterable
+from typing import Callable, Iterable, Sequence
 
 from .checks import Checker
 from .context import END, NONE, TIMEOUT
 from .demonstrations import DemonstrationStream, Planned
-from .demonstrations.text_format import build_planned as _built, make_action as _make_action, \
+from .demonstrations.text_format import LONG, build_planned as _built, make_action as _make_action, \
     times_getter as _getter
 from .intervals import _BY_SIGNS, POINT
 from .statistics import MAX_SOURCES, Statistics
@@ -49,7 +50,7 @@ class _Class:
 
     __slots__ = ("trig", "n", "raw")
 
-    def __init__(self, trig: tuple[int, ...]):
+    def __init__(self, trig: array):
         self.trig = trig
         self.n = 0                      # its files (made by `finish`)
         self.raw = array("d")           # per file: its start times, then its end times
@@ -75,24 +76,53 @@ class _Shape:
 
     def __init__(self, plan, flags: tuple[bool, ...]):
         self.na = len(flags)
-        self.R = [i for i, f in enumerate(flags) if not f]
-        self.O = [i for i, f in enumerate(flags) if f]
+        # (arrays: a long file's shape holds no int object per action)
+        self.R = array("q", compress(range(self.na), map(operator.not_, flags)))
+        self.O = array("q", compress(range(self.na), flags))
         self.robot = _getter(self.R)
         self.obs = _getter(self.O) if self.O else None
-        self.rl = tuple(plan.labels[i] for i in self.R)
-        self.ol = tuple(plan.labels[i] for i in self.O)
+        self.rl = tuple(map(plan.labels.__getitem__, self.R))
+        self.ol = tuple(map(plan.labels.__getitem__, self.O))
         self.nr = len(self.R)
-        # responses after an earlier one of the same label: (this one, the earlier one, label)
-        self.pairs, last = [], {}
-        for k, label in enumerate(self.ol):
-            if label in last:
-                self.pairs.append((k, last[label], label))
-            last[label] = k
+        self.pairs = _Pairs(self.ol)
         self.n = 0                      # files counted through this shape (made by `finish`)
-        self.outcomes: dict[tuple, _Outcome] = {}
-        self.classes: dict[tuple[int, ...], _Class] = {}
+        self.outcomes: dict[bytes, _Outcome] = {}
+        self.classes: dict[bytes, _Class] = {}
         self.silent = [-1] * self.nr    # the decisions of a file without responses
         self.generic = False            # its files are counted one at a time
+
+
+class _Pairs:
+    """The responses that follow an earlier one of the same label: for each, its position
+    among the responses (`later`), the earlier one's (`earlier`) and the label; in arrays."""
+
+    __slots__ = ("later", "earlier", "labels")
+
+    def __init__(self, ol: tuple[str, ...]):
+        self.later, self.earlier, self.labels = array("q"), array("q"), []
+        last: dict[str, int] = {}
+        for k, label in enumerate(ol):
+            if label in last:
+                self.later.append(k)
+                self.earlier.append(last[label])
+                self.labels.append(label)
+            last[label] = k
+
+    def __bool__(self) -> bool:
+        return bool(self.labels)
+
+
+class _Columns:
+    """The columns of a long file's class, each made when asked: column c is
+    `raw[offset + c::stride]` (held all at once, they took an array object per action)."""
+
+    __slots__ = ("raw", "offset", "stride")
+
+    def __init__(self, raw: array, offset: int, stride: int):
+        self.raw, self.offset, self.stride = raw, offset, stride
+
+    def __getitem__(self, c: int) -> array:
+        return self.raw[self.offset + c::self.stride]
 
 
 class _PlanNotes:
@@ -107,10 +137,13 @@ class _PlanNotes:
     def __init__(self, plan, shape: _Shape):
         self.shape = shape
         # the times of `starts + ends` as their lines come in the file (the plan's getters
-        # applied to the line numbers give each start's and end's line)
-        numbers = range(2 * len(plan.labels))
-        lines = plan.starts(numbers) + plan.ends(numbers)
-        self.in_line_order = _getter(sorted(range(len(lines)), key=lines.__getitem__))
+        # applied to the line numbers give each start's and end's line); None for a long
+        # plan (met once: its files are decided one by one, without a list of its lines)
+        self.in_line_order = None
+        if len(plan.labels) <= LONG:
+            numbers = range(2 * len(plan.labels))
+            lines = plan.starts(numbers) + plan.ends(numbers)
+            self.in_line_order = _getter(sorted(range(len(lines)), key=lines.__getitem__))
         self.spaced: tuple | None = None        # (outcome key, robot actions overlap)
 
 
@@ -137,6 +170,7 @@ class _Counter:
         assert len(self.names) <= 32
         self.by_signs = tuple(table)
         self.dropout = stats.perception.max_dropout
+        self.steps: dict[tuple, tuple] = {}     # the distinct steps of the sequences
 
     def add(self, plan, flags: tuple[bool, ...], starts: tuple[float, ...], ends: tuple[float, ...],
             source: str) -> bool:
@@ -149,8 +183,8 @@ class _Counter:
         if shape.generic:
             return False
         both = starts + ends
-        times = notes.in_line_order(both)
-        if min(map(sub, times[1:], times)) > self.tol:
+        order = notes.in_line_order
+        if order is not None and min(map(sub, (times := order(both))[1:], times)) > self.tol:
             decided = notes.spaced             # decided by the plan's order: see _PlanNotes
             if decided is None:
                 decided = notes.spaced = self.decide(shape, starts, ends)
@@ -181,21 +215,22 @@ class _Counter:
         notes = self.plans[plan] = _PlanNotes(plan, shape)
         return notes
 
-    def decide(self, shape: _Shape, starts: tuple[float, ...], ends: tuple[float, ...]
-               ) -> tuple[tuple[int, ...], bool]:
-        """The decisions of a file (`Statistics.add`) as an outcome key (see `__init__`),
-        and whether its robot actions overlap."""
+    def decide(self, shape: _Shape, starts: Sequence[float], ends: Sequence[float]
+               ) -> tuple[bytes, bool]:
+        """The decisions of a file (`Statistics.add`) as an outcome key (see `__init__`: the
+        ints in an array's bytes, cheap to hash and 8 bytes a decision), and whether its
+        robot actions overlap."""
         tol = self.tol
         rs, re = shape.robot(starts), shape.robot(ends)
         if shape.obs is None:       # no response: every decision a timeout, no relation
-            return (), any(map(lt, rs[1:], map(sub, re, repeat(tol))))
+            return b"", any(map(lt, rs[1:], map(sub, re, repeat(tol))))
         os_, oe = shape.obs(starts), shape.obs(ends)
-        sig = []
+        sig = array("q")
         ntol = -tol
         by_signs = self.by_signs
         # what triggered each decision: the latest response to begin before the next robot
         # action began (- tol); for the last robot action, before it ended (+ tol)
-        bounds = [ns - tol for ns in rs[1:]]
+        bounds = array("d", map(sub, rs[1:], repeat(tol)))
         bounds.append(re[-1] + tol)
         for a_s, a_e, bound in zip(rs, re, bounds):
             j = bisect_left(os_, bound) - 1
@@ -214,7 +249,7 @@ class _Counter:
             d = le - a_s
             r = by_signs[i + (2 if d > tol else 0 if d < ntol else 1)]
             sig.append(r + 32 * j + 32 if ls >= a_s - tol else r)
-        return tuple(sig), any(map(lt, rs[1:], map(sub, re, repeat(tol))))
+        return sig.tobytes(), any(map(lt, rs[1:], map(sub, re, repeat(tol))))
 
     def _first(self, plan, source: str) -> None:
         """What the checker learns from the first file of a shape (the others add nothing
@@ -225,10 +260,15 @@ class _Counter:
             checker.where[label] = source
 
     def _outcome(self, shape: _Shape, key) -> _Outcome:
-        seq, trig = [], []
+        if key.__class__ is bytes:
+            signs = array("q")
+            signs.frombytes(key)
+            key = signs
+        seq, trig = [], array("q")
         rl, ol = shape.rl, shape.ol
         last_i = shape.nr - 1
         names = self.names
+        step = self.steps.setdefault    # one tuple per distinct step (a long file repeats a few)
         for i, s in enumerate(key):     # the decisions as `add` writes them
             if s == -1:
                 t, r, j = TIMEOUT, NONE, -1
@@ -237,29 +277,29 @@ class _Counter:
             else:
                 j = (s >> 5) - 1
                 t, r = ol[j], names[s & 31]
-            seq.append((rl[i], t, r, rl[i + 1] if i < last_i else END))
+            x = (rl[i], t, r, rl[i + 1] if i < last_i else END)
+            seq.append(step(x, x))
             if i < last_i:
                 trig.append(j)
         seq = tuple(seq)
         if seq not in self.stats.sequences:     # first seen now: the key order of one pass
             self.stats.sequences[seq] = 0
-        trig = tuple(trig)
-        cls = shape.classes.get(trig)
+        cls = shape.classes.get(trig_key := trig.tobytes())
         if cls is None:
-            cls = shape.classes[trig] = _Class(trig)
+            cls = shape.classes[trig_key] = _Class(trig)
         return _Outcome(seq, cls)
 
     def finish(self) -> None:
         """Hand what the shapes gathered to the statistics and the checker, column by
         column (a column: one start or end time of every file of an outcome)."""
-        stats, checker, tol = self.stats, self.checker, self.tol
-        nodes, edges = stats.nodes, stats.edges
+        stats, checker = self.stats, self.checker
+        nodes = stats.nodes
         self.durations: dict[str, array] = {}      # response label -> durations, for perception
         for shape in self.by_labels.values():
             shape.n = sum(outcome.n for outcome in shape.outcomes.values())
             for cls in shape.classes.values():
                 cls.n = len(cls.raw) // (2 * shape.na)
-            n, nr, rl, na, R, O = shape.n, shape.nr, shape.rl, shape.na, shape.R, shape.O
+            n, nr, rl = shape.n, shape.nr, shape.rl
             if not n:
                 continue
             stats.demonstrations += n
@@ -270,111 +310,138 @@ class _Counter:
             if checker is not None:
                 for label in rl:
                     checker.counts[label] += n
-            stride = 2 * na
             for outcome in shape.outcomes.values():
                 stats.sequences[outcome.seq] += outcome.n
-            for outcome in shape.classes.values():      # (a class: named outcome below)
-                raw = outcome.raw
-                starts = [raw[c::stride] for c in range(na)]
-                ends = [raw[na + c::stride] for c in range(na)]
-                for i, label in enumerate(rl):
-                    nodes[label].duration.values.extend(map(sub, ends[R[i]], starts[R[i]]))
-                for i, j in enumerate(outcome.trig):
-                    label, nxt = rl[i], rl[i + 1]
-                    node = nodes[label]
-                    nxt_s, a_e = starts[R[i + 1]], ends[R[i]]
-                    gaps = array("d", map(sub, nxt_s, a_e))
-                    node.gap.values.extend(gaps)
-                    if j < 0:
-                        edges[(label, nxt, TIMEOUT)].values.extend(gaps)
-                        node.timeout.values.extend(gaps)
-                        continue
-                    o_s, o_e = starts[O[j]], ends[O[j]]
-                    edges[(label, nxt, shape.ol[j])].values.extend(map(sub, nxt_s, o_e))
-                    onsets = array("d", map(sub, o_s, a_e))
-                    node.triggered += len(onsets)
-                    top = max(onsets)
-                    if node.onset is None or top > node.onset:
-                        node.onset = top
-                    node.late += sum(map((0.0).__lt__, onsets))
-                    node.overlapped += sum(map(lt, nxt_s, map(sub, o_e, repeat(tol))))
-                if O:
-                    self._perception(shape, outcome, [starts[c] for c in O], [ends[c] for c in O],
-                                     [starts[c] for c in R])
+            for cls in shape.classes.values():
+                self._class(shape, cls)
         per = stats.perception
         for label, durations in self.durations.items():
             per.add_durations(label, durations)
 
-    def _perception(self, shape: _Shape, outcome: _Class, starts: list[array], ends: list[array],
-                    robot: list[array] = ()) -> None:
+    def _class(self, shape: _Shape, cls: _Class) -> None:
+        """The values of a class's files, column by column: durations, waits, onsets."""
+        nodes, edges, tol = self.stats.nodes, self.stats.edges, self.tol
+        rl, na, R, O = shape.rl, shape.na, shape.R, shape.O
+        raw, stride = cls.raw, 2 * shape.na
+        if na <= LONG:
+            starts = [raw[c::stride] for c in range(na)]
+            ends = [raw[na + c::stride] for c in range(na)]
+        else:       # a long file's: each column made when it is used (one value each)
+            starts, ends = _Columns(raw, 0, stride), _Columns(raw, na, stride)
+        for i, label in enumerate(rl):
+            nodes[label].duration.values.extend(map(sub, ends[R[i]], starts[R[i]]))
+        for i, j in enumerate(cls.trig):
+            label, nxt = rl[i], rl[i + 1]
+            node = nodes[label]
+            nxt_s, a_e = starts[R[i + 1]], ends[R[i]]
+            gaps = array("d", map(sub, nxt_s, a_e))
+            node.gap.values.extend(gaps)
+            if j < 0:
+                edges[(label, nxt, TIMEOUT)].values.extend(gaps)
+                node.timeout.values.extend(gaps)
+                continue
+            o_s, o_e = starts[O[j]], ends[O[j]]
+            edges[(label, nxt, shape.ol[j])].values.extend(map(sub, nxt_s, o_e))
+            onsets = array("d", map(sub, o_s, a_e))
+            node.triggered += len(onsets)
+            top = max(onsets)
+            if node.onset is None or top > node.onset:
+                node.onset = top
+            node.late += sum(map((0.0).__lt__, onsets))
+            node.overlapped += sum(map(lt, nxt_s, map(sub, o_e, repeat(tol))))
+        if O:
+            self._perception(shape, cls, starts, ends)
+
+    def _perception(self, shape: _Shape, cls: _Class, starts, ends) -> None:
         """`PerceptionCounts.add` over a class's files: the ones whose responses merge
-        nowhere column by column, the others one by one. `robot`: the robot actions' starts
-        (each response's onset counts since the latest of them begun at or before it)."""
+        nowhere column by column, the others one by one. `starts`, `ends`: column number ->
+        that column of the class (each response's column made when it is used)."""
         stats, per = self.stats, self.stats.perception
-        durs = [array("d", map(sub, e, s)) for s, e in zip(starts, ends)]
-        stats.longest_response = max(stats.longest_response, max(max(d) for d in durs))
-        gaps = [array("d", map(sub, starts[q], ends[p])) for q, p, _ in shape.pairs]
-        keep = None             # files whose responses merge nowhere (None: all of them)
-        if gaps and min(map(min, gaps)) < self.dropout:
-            close = list(map(any, zip(*[map(self.dropout.__gt__, g) for g in gaps])))
-            if True in close:
-                keep = [not c for c in close]
-                for f in compress(range(outcome.n), close):
-                    self._one(shape, outcome, f)
-                if True not in keep:
-                    return
+        O, pairs = shape.O, shape.pairs
+        longest = stats.longest_response
+        for c in O:
+            top = max(map(sub, ends[c], starts[c]))
+            if top > longest:
+                longest = top
+        stats.longest_response = longest
+        keep = self._kept_files(shape, cls, starts, ends)       # None: all of them
+        if keep is False:
+            return
 
         def kept(values):
             return values if keep is None else array("d", compress(values, keep))
 
-        for k, label in enumerate(shape.ol):
+        for c, label in zip(O, shape.ol):
             into = self.durations.get(label)
             if into is None:
                 into = self.durations[label] = array("d")
-            into.extend(kept(durs[k]))
-        for g, (_, _, label) in zip(gaps, shape.pairs):
-            per.same_gap[label] = min(per.same_gap.get(label, float("inf")), min(kept(g)))
-        if per.onsets is not None and robot:
-            rs = [kept(r) for r in robot]
-            anchors = [self._onsets(per, kept(starts[k]), rs, label, shape.rl)
-                       for k, label in enumerate(shape.ol)]
-            if per.turns is not None:     # per file, the responses to each robot action
-                for per_file in zip(*anchors):
-                    answered: dict[int, int] = {}
-                    for i in per_file:
-                        if i >= 0:
-                            answered[i] = answered.get(i, 0) + 1
-                    for i, c in answered.items():
-                        per.turn(shape.rl[i], c)
-        prev = ends[0]          # the latest end of the responses before the k-th
+            into.extend(kept(array("d", map(sub, ends[c], starts[c]))))
+        for q, p, label in zip(pairs.later, pairs.earlier, pairs.labels):
+            gap = min(kept(array("d", map(sub, starts[O[q]], ends[O[p]]))))
+            per.same_gap[label] = min(per.same_gap.get(label, float("inf")), gap)
+        if per.onsets is not None:
+            self._onsets(per, shape, lambda c: kept(starts[c]),
+                         cls.n if keep is None else sum(keep))
+        prev = ends[O[0]]       # the latest end of the responses before the k-th
         low = per.any_gap
-        last = len(starts) - 1
+        last = len(O) - 1
         for k in range(1, last + 1):
             # a response that began after all earlier ones ended: its gap to the latest end
-            gaps_k = map(sub, starts[k], prev)
+            gaps_k = map(sub, starts[O[k]], prev)
             if keep is not None:
                 gaps_k = compress(gaps_k, keep)
             low = min(low, min(filter((0.0).__le__, gaps_k), default=low))
             if k < last:
-                prev = array("d", map(max, prev, ends[k]))
+                prev = array("d", map(max, prev, ends[O[k]]))
         per.any_gap = low
 
+    def _kept_files(self, shape: _Shape, cls: _Class, starts, ends) -> list[bool] | None:
+        """Which files of a class have responses that merge nowhere (None: all, False:
+        none); the others are counted one by one (`_one`)."""
+        pairs, O, dropout = shape.pairs, shape.O, self.dropout
+        close = None
+        for q, p in zip(pairs.later, pairs.earlier):
+            gap = array("d", map(sub, starts[O[q]], ends[O[p]]))
+            if min(gap) < dropout:
+                near = list(map(dropout.__gt__, gap))
+                close = near if close is None else list(map(operator.or_, close, near))
+        if close is None or True not in close:
+            return None
+        keep = [not c for c in close]
+        for f in compress(range(cls.n), close):
+            self._one(shape, cls, f)
+        return keep if True in keep else False
+
     @staticmethod
-    def _onsets(per, os_: array, rs: list[array], label: str, rl: tuple[str, ...]) -> list[int]:
-        """`PerceptionCounts.add`'s onsets of one response column: per file the latest robot
-        action begun at or before the response (of equal starts the later in the file).
-        Returns that action's column per file (-1: none)."""
-        inf = float("-inf")
-        best_s = [inf] * len(os_)
-        best_i = [-1] * len(os_)
-        for i, r in enumerate(rs):
-            for f, (a, o) in enumerate(zip(r, os_)):
-                if a <= o and a >= best_s[f]:
-                    best_s[f], best_i[f] = a, i
-        for i, a, o in zip(best_i, best_s, os_):
-            if i >= 0:
-                per.onset(rl[i], label, o - a)
-        return best_i
+    def _onsets(per, shape: _Shape, column: Callable[[int], array], n: int) -> None:
+        """`PerceptionCounts.add`'s onsets and turns of `n` files of a shape, response column
+        by column (`column`: column number -> its kept files' times): each response's onset
+        counts since the latest robot action begun at or before it, which is the last robot
+        action before it in the plan (the plan's order is the order of the starts, all
+        distinct), so one column for every file: linear in the actions of a file, however
+        long (it was a scan of every robot action per response)."""
+        R = shape.R
+        answered: dict[int, int] = {}       # per robot action, the responses it anchors
+        for c, label in zip(shape.O, shape.ol):
+            i = bisect_left(R, c) - 1
+            if i < 0:
+                continue
+            answered[i] = answered.get(i, 0) + 1
+            since = array("d", map(sub, column(c), column(R[i])))
+            if not since:
+                continue
+            key = (shape.rl[i], label)      # `PerceptionCounts.onset` of each, at once
+            low, high = min(since), max(since)
+            w = per.onsets.get(key)
+            if w is None:
+                per.onsets[key] = [low, high, len(since)]
+            else:
+                w[0], w[1], w[2] = min(w[0], low), max(w[1], high), w[2] + len(since)
+        if per.turns is not None and n:     # every file answers its robot actions alike
+            for i, c in answered.items():
+                t = per.turns.setdefault(shape.rl[i], [0, 0])
+                t[0] += n
+                t[1] += n * (c >= 2)
 
     def _one(self, shape: _Shape, outcome: _Class, f: int) -> None:
         """One file's responses through `PerceptionCounts.add` (they merge somewhere)."""

@@ -16,11 +16,11 @@ ROBOT = ["COMMAND", "PROMPT", "REWARD", "ABORT"]
 HUMAN = ["CORRECT", "INCORRECT"]
 
 
-def _demo(rng: random.Random, name: str) -> Demonstration:
+def _demo(rng: random.Random, name: str, steps: tuple[int, int] = (1, 7)) -> Demonstration:
     """A session with what makes counting unusual now and then: robot actions that overlap,
     responses of one label close enough to merge, equal start times, no response at all."""
     t, actions = 0.0, []
-    for _ in range(rng.randint(1, 7)):
+    for _ in range(rng.randint(*steps)):
         label = rng.choice(ROBOT)
         dur = rng.choice([0.5, 1.0, round(rng.uniform(0.1, 3), 3)])
         actions.append(Action(label, t, round(t + dur, 3)))
@@ -55,6 +55,46 @@ def test_counting_per_plan_is_counting_one_at_a_time(tmp_path, seed, relations, 
     c2 = Checker(stream.transitions, 0.05) if check else None
     planned = count_stream(stream, stream.transitions, 0.05, relations, checker=c1)
     one = count(checked(list(stream), c2), stream.transitions, 0.05, relations)
+    assert planned.to_dict() == one.to_dict()
+    assert planned.longest_response == one.longest_response
+    if check:
+        assert [str(f) for f in c1.findings()] == [str(f) for f in c2.findings()]
+
+
+def _distinct(demo: Demonstration, apart: bool) -> Demonstration:
+    """`demo` without the actions that begin with an earlier one (a file counted per plan has
+    distinct starts); `apart`: its robot actions moved apart, so that none overlaps."""
+    actions, seen, shift = [], set(), 0.0
+    for a in sorted(demo.actions, key=lambda a: a.start):
+        if apart and not a.transition:
+            shift += 1.0
+        if a.start + shift not in seen:
+            seen.add(a.start + shift)
+            actions.append(Action(a.label, a.start + shift, a.end + shift, a.transition))
+    return Demonstration(demo.name, actions)
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("big_text,check", [(False, True), (True, True), (False, False)])
+def test_long_files_count_as_one_at_a_time(tmp_path, monkeypatch, seed, big_text, check):
+    """issue 23: files of more than `text_format.LONG` actions (their times in arrays, their
+    columns made when used, read token by token with `big_text`) count alike; two of them
+    share a plan (the same lines, the times shifted)."""
+    from tcg_bt.demonstrations import text_format as tf
+    if big_text:
+        monkeypatch.setattr(tf, "BIG_TEXT", 0)
+    rng = random.Random(seed)
+    demos = [_distinct(_demo(rng, f"d{i}", (150, 220)), rng.random() < 0.5) for i in range(4)]
+    demos.append(Demonstration("again", [Action(a.label, a.start + 1000, a.end + 1000, a.transition)
+                                         for a in demos[0].actions]))
+    for d in demos:
+        (tmp_path / f"{d.name}.txt").write_text(format_text(d))
+    stream = iter_demonstrations([tmp_path], HUMAN)
+    assert max(len(d.actions) for d in stream) > tf.LONG
+    c1 = Checker(stream.transitions, 0.05) if check else None
+    c2 = Checker(stream.transitions, 0.05) if check else None
+    planned = count_stream(stream, stream.transitions, 0.05, checker=c1)
+    one = count(checked(list(stream), c2), stream.transitions, 0.05)
     assert planned.to_dict() == one.to_dict()
     assert planned.longest_response == one.longest_response
     if check:

@@ -324,26 +324,23 @@ class DemonstrationStream:
                 yield parse_text_careful(text, p, trans, stem), None
                 continue
             plan, starts, ends = found
-            if sinking:
-                flags = direct.get(plan)        # a plan in `direct` has a robot action
-                if flags is None and known:
-                    flags = flags_of.get(plan)
-                    if flags is None:
-                        flags = flags_of[plan] = tuple(map(trans.__contains__, plan.labels))
-                    if False in flags and known.issuperset(zip(plan.labels, flags)):
-                        direct[plan] = flags
-                    else:
-                        flags = None
-                if flags is not None and all(map(lt, starts, starts[1:])) \
-                        and sink(plan, flags, starts, ends, p):
-                    self.demonstrations += 1
+            found = None
+            taken = flags = direct.get(plan) if sinking else None   # a plan in `direct` has a
+            if flags is None:                                       # robot action
+                flags = flags_of.get(plan)
+                if flags is None:
+                    flags = flags_of[plan] = tuple(map(trans.__contains__, plan.labels))
+                if False not in flags:
+                    yield parse_text_careful(text, p, trans, stem), None   # it says what is wrong
                     continue
-            flags = flags_of.get(plan)
-            if flags is None:
-                flags = flags_of[plan] = tuple(map(trans.__contains__, plan.labels))
-            if False not in flags:
-                yield parse_text_careful(text, p, trans, stem), None   # it says what is wrong
-            elif raw and all(map(operator.lt, starts, starts[1:])):
+                if sinking and known and known.issuperset(zip(plan.labels, flags)):
+                    taken = direct[plan] = flags
+            text = None         # not held while the file is counted (a long one's is big)
+            if taken is not None and all(map(lt, starts, starts[1:])) \
+                    and sink(plan, taken, starts, ends, p):
+                self.demonstrations += 1
+                continue
+            if raw and all(map(lt, starts, starts[1:])):
                 yield _new_tuple(Planned, (plan, flags, starts, ends, p)), plan
             else:
                 yield build_planned(plan, starts, ends, flags, p, stem)

@@ -23,7 +23,7 @@ import os
 import re
 import sys
 from array import array
-from typing import Callable, Iterable, NamedTuple
+from typing import Callable, Iterable, NamedTuple, Sequence
 
 from ..errors import InputError
 from ..files import MAX_SECONDS, token
@@ -117,14 +117,21 @@ class Plan:
     repeat a few sequences of keys, so a plan is made once and read off for each file.
     Compared by identity (a plan is made once per sequence)."""
 
-    __slots__ = ("labels", "indices", "starts", "ends", "keys")
+    __slots__ = ("labels", "indices", "starts", "ends", "_keys")
 
-    def __init__(self, labels: tuple[str, ...], indices: tuple[int, ...],
-                 starts: Callable[[list[float]], tuple[float, ...]],
-                 ends: Callable[[list[float]], tuple[float, ...]], keys: str = ""):
+    def __init__(self, labels: tuple[str, ...], indices: Sequence[int],
+                 starts: Callable[[list[float]], Sequence[float]],
+                 ends: Callable[[list[float]], Sequence[float]],
+                 keys: str | Callable[[], str] = ""):
         self.labels, self.indices = labels, indices
         self.starts, self.ends = starts, ends       # times -> start (end) times, in that order
-        self.keys = keys                            # its sequence of keys, joined by spaces
+        self._keys = keys       # its keys joined by spaces, or what spells them (a long file's)
+
+    @property
+    def keys(self) -> str:
+        """Its sequence of keys, joined by spaces (a long file's spelled when asked, not kept)."""
+        keys = self._keys
+        return keys if keys.__class__ is str else keys()
 
 
 PLANS = 4096        # distinct key sequences remembered (a protocol makes a few dozen)
@@ -134,8 +141,14 @@ _plans: dict[str, Plan | None] = {}    # keys joined by spaces (cheaper to hash 
 make_action = functools.partial(tuple.__new__, Action)     # Action._make without its Python frame
 
 
-def times_getter(positions: list[int]) -> Callable[[list[float]], tuple[float, ...]]:
-    """times -> the tuple of the times at `positions` (an `itemgetter` that always gives a tuple)."""
+LONG = 256     # positions beyond which a getter gives its times in an array (8 bytes each)
+
+
+def times_getter(positions: Sequence[int]) -> Callable[[Sequence[float]], Sequence[float]]:
+    """times -> the times at `positions`: a tuple (an `itemgetter` that always gives a tuple),
+    or for more than `LONG` positions an array (no float object per time: a long file's)."""
+    if len(positions) > LONG:
+        return _array_getter(positions if isinstance(positions, array) else array("q", positions))
     if len(positions) == 1:
         i = positions[0]
         return lambda times: (times[i],)
@@ -224,25 +237,78 @@ BIG_TEXT = 1 << 20     # characters: a longer file is planned token by token (`_
 _TOKEN = re.compile(r"\S+")     # what str.split() cuts a text into, one at a time
 
 
-def _plan_big_text(text: str) -> tuple[Plan, tuple[float, ...], tuple[float, ...]] | None:
+class _BigPlan:
+    """What `_plan_big_text` gathers of one long file, in arrays (8 bytes a value, no object
+    per action): the labels in the order of their starts, their occurrence indices, the
+    positions of their start and end keys, their times. `at` finds an action by its label and
+    index: per label, the actions of indices 0, 1, 2 ... in that order in an array (what a
+    well-formed file holds), any other in `odd`."""
+
+    __slots__ = ("labels", "indices", "start_at", "end_at", "starts", "ends", "by_label", "odd",
+                 "early")
+
+    def __init__(self) -> None:
+        self.labels: list[str] = []
+        self.indices, self.start_at, self.end_at = array("q"), array("q"), array("q")
+        self.starts, self.ends = array("d"), array("d")
+        self.by_label: dict[str, array] = {}            # label -> action of index k, in order
+        self.odd: dict[tuple[str, int], int] = {}       # (label, k) -> action, out of order
+        self.early: dict[tuple[str, int], tuple[int, float]] = {}   # ends met before their starts
+
+    def at(self, label: str, k: int) -> int:
+        """The action of `label` and index `k`, -1 when none began yet."""
+        run = self.by_label.get(label)
+        if run is not None and k < len(run):
+            return run[k]
+        return self.odd.get((label, k), -1)
+
+    def start(self, label: str, k: int, pos: int, t: float) -> bool:
+        """A start key at token pair `pos`; False when that action began already."""
+        if self.at(label, k) >= 0:
+            return False
+        i = len(self.labels)
+        run = self.by_label.get(label)
+        if run is None:
+            run = self.by_label[label] = array("q")
+        if k == len(run):
+            run.append(i)
+        else:
+            self.odd[(label, k)] = i
+        self.labels.append(sys.intern(label))
+        self.indices.append(k)
+        self.start_at.append(pos)
+        self.starts.append(t)
+        pos_t = self.early.pop((label, k), None)
+        self.end_at.append(-1 if pos_t is None else pos_t[0])
+        self.ends.append(math.nan if pos_t is None else pos_t[1])
+        return True
+
+    def end(self, label: str, k: int, pos: int, t: float) -> bool:
+        """An end key at token pair `pos`; False when that action ended already."""
+        i = self.at(label, k)
+        if i < 0:
+            if (label, k) in self.early:
+                return False
+            self.early[(label, k)] = (pos, t)
+        else:
+            if self.end_at[i] != -1:
+                return False
+            self.end_at[i] = pos
+            self.ends[i] = t
+        return True
+
+
+def _plan_big_text(text: str) -> tuple[Plan, array, array] | None:
     """`plan_text` of one long file, token by token: the same plan (up to the spelling of
-    its keys), times and None, holding no list of the file's tokens and no copy of its keys
-    (a 22 MB file asked for 20 times its size). Such a plan is never remembered."""
-    labels: list[str] = []
-    indices: list[int] = []
-    start_at, end_at = array("q"), array("q")         # the positions of their keys
-    starts, ends = array("d"), array("d")
-    plan_index: dict[tuple[str, int], int] = {}
-    early: dict[tuple[str, int], tuple[int, float]] = {}    # ends met before their starts
-    intern = sys.intern
+    its keys, made only when asked), times (in arrays) and None, holding no list of the
+    file's tokens, no copy of its keys and no object per action (a 22 MB file asked for 20
+    times its size). Such a plan is never remembered."""
+    big = _BigPlan()
     tokens = _TOKEN.finditer(text)
     pos = 0
     for m in tokens:
-        key = m.group()
         value = next(tokens, None)
-        if value is None:
-            return None
-        pieces = _key_parts(key)
+        pieces = _key_parts(m.group()) if value is not None else None
         if pieces is None:
             return None
         label, k, which = pieces
@@ -250,51 +316,35 @@ def _plan_big_text(text: str) -> tuple[Plan, tuple[float, ...], tuple[float, ...
             t = float(value.group())
         except ValueError:
             return None
-        ident = (label, int(k))
         if which == "s":
-            if ident in plan_index:
+            if not big.start(label, int(k), pos, t):
                 return None
-            plan_index[ident] = len(labels)
-            labels.append(intern(label))
-            indices.append(ident[1])
-            start_at.append(pos)
-            starts.append(t)
-            pos_t = early.pop(ident, None)
-            end_at.append(-1 if pos_t is None else pos_t[0])
-            ends.append(math.nan if pos_t is None else pos_t[1])
-        elif which == "e":
-            i = plan_index.get(ident)
-            if i is None:
-                if ident in early:
-                    return None
-                early[ident] = (pos, t)
-            else:
-                if end_at[i] != -1:
-                    return None
-                end_at[i] = pos
-                ends[i] = t
-        else:
+        elif which != "e" or not big.end(label, int(k), pos, t):
             return None
         pos += 1
-    del plan_index
-    if not labels or early or -1 in end_at:
+    starts, ends = big.starts, big.ends
+    if not big.labels or big.early or -1 in big.end_at:
         return None
     if not (all(map(operator.le, starts, ends)) and -MAX_SECONDS <= min(starts)
             and max(ends) <= MAX_SECONDS):
         return None
-    spelled = [""] * (2 * len(labels))
-    for i, (label, k) in enumerate(zip(labels, indices)):
-        spelled[start_at[i]] = f"{label}_{k}_s"
-        spelled[end_at[i]] = f"{label}_{k}_e"
-    keys = " ".join(spelled)
-    del spelled
-    plan = Plan(tuple(labels), tuple(indices), _array_getter(start_at), _array_getter(end_at), keys)
-    return plan, tuple(starts), tuple(ends)
+    labels, indices, start_at, end_at = tuple(big.labels), big.indices, big.start_at, big.end_at
+    del big
+
+    def keys() -> str:
+        spelled = [""] * (2 * len(labels))
+        for i, (label, k) in enumerate(zip(labels, indices)):
+            spelled[start_at[i]] = f"{label}_{k}_s"
+            spelled[end_at[i]] = f"{label}_{k}_e"
+        return " ".join(spelled)
+    plan = Plan(labels, indices, times_getter(start_at), times_getter(end_at), keys)
+    return plan, starts, ends
 
 
-def _array_getter(positions: array) -> Callable[[list[float]], tuple[float, ...]]:
-    """`times_getter` of many positions, kept in an array (8 bytes each, not an int object)."""
-    return lambda times: tuple(map(times.__getitem__, positions))
+def _array_getter(positions: array) -> Callable[[list[float]], array]:
+    """`times_getter` of many positions, kept in an array (8 bytes each, not an int object);
+    the times it gives are an array too."""
+    return lambda times: array("d", map(times.__getitem__, positions))
 
 
 _new = object.__new__

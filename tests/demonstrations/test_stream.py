@@ -207,8 +207,12 @@ def test_a_long_text_file_is_planned_token_by_token_alike(monkeypatch):
             return None
         plan, starts, ends = found
         n = range(2 * len(plan.labels))
-        return plan.labels, plan.indices, starts, ends, plan.starts(n), plan.ends(n), \
-            tf.plan_of(plan.keys).labels
+        # (a long file's are arrays, a short one's tuples: the same values)
+        return plan.labels, tuple(plan.indices), tuple(starts), tuple(ends), \
+            tuple(plan.starts(n)), tuple(plan.ends(n)), tf.plan_of(plan.keys).labels
+    longer = "".join(f"A{i % 7}_{i // 7}_s {2 * i}.0\nA{i % 7}_{i // 7}_e {2 * i + 1.5}\n"
+                     for i in range(tf.LONG + 5))      # more actions than `LONG`: arrays
+    texts += [longer, longer.replace("A3_1_e", "A3_1_s")]
     for text in texts:
         short = planned(text)
         monkeypatch.setattr(tf, "BIG_TEXT", 0)
@@ -216,3 +220,4 @@ def test_a_long_text_file_is_planned_token_by_token_alike(monkeypatch):
         assert planned(text) == short, text[:80]
         monkeypatch.setattr(tf, "BIG_TEXT", 1 << 20)
     assert planned(good) is not None and planned("\n".join(shuffled)) is not None
+    assert planned(longer) is not None
