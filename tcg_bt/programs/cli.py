@@ -3,14 +3,16 @@ from __future__ import annotations
 
 import sys
 
-from ..errors import InputError, TCGError    # first: the package takes a Ctrl-C while it loads
-
 try:
+    # what every command needs, and nothing more: each command imports its own modules
+    # when it runs (the package imports its names on first use), where main() takes a Ctrl-C
     import argparse
     import os
     from pathlib import Path
     from typing import Sequence
-except KeyboardInterrupt:       # as tcg_bt/__init__.py: before main() can take it
+
+    from ..errors import InputError, TCGError
+except KeyboardInterrupt:       # before main() can take it: as main() ends one
     print("tcg-bt: interrupted", file=sys.stderr)
     raise SystemExit(130) from None
 

@@ -838,13 +838,13 @@ def test_ctrl_c_in_experiments_exits_130_with_one_line(delay):
 
 
 def test_ctrl_c_while_the_package_loads_exits_130_with_one_line():
-    """A Ctrl-C before main() runs (the package's imports, ~0.2 s): as main's."""
+    """A Ctrl-C before main() runs (the command line's own imports): as main's."""
     code = textwrap.dedent("""
         import sys
         sys.argv[0] = "/usr/bin/tcg-bt"
         class Interrupt:
             def find_spec(self, name, path=None, target=None):
-                if name == "tcg_bt.policy":
+                if name == "tcg_bt.errors":
                     raise KeyboardInterrupt
         sys.meta_path.insert(0, Interrupt())
         from tcg_bt.programs.cli import main
