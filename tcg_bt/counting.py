@@ -212,7 +212,9 @@ class _Counter:
             # `_perception` takes it that responses merge only when close: so they do, with
             # a positive dropout; else a shape with two responses of a label goes generic
             shape.generic = bool(shape.pairs) and not self.dropout > 0
-        notes = self.plans[plan] = _PlanNotes(plan, shape)
+        notes = _PlanNotes(plan, shape)
+        if notes.in_line_order is not None:    # a long plan's notes are not kept: nor its plan
+            self.plans[plan] = notes
         return notes
 
     def decide(self, shape: _Shape, starts: Sequence[float], ends: Sequence[float]
@@ -444,17 +446,32 @@ class _Counter:
                 t[1] += n * (c >= 2)
 
     def _one(self, shape: _Shape, outcome: _Class, f: int) -> None:
-        """One file's responses through `PerceptionCounts.add` (they merge somewhere)."""
+        """One file's responses through `PerceptionCounts.add` (they merge somewhere); its
+        actions made as they are read, never all held (a long file has many)."""
         na = shape.na
         times = outcome.raw[f * 2 * na:(f + 1) * 2 * na]
-        labels = [None] * na
+        labels: list = [None] * na
         flags = [False] * na
         for i, label in zip(shape.R, shape.rl):
             labels[i] = label
         for i, label in zip(shape.O, shape.ol):
             labels[i], flags[i] = label, True
-        actions = list(map(_make_action, zip(labels, times[:na], times[na:], flags, repeat(0))))
-        self.stats.perception.add(SimpleNamespace(actions=actions))
+        self.stats.perception.add(SimpleNamespace(actions=_Actions(labels, times, flags)))
+
+
+class _Actions:
+    """A file's actions (`Action`s) from its labels, times (starts, then ends) and transition
+    marks, made anew each time they are iterated."""
+
+    __slots__ = ("labels", "times", "flags")
+
+    def __init__(self, labels: list[str], times: array, flags: list[bool]):
+        self.labels, self.times, self.flags = labels, times, flags
+
+    def __iter__(self):
+        na = len(self.labels)
+        return map(_make_action, zip(self.labels, self.times[:na], self.times[na:], self.flags,
+                                     repeat(0)))
 
 
 def count_stream(stream: DemonstrationStream, transitions: Iterable[str], tolerance: float,
