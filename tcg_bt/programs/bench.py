@@ -25,6 +25,8 @@ SIZES = (123, 1_000, 10_000, 100_000)
 QUICK_SIZES = (123, 1_000)
 JOBS = 2            # processes of the forced `learn --jobs` figure
 STARTUP_SIZE = 1_000    # demonstrations of the `tcg-bt learn` start-up figure
+LONG_ROBOT = 10_000     # robot actions of the long demonstration (a model's most: MAX_ACTIONS)
+LONG_RESPONSES = 3      # ... responses after each, a few of them close enough to merge
 IMPORT_TOP = 12         # modules of `python -X importtime` in the output
 
 
@@ -93,7 +95,7 @@ def bench_learning(sizes=SIZES, log=print, memory_sizes=None) -> dict[str, Any]:
     if memory_sizes is None:
         memory_sizes = [n for n in sizes if n in (10_000, 100_000)] or [max(sizes)]
     seconds, read_s, ratio, parse_ratio, model_bytes, jobs_s = {}, {}, {}, {}, {}, {}
-    auto_s, auto_ratio, auto_workers, jobs_cpu, one_cpu = {}, {}, {}, {}, {}
+    auto_s, auto_ratio, auto_workers, jobs_cpu, one_cpu, auto_cpu = {}, {}, {}, {}, {}, {}
     peaks, list_peaks, stream_peaks, count_peaks = {}, {}, {}, {}
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
@@ -121,15 +123,22 @@ def bench_learning(sizes=SIZES, log=print, memory_sizes=None) -> dict[str, Any]:
             read_only([folder])        # the files in the page cache for both, as for a user
             repeats = 5 if n <= 10_000 else 3
             learn_times, read_times, parse_times, auto_times, model = [], [], [], [], None
+            learn_cpu, auto_cpus = [], []
             for _ in range(repeats):    # interleaved: a load on the machine hits all alike
                 read_times.append(_median_time(lambda: read_only([folder]), 1)[0])
                 parse_times.append(_median_time(stream_only, 1)[0])
+                c0 = _cpu_s()
                 t, model = _median_time(stream_learn, 1)
+                learn_cpu.append(_cpu_s() - c0)
                 learn_times.append(t)
-                # `--jobs auto`: its choice made afresh each time, as each command makes it
+                # `--jobs auto`: its choice made afresh each time, as each command makes it;
+                # its CPU seconds with its workers' (as each reported them)
+                c0 = _cpu_s()
                 t, (amodel, astream) = _median_time(lambda: _parallel_learn(folder, trans, "auto"), 1)
+                auto_cpus.append(_cpu_s() - c0 + astream.worker_cpu_s)
                 auto_times.append(t)
             key = str(n)
+            auto_cpu[key] = round(statistics.median(auto_cpus) / statistics.median(learn_cpu), 2)
             assert dumps(amodel) == dumps(model), "--jobs auto must learn the model of one process"
             auto_s[key] = round(statistics.median(auto_times), 4)
             auto_ratio[key] = round(statistics.median(auto_times) / statistics.median(learn_times), 2)
@@ -175,7 +184,54 @@ def bench_learning(sizes=SIZES, log=print, memory_sizes=None) -> dict[str, Any]:
             "model_bytes": model_bytes, "learn_jobs": JOBS, "learn_jobs_s": jobs_s,
             "learn_jobs_cpu_s": jobs_cpu, "learn_one_cpu_s": one_cpu,
             "learn_jobs_auto_s": auto_s, "learn_jobs_auto_vs_one": auto_ratio,
-            "learn_jobs_auto_workers": auto_workers}
+            "learn_jobs_auto_cpu_vs_one": auto_cpu, "learn_jobs_auto_workers": auto_workers}
+
+
+def long_demonstration(robot: int, responses: int) -> str:
+    """The text of one long session: `robot` robot actions (three labels in turn), each
+    followed by `responses` responses (CORRECT or INCORRECT, drawn with a fixed seed) 0.3 s
+    apart, some close enough to merge: the kind of file that one long recording makes."""
+    import random
+    rng = random.Random(3)
+    counts: dict[str, int] = {}
+    lines, t = [], 0.0
+    for i in range(robot):
+        for label, s, e in [(("PROMPT", "ASK", "REWARD")[i % 3], t, t + 1.0)] + [
+                ("CORRECT" if rng.random() < 0.7 else "INCORRECT", t + 1.2 + 0.6 * j, t + 1.5 + 0.6 * j)
+                for j in range(responses)]:
+            k = counts.get(label, 0)
+            counts[label] = k + 1
+            lines.append(f"{label}_{k}_s {s:.3f}\n{label}_{k}_e {e:.3f}\n")
+        t += 0.6 * responses + 2.0
+    return "".join(lines)
+
+
+def bench_long_demonstration(log=print, quick=False) -> dict[str, Any]:
+    """Learning one long demonstration (`long_demonstration`: `LONG_ROBOT` robot actions,
+    the most a model may hold, a tenth with `quick`): its peak memory (tracemalloc, Python's
+    heap, reading included) as a multiple of the file's bytes (`learn_long_peak_vs_bytes`;
+    issue 23's target: 4x plus a fixed part), and its CPU seconds per MB."""
+    from ..model import checked_dumps
+    robot = LONG_ROBOT // 10 if quick else LONG_ROBOT
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "long.txt"
+        path.write_text(long_demonstration(robot, LONG_RESPONSES))
+        size = path.stat().st_size
+        trans = ("CORRECT", "INCORRECT")
+
+        def learn_it():
+            stream = iter_demonstrations([path], trans)
+            return learn(stream, stream.transitions)
+        c0 = _cpu_s()
+        model = learn_it()
+        cpu = _cpu_s() - c0
+        checked_dumps(model)        # a model that saves and loads
+        peak = _peak_mib(learn_it) * 2**20
+    ratio = round(peak / size, 2)
+    log(f"  learn one demonstration of {robot:,} robot actions ({size / 1e6:.1f} MB): peak "
+        f"{peak / 2**20:.1f} MiB -> {ratio}x its bytes; {cpu:.2f} s CPU ({cpu / (size / 1e6):.2f} s per MB)")
+    return {"learn_long_bytes": size, "learn_long_peak_mib": round(peak / 2**20, 1),
+            "learn_long_peak_vs_bytes": ratio, "learn_long_cpu_s": round(cpu, 3)}
 
 
 def _import_times(stderr: str) -> list[tuple[str, float, float]]:
@@ -539,10 +595,12 @@ def run(quick: bool = False, as_json: bool = False) -> dict[str, Any]:
                               "learn_peak_mib": None, "decision_p50_us": None, "decision_p99_us": None,
                               "decision_vs_tick": None, "decision_k64_vs_k1": None,
                               "learn_jobs_auto_vs_one": None, "learn_cli_vs_inprocess": None,
+                              "learn_long_peak_vs_bytes": None,
                               "tick_ratio": None, "sessions_per_s": None,
                               "ros_latency_ms": None}
     parts = [("learning", lambda: bench_learning(QUICK_SIZES if quick else SIZES, log)),
              ("start-up", lambda: bench_startup(log, quick)),
+             ("long demonstration", lambda: bench_long_demonstration(log, quick)),
              ("decisions", lambda: bench_decisions(log)),
              ("session length", lambda: bench_session_length(log, 5 if quick else 20)),
              ("ticks", lambda: bench_ticks(log, quick)),
@@ -572,9 +630,10 @@ def format_table(r: dict[str, Any]) -> str:
     autos = r.get("learn_jobs_auto_vs_one") or {}
     if autos:
         workers = r.get("learn_jobs_auto_workers") or {}
+        cpus = r.get("learn_jobs_auto_cpu_vs_one") or {}
         rows.append(("learn --jobs auto / one process", ", ".join(
-            f"{int(n):,}: {v}x ({workers.get(n, '?')} proc.)" for n, v in autos.items()),
-            "target: <= 1.0x"))
+            f"{int(n):,}: {v}x ({workers.get(n, '?')} proc.; CPU with the workers' "
+            f"{cpus.get(n, 'n/a')}x)" for n, v in autos.items()), "target: <= 1.0x"))
     for n, s in (r.get("learn_jobs_s") or {}).items():
         cpu, one = (r.get("learn_jobs_cpu_s") or {}).get(n), (r.get("learn_one_cpu_s") or {}).get(n)
         rows.append((f"learn {int(n):,}, files read on {r.get('learn_jobs')} processes",
@@ -590,6 +649,11 @@ def format_table(r: dict[str, Any]) -> str:
                      f"{r['startup_show_s']:.3f} s ({r['startup_bare_s']:.3f} s)", ""))
         rows.append(("imports of tcg-bt learn (self ms)", f"{r['import_total_ms']} ms: " + ", ".join(
             f"{m} {ms}" for m, ms, _ in (r.get("import_top") or [])[:6]), "python -X importtime"))
+    if r.get("learn_long_peak_vs_bytes") is not None:
+        rows.append(("learn one long demonstration, peak / its bytes",
+                     f"{r['learn_long_peak_vs_bytes']}x ({r['learn_long_peak_mib']} MiB for "
+                     f"{r['learn_long_bytes']:,} bytes; {r['learn_long_cpu_s']} s CPU)",
+                     "target: <= 4x + fixed"))
     peaks = r.get("learn_peak_mib_per_size") or {}
     lists = r.get("learn_list_peak_mib_per_size") or {}
     floors = r.get("read_stream_peak_mib_per_size") or {}

@@ -26,6 +26,7 @@ def test_bench_json_is_one_flat_object(capsys, monkeypatch):
     monkeypatch.setattr(bench, "bench_ros", lambda log, quick: (_ for _ in ()).throw(
         RuntimeError("no ROS here")))
     monkeypatch.setattr(bench, "bench_startup", lambda log, quick: {})
+    monkeypatch.setattr(bench, "bench_long_demonstration", lambda log, quick: {})
     assert main(["bench", "--quick", "--json"]) == 0
     out, err = capsys.readouterr()
     r = json.loads(out)
@@ -51,6 +52,9 @@ def test_quick_bench_json_has_the_ratios_to_its_yardsticks(capsys, monkeypatch):
     assert r["learn_jobs_cpu_s"]["1000"] > 0 and r["learn_one_cpu_s"]["1000"] > 0
     assert set(r["learn_jobs_auto_vs_one"]) == sizes and set(r["learn_jobs_auto_workers"]) == sizes
     assert all(v >= 1 for v in r["learn_jobs_auto_workers"].values())
+    assert set(r["learn_jobs_auto_cpu_vs_one"]) == sizes and all(v > 0 for v in r["learn_jobs_auto_cpu_vs_one"].values())
+    # one long demonstration: its peak memory against its size (a model that saves)
+    assert r["learn_long_peak_vs_bytes"] > 0 and r["learn_long_bytes"] > 100_000
     # start-up: the command against in-process learning plus a bare interpreter, and its imports
     assert r["learn_cli_vs_inprocess"] > 0 and r["learn_cli_vs_first_inprocess"] > 0 and r["startup_size"] == 1000
     assert r["learn_cli_cpu_vs_inprocess"] > 0
@@ -69,7 +73,7 @@ def test_quick_bench_json_has_the_ratios_to_its_yardsticks(capsys, monkeypatch):
     assert "the read-only pass" in table and "decision / plain Selector tick" in table
     assert "decision at k=64 / at k=1" in table
     assert "learn --jobs auto / one process" in table and "(in-process + bare python)" in table
-    assert "imports of tcg-bt learn" in table
+    assert "imports of tcg-bt learn" in table and "learn one long demonstration, peak / its bytes" in table
 
 
 def test_read_only_yardstick_reads_every_file(tmp_path):
