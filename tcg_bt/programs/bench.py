@@ -80,6 +80,13 @@ def _peak_mib(fn: Callable[[], Any]) -> float:
         tracemalloc.stop()
 
 
+_LEARNING_FIGURES = ("learn_s", "read_s", "learn_vs_read", "parse_vs_read", "model_bytes",
+                     "learn_jobs_s", "learn_jobs_cpu_s", "learn_one_cpu_s", "learn_jobs_auto_s",
+                     "learn_jobs_auto_vs_one", "learn_jobs_auto_cpu_vs_one", "learn_jobs_auto_workers",
+                     "learn_peak_mib_per_size", "learn_list_peak_mib_per_size",
+                     "read_stream_peak_mib_per_size", "count_fit_stream_peak_mib_per_size")
+
+
 def bench_learning(sizes=SIZES, log=print, memory_sizes=None) -> dict[str, Any]:
     """Seconds to read text demonstration files and learn, against the read-only pass over
     the same files in the same run, peak memory, model size. `parse_vs_read` is the share
@@ -89,102 +96,131 @@ def bench_learning(sizes=SIZES, log=print, memory_sizes=None) -> dict[str, Any]:
     the model of `learn(*read_demonstrations(...))`, which is checked. Peak memory
     (tracemalloc, Python's heap) is measured for the sizes in `memory_sizes` (default:
     10,000 and 100,000 when given, else the largest), for streaming and for the whole
-    list, plus the floor of streaming alone (reading with nothing kept)."""
+    list, plus the floor of streaming alone (reading with nothing kept). Each figure is a
+    dict by size (its key a string)."""
     from sim_humans.operator import TRANSITIONS, generate, write_set
     trans = TRANSITIONS["object_naming"]
     if memory_sizes is None:
         memory_sizes = [n for n in sizes if n in (10_000, 100_000)] or [max(sizes)]
-    seconds, read_s, ratio, parse_ratio, model_bytes, jobs_s = {}, {}, {}, {}, {}, {}
-    auto_s, auto_ratio, auto_workers, jobs_cpu, one_cpu, auto_cpu = {}, {}, {}, {}, {}, {}
-    peaks, list_peaks, stream_peaks, count_peaks = {}, {}, {}, {}
+    out: dict[str, dict] = {name: {} for name in _LEARNING_FIGURES}
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
             folder = Path(tmp) / str(n)
             write_set(generate("object_naming", n, seed=7), folder, fmt="text", transitions=trans)
-
-            def stream_learn():
-                stream = iter_demonstrations([folder], trans)
-                return learn(stream, stream.transitions)
-
-            def list_learn():
-                return learn(*read_demonstrations([folder], trans))
-
-            def stream_count():
-                # what learn would hold if it took the stream as it comes (counting is one
-                # demonstration at a time; the learning-time checks, which hold the list, aside)
-                from ..learning import fit
-                from ..statistics import count
-                stream = iter_demonstrations([folder], trans)
-                return fit(count(stream, stream.transitions, 0.05))
-
-            def stream_only():
-                for _ in iter_demonstrations([folder], trans):
-                    pass
-            read_only([folder])        # the files in the page cache for both, as for a user
-            repeats = 5 if n <= 10_000 else 3
-            learn_times, read_times, parse_times, auto_times, model = [], [], [], [], None
-            learn_cpu, auto_cpus = [], []
-            for _ in range(repeats):    # interleaved: a load on the machine hits all alike
-                read_times.append(_median_time(lambda: read_only([folder]), 1)[0])
-                parse_times.append(_median_time(stream_only, 1)[0])
-                c0 = _cpu_s()
-                t, model = _median_time(stream_learn, 1)
-                learn_cpu.append(_cpu_s() - c0)
-                learn_times.append(t)
-                # `--jobs auto`: its choice made afresh each time, as each command makes it;
-                # its CPU seconds with its workers' (as each reported them)
-                c0 = _cpu_s()
-                t, (amodel, astream) = _median_time(lambda: _parallel_learn(folder, trans, "auto"), 1)
-                auto_cpus.append(_cpu_s() - c0 + astream.worker_cpu_s)
-                auto_times.append(t)
+            ways = _ways_to_learn(folder, trans)
             key = str(n)
-            auto_cpu[key] = round(statistics.median(auto_cpus) / statistics.median(learn_cpu), 2)
-            assert dumps(amodel) == dumps(model), "--jobs auto must learn the model of one process"
-            auto_s[key] = round(statistics.median(auto_times), 4)
-            auto_ratio[key] = round(statistics.median(auto_times) / statistics.median(learn_times), 2)
-            auto_workers[key] = astream.jobs
-            seconds[key] = round(statistics.median(learn_times), 4)
-            read_s[key] = round(statistics.median(read_times), 5)
-            ratio[key] = round(statistics.median(learn_times) / statistics.median(read_times), 2)
-            parse_ratio[key] = round(statistics.median(parse_times) / statistics.median(read_times), 2)
+            model = _learning_rounds(ways, 5 if n <= 10_000 else 3, out, key)
             text = dumps(model)
-            model_bytes[key] = len(text.encode())
+            out["model_bytes"][key] = len(text.encode())
             assert model.summary["demonstrations"] == n
             if n <= 10_000:
-                assert dumps(list_learn()) == text, "streamed and listed learning must give one model"
-            msg = (f"  learn {n:>7} demonstrations: {seconds[key]:7.3f} s, read-only pass "
-                   f"{read_s[key]:.3f} s -> {ratio[key]:.2f}x (parsing alone {parse_ratio[key]:.2f}x), "
-                   f"model {model_bytes[key]} bytes; --jobs auto ({auto_workers[key]} process(es)) "
-                   f"{auto_s[key]:.3f} s -> {auto_ratio[key]:.2f}x one process")
-            if n == max(sizes):        # forced onto worker processes: the same model, how long, what CPU
-                c0 = _cpu_s()
-                _median_time(stream_learn, 1)
-                one_cpu[key] = round(_cpu_s() - c0, 3)
-                c0 = _cpu_s()
-                t, (pmodel, pstream) = _median_time(lambda: _parallel_learn(folder, trans, JOBS), 1)
-                jobs_cpu[key] = round(_cpu_s() - c0 + pstream.worker_cpu_s, 3)
-                assert dumps(pmodel) == text, "--jobs must learn the model of one process"
-                jobs_s[key] = round(t, 4)
-                msg += (f"; --jobs {JOBS}: {t:.3f} s, CPU {jobs_cpu[key]:.2f} s with the workers' "
-                        f"(one process: {one_cpu[key]:.2f} s)")
+                assert dumps(ways.list_learn()) == text, "streamed and listed learning must give one model"
+            msg = (f"  learn {n:>7} demonstrations: {out['learn_s'][key]:7.3f} s, read-only pass "
+                   f"{out['read_s'][key]:.3f} s -> {out['learn_vs_read'][key]:.2f}x (parsing alone "
+                   f"{out['parse_vs_read'][key]:.2f}x), model {out['model_bytes'][key]} bytes; --jobs "
+                   f"auto ({out['learn_jobs_auto_workers'][key]} process(es)) {out['learn_jobs_auto_s'][key]:.3f}"
+                   f" s -> {out['learn_jobs_auto_vs_one'][key]:.2f}x one process (CPU with its "
+                   f"workers' {out['learn_jobs_auto_cpu_vs_one'][key]:.2f}x)")
+            if n == max(sizes):
+                msg += _forced_jobs(ways, text, out, key)
             if n in memory_sizes:
-                peaks[key] = round(_peak_mib(stream_learn), 1)
-                list_peaks[key] = round(_peak_mib(list_learn), 1)
-                stream_peaks[key] = round(_peak_mib(stream_only), 1)
-                count_peaks[key] = round(_peak_mib(stream_count), 1)
-                msg += (f"; peak {peaks[key]} MiB (whole list: {list_peaks[key]} MiB, streamed into "
-                        f"count+fit: {count_peaks[key]} MiB, reading alone: {stream_peaks[key]} MiB)")
-                if n <= 10_000:
-                    assert dumps(stream_count()) == text, "count+fit must give learn's model"
+                msg += _learning_peaks(ways, text if n <= 10_000 else None, out, key)
             log(msg)
-    return {"learn_s": seconds, "read_s": read_s, "learn_vs_read": ratio, "parse_vs_read": parse_ratio,
-            "learn_peak_mib": max(peaks.values(), default=None), "learn_peak_mib_per_size": peaks,
-            "learn_list_peak_mib_per_size": list_peaks, "read_stream_peak_mib_per_size": stream_peaks,
-            "count_fit_stream_peak_mib_per_size": count_peaks,
-            "model_bytes": model_bytes, "learn_jobs": JOBS, "learn_jobs_s": jobs_s,
-            "learn_jobs_cpu_s": jobs_cpu, "learn_one_cpu_s": one_cpu,
-            "learn_jobs_auto_s": auto_s, "learn_jobs_auto_vs_one": auto_ratio,
-            "learn_jobs_auto_cpu_vs_one": auto_cpu, "learn_jobs_auto_workers": auto_workers}
+    return {**out, "learn_peak_mib": max(out["learn_peak_mib_per_size"].values(), default=None),
+            "learn_jobs": JOBS}
+
+
+def _ways_to_learn(folder: Path, trans) -> Any:
+    """The ways `bench_learning` reads and learns one folder, as functions of no argument."""
+    from types import SimpleNamespace
+
+    def stream_learn():
+        stream = iter_demonstrations([folder], trans)
+        return learn(stream, stream.transitions)
+
+    def list_learn():
+        return learn(*read_demonstrations([folder], trans))
+
+    def stream_count():
+        # what learn would hold if it took the stream as it comes (counting is one
+        # demonstration at a time; the learning-time checks, which hold the list, aside)
+        from ..learning import fit
+        from ..statistics import count
+        stream = iter_demonstrations([folder], trans)
+        return fit(count(stream, stream.transitions, 0.05))
+
+    def stream_only():
+        for _ in iter_demonstrations([folder], trans):
+            pass
+    return SimpleNamespace(stream_learn=stream_learn, list_learn=list_learn, stream_count=stream_count,
+                           stream_only=stream_only, read=lambda: read_only([folder]),
+                           jobs=lambda jobs: _parallel_learn(folder, trans, jobs))
+
+
+def _learning_rounds(ways, repeats: int, out: dict[str, dict], key: str):
+    """Rounds of the read-only pass, parsing alone, learning and `--jobs auto`, interleaved
+    (a load on the machine hits all alike): their medians and ratios into `out[...][key]`;
+    returns the model learned."""
+    ways.read()         # the files in the page cache for all, as for a user
+    times: dict[str, list[float]] = {k: [] for k in ("read", "parse", "learn", "learn_cpu", "auto",
+                                                     "auto_cpu")}
+    model = amodel = astream = None
+    for _ in range(repeats):
+        times["read"].append(_median_time(ways.read, 1)[0])
+        times["parse"].append(_median_time(ways.stream_only, 1)[0])
+        c0 = _cpu_s()
+        t, model = _median_time(ways.stream_learn, 1)
+        times["learn_cpu"].append(_cpu_s() - c0)
+        times["learn"].append(t)
+        # `--jobs auto`: its choice made afresh each time, as each command makes it; its
+        # CPU seconds with its workers' (as each reported them)
+        c0 = _cpu_s()
+        t, (amodel, astream) = _median_time(lambda: ways.jobs("auto"), 1)
+        times["auto_cpu"].append(_cpu_s() - c0 + astream.worker_cpu_s)
+        times["auto"].append(t)
+    assert dumps(amodel) == dumps(model), "--jobs auto must learn the model of one process"
+    med = {k: statistics.median(v) for k, v in times.items()}
+    out["learn_s"][key] = round(med["learn"], 4)
+    out["read_s"][key] = round(med["read"], 5)
+    out["learn_vs_read"][key] = round(med["learn"] / med["read"], 2)
+    out["parse_vs_read"][key] = round(med["parse"] / med["read"], 2)
+    out["learn_jobs_auto_s"][key] = round(med["auto"], 4)
+    out["learn_jobs_auto_vs_one"][key] = round(med["auto"] / med["learn"], 2)
+    out["learn_jobs_auto_cpu_vs_one"][key] = round(med["auto_cpu"] / med["learn_cpu"], 2)
+    out["learn_jobs_auto_workers"][key] = astream.jobs
+    return model
+
+
+def _forced_jobs(ways, text: str, out: dict[str, dict], key: str) -> str:
+    """Learning forced onto `JOBS` worker processes: the same model, how long, what CPU (with
+    the workers' as they reported it) against one process's."""
+    c0 = _cpu_s()
+    _median_time(ways.stream_learn, 1)
+    out["learn_one_cpu_s"][key] = round(_cpu_s() - c0, 3)
+    c0 = _cpu_s()
+    t, (pmodel, pstream) = _median_time(lambda: ways.jobs(JOBS), 1)
+    out["learn_jobs_cpu_s"][key] = round(_cpu_s() - c0 + pstream.worker_cpu_s, 3)
+    assert dumps(pmodel) == text, "--jobs must learn the model of one process"
+    out["learn_jobs_s"][key] = round(t, 4)
+    return (f"; --jobs {JOBS}: {t:.3f} s, CPU {out['learn_jobs_cpu_s'][key]:.2f} s with the workers' "
+            f"(one process: {out['learn_one_cpu_s'][key]:.2f} s)")
+
+
+def _learning_peaks(ways, text: str | None, out: dict[str, dict], key: str) -> str:
+    """Peak memory of learning streamed, from the whole list, of count+fit and of reading
+    alone; `text`: the model count+fit must give (None: not checked)."""
+    peaks = {name: round(_peak_mib(fn), 1) for name, fn in (
+        ("learn_peak_mib_per_size", ways.stream_learn), ("learn_list_peak_mib_per_size", ways.list_learn),
+        ("read_stream_peak_mib_per_size", ways.stream_only),
+        ("count_fit_stream_peak_mib_per_size", ways.stream_count))}
+    for name, mib in peaks.items():
+        out[name][key] = mib
+    if text is not None:
+        assert dumps(ways.stream_count()) == text, "count+fit must give learn's model"
+    return (f"; peak {peaks['learn_peak_mib_per_size']} MiB (whole list: "
+            f"{peaks['learn_list_peak_mib_per_size']} MiB, streamed into count+fit: "
+            f"{peaks['count_fit_stream_peak_mib_per_size']} MiB, reading alone: "
+            f"{peaks['read_stream_peak_mib_per_size']} MiB)")
 
 
 def long_demonstration(robot: int, responses: int) -> str:
@@ -614,11 +650,9 @@ def run(quick: bool = False, as_json: bool = False) -> dict[str, Any]:
     return result
 
 
-def format_table(r: dict[str, Any]) -> str:
-    """Each figure beside its ratio to the yardstick measured in the same run."""
-    def fmt(v, unit=""):
-        return "n/a" if v is None else f"{v}{unit}"
-    rows = [("machine", r["machine"], "")]
+def _learning_rows(r: dict[str, Any]) -> list[tuple[str, str, str]]:
+    """`format_table`'s rows of learning's speed: by size, on worker processes."""
+    rows = []
     ratios = r.get("learn_vs_read") or {}
     reads = r.get("read_s") or {}
     for n, s in (r.get("learn_s") or {}).items():
@@ -639,6 +673,14 @@ def format_table(r: dict[str, Any]) -> str:
         rows.append((f"learn {int(n):,}, files read on {r.get('learn_jobs')} processes",
                      f"{s:.3f} s" + (f", CPU {cpu} s with the workers' (one process {one} s)"
                                      if cpu is not None else ""), "same model as one process"))
+    return rows
+
+
+def format_table(r: dict[str, Any]) -> str:
+    """Each figure beside its ratio to the yardstick measured in the same run."""
+    def fmt(v, unit=""):
+        return "n/a" if v is None else f"{v}{unit}"
+    rows = [("machine", r["machine"], ""), *_learning_rows(r)]
     if r.get("startup_learn_s") is not None:
         rows.append((f"tcg-bt learn {r['startup_size']:,} / (in-process + bare python)",
                      f"{r['learn_cli_vs_inprocess']}x ({r['startup_learn_s']:.3f} s; "
