@@ -498,6 +498,7 @@ def count_stream(stream: DemonstrationStream, transitions: Iterable[str], tolera
             seen.add(item.source)
     # a pass that ended without an error counted every text file: with the others, the sources
     seen.update(stream._text)
+    item = None         # the last file (a long one's plan and times) not held while totals are made
     counter.finish()
     stats.sources = heapq.nsmallest(MAX_SOURCES, given or seen)    # sorted()[:MAX_SOURCES]
     return stats
