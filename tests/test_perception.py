@@ -400,7 +400,7 @@ def test_calibration_errors_name_the_problem(tmp_path, capsys):
 
 
 def test_many_durations_at_once_count_as_one_by_one():
-    """`PerceptionCounts.add_durations` (how `tcg_bt.counting` hands a corpus's responses
+    """`PerceptionCounts.add_durations` (how `tcg_bt.learning.plan_counting` hands a corpus's responses
     over) gives the counts, extremes and histogram of adding them one at a time, zero and
     sub-millisecond durations (the lowest bin) included."""
     from array import array

@@ -12,7 +12,7 @@ on order anyway: the model is byte for byte the one a single process learns.
 
 Whether it pays depends on the machine: this process still counts every demonstration
 from what the workers send back (flat lists: for most files their plan and times, counted
-by `tcg_bt.counting` as one process counts them), and the workers take a fraction of a
+by `tcg_bt.learning.plan_counting` as one process counts them), and the workers take a fraction of a
 second to start, so it pays only for large folders and idle cores: `--jobs auto`
 (`auto_jobs`) starts workers only then, and otherwise parses here, as one process does.
 

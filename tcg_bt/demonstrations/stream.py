@@ -357,7 +357,7 @@ class DemonstrationStream:
         """A pass as iterating makes it, with the same checks and errors, except that a text
         file whose lines are in time order comes as `Planned` (its plan and times, no
         Demonstration built; names are not renamed, as counting does not read them):
-        what `tcg_bt.counting` counts fast. With a `sink`, such a file whose plan was seen
+        what `tcg_bt.learning.plan_counting` counts fast. With a `sink`, such a file whose plan was seen
         and checked goes to ``sink(plan, flags, starts, ends, path)`` instead of being
         yielded, unless the sink returns False."""
         return self._pass(True, sink)

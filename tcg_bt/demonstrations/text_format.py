@@ -12,7 +12,7 @@ ignored. Which labels are transitions is said on the command line.
 Files of one protocol repeat a few sequences of keys: a `Plan` is what one sequence says
 (made once, remembered), and a well-formed file is read off its plan (`plan_text`,
 `build_planned`); anything unusual goes to `parse_text_careful`, which names the line.
-`tcg_bt.counting` counts a `Planned` file from its plan without building its actions.
+`tcg_bt.learning.plan_counting` counts a `Planned` file from its plan without building its actions.
 """
 from __future__ import annotations
 

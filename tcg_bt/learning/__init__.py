@@ -25,7 +25,7 @@ import gc
 from collections import Counter, defaultdict
 from typing import Iterable, Iterator, Sequence
 
-from .. import counting
+from . import plan_counting
 from ..checks import Checker, warn, warn_coverage
 from ..context import END, FEATURES
 from ..demonstrations import Demonstration, check_label
@@ -68,8 +68,8 @@ def learn(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance:
         # one streaming pass: a demonstration at a time is checked and counted, so memory
         # holds the statistics, not the set (an iterator of demonstrations is never listed)
         checker = Checker(transitions, tolerance) if check else None
-        if not perceived and counting.fast(demos, transitions):   # files: counted per plan
-            stats = counting.count_stream(demos, transitions, tolerance, relations, sources, checker)
+        if not perceived and plan_counting.fast(demos, transitions):   # files: counted per plan
+            stats = plan_counting.count_stream(demos, transitions, tolerance, relations, sources, checker)
         else:
             stats = count(checked(demos, checker), transitions, tolerance, relations, sources,
                           perceived, clean)

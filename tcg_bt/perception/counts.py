@@ -251,7 +251,7 @@ class PerceptionCounts:
             last_end[label] = max(e, last_end.get(label, -math.inf))
 
     def add_durations(self, label: str, durations) -> None:
-        """`add`'s count of many responses of one label at once (`tcg_bt.counting`): the
+        """`add`'s count of many responses of one label at once (`tcg_bt.learning.plan_counting`): the
         same counts, lowest, highest and histogram as adding them one by one."""
         if not durations:
             return

@@ -1,4 +1,4 @@
-"""Counting a stream per plan (`tcg_bt.counting`) gives exactly what counting a
+"""Counting a stream per plan (`tcg_bt.learning.plan_counting`) gives exactly what counting a
 demonstration at a time gives: statistics, checker findings, models."""
 import random
 import warnings
@@ -6,7 +6,7 @@ import warnings
 import pytest
 
 from tcg_bt.checks import Checker
-from tcg_bt.counting import count_stream, fast
+from tcg_bt.learning.plan_counting import count_stream, fast
 from tcg_bt.demonstrations import Action, Demonstration, format_text, iter_demonstrations
 from tcg_bt.learning import checked, learn
 from tcg_bt.model import dumps

@@ -34,14 +34,14 @@ from operator import lt, sub
 from types import SimpleNamespace
 from typing import Callable, Iterable, Sequence
 
-from .checks import Checker
-from .context import END, NONE, TIMEOUT
-from .demonstrations import DemonstrationStream, Planned
-from .demonstrations.text_format import LONG, build_planned as _built, make_action as _make_action, \
+from ..checks import Checker
+from ..context import END, NONE, TIMEOUT
+from ..demonstrations import DemonstrationStream, Planned
+from ..demonstrations.text_format import LONG, build_planned as _built, make_action as _make_action, \
     times_getter as _getter
-from .intervals import _BY_SIGNS, POINT
-from .learning.statistics import Statistics
-from .model.statistics_schema import MAX_SOURCES
+from ..intervals import _BY_SIGNS, POINT
+from .statistics import Statistics
+from ..model.statistics_schema import MAX_SOURCES
 
 
 class _Class:
