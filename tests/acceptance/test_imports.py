@@ -51,6 +51,12 @@ def imports(name: str, path: Path, known: set[str]) -> set[str]:
                 t = t.rpartition(".")[0]
             if t and t != name:
                 found.add(t)
+            # and the packages above it, whose __init__ runs first -- but not the importer's
+            # own (a submodule importing a sibling while its package imports it is the usual
+            # package, not a cycle)
+            while (t := t.rpartition(".")[0]):
+                if t in known and not (name == t or name.startswith(t + ".")):
+                    found.add(t)
     return found
 
 
@@ -129,6 +135,17 @@ def test_the_walk_sees_imports_by_string(tmp_path):
                       "def f():\n    importlib.import_module('sim_humans.leaves')\n"
                       "    import_module('tcg_bt.programs.run')\n")
     assert imports("tcg_bt.m", source, set(modules())) >= {"sim_humans.leaves", "tcg_bt.programs.run"}
+
+
+def test_the_walk_sees_the_packages_an_import_initialises(tmp_path):
+    """`from tcg_bt.learning.statistics import X` runs tcg_bt/learning/__init__.py first: a
+    top-level module doing so while learning imports it is a cycle (counting.py was one)."""
+    source = tmp_path / "m.py"
+    source.write_text("from .learning.statistics import Statistics\n")
+    assert "tcg_bt.learning" in imports("tcg_bt.m", source, set(modules()))
+    inner = tmp_path / "n.py"          # a sibling of its own package's modules: no edge upwards
+    inner.write_text("from .statistics import Statistics\n")
+    assert "tcg_bt.learning" not in imports("tcg_bt.learning.n", inner, set(modules()))
 
 
 def test_moved_modules_left_no_old_paths_behind():
