@@ -206,20 +206,51 @@ def _owned(sequences: Counter, groups: dict[str, int], clean: Counter = Counter(
     decisions of clean recordings (`clean`, weighed) are counted with the rest; a context
     they show answers as they do."""
     table: dict[tuple, Counter] = defaultdict(Counter)
-
-    def contexts(seq):
-        occurrence: dict[int, int] = defaultdict(int)
-        for a, t, r, nxt in seq:
-            g = groups.get(a, -1)
-            occurrence[g] += 1
-            yield (a, t, r, occurrence[g]), nxt
     truth: dict[tuple, Counter] = defaultdict(Counter)
     for seq, n in clean.items():
-        for ctx, nxt in contexts(seq):
+        for ctx, nxt in _contexts(seq, groups):
             truth[ctx][nxt] += n
     for seq, n in list(sequences.items()) + list(clean.items()):
-        for ctx, nxt in contexts(seq):
+        for ctx, nxt in _contexts(seq, groups):
             table[ctx][nxt] += n
+    answer = _answers(table, truth)
+    confused = _confused(table, answer)
+    by_answer: dict[tuple, list] = defaultdict(list)    # (action, K, next) -> contexts, most common first
+    for ctx, x in answer.items():
+        by_answer[(ctx[0], ctx[3], x)].append((-sum(table[ctx].values()), ctx))
+    for v in by_answer.values():
+        v.sort()
+    out: Counter = Counter()
+    for seq, n in sequences.items():
+        steps = []
+        for (a, t, r, k), nxt in _contexts(seq, groups):
+            c = table[(a, t, r, k)]
+            if (a, t, r, k) in confused and nxt == answer[(a, t, r, k)]:
+                t = confused[(a, t, r, k)]
+            elif answer[(a, t, r, k)] != nxt and by_answer.get((a, k, nxt)) \
+                    and c[nxt] <= DOUBTED * sum(c.values()):
+                owners = [ctx for _, ctx in by_answer[(a, k, nxt)]]
+                same = [ctx for ctx in owners if ctx[2] == r and ctx[1] != TIMEOUT and t != TIMEOUT]
+                t, r = (same or owners)[0][1:3]
+            steps.append((a, t, r, nxt))
+        out[tuple(steps)] += n
+    return out
+
+
+def _contexts(seq, groups: dict[str, int]):
+    """Each step of a sequence as its context (action, trigger, relation, K: the occurrence
+    of the action's role group) and the next action."""
+    occurrence: dict[int, int] = defaultdict(int)
+    for a, t, r, nxt in seq:
+        g = groups.get(a, -1)
+        occurrence[g] += 1
+        yield (a, t, r, occurrence[g]), nxt
+
+
+def _answers(table: dict, truth: dict) -> dict:
+    """Each context's answer (`_owned`): its most common next action, as the clean recordings
+    show it where they do, and an action no context answers given to the context that leads
+    to it most often, when that is at least `OWNS` times its share after the action."""
     after: dict[str, Counter] = defaultdict(Counter)
     for ctx, c in table.items():
         after[ctx[0]].update(c)
@@ -236,9 +267,14 @@ def _owned(sequences: Counter, groups: dict[str, int], clean: Counter = Counter(
                         for ctx in table if ctx[0] == a and table[ctx][x]), default=None)
             if best is not None and best[0] >= OWNS * base:
                 answer[best[2]] = x
-    # a relation that turns a trigger's answer round, where another label with the same
-    # relation answers as it does, and rarely beside the trigger's own answer: a relabelled
-    # response (an INCORRECT heard as CORRECT as the PROMPT ends), not the teacher's rule
+    return answer
+
+
+def _confused(table: dict, answer: dict) -> dict[tuple, str]:
+    """The contexts whose relation turns a trigger's answer round, where another label with
+    the same relation answers as it does, and rarely beside the trigger's own answer: a
+    relabelled response (an INCORRECT heard as CORRECT as the PROMPT ends), not the
+    teacher's rule; each mapped to the label it came from."""
     coarse: dict[tuple, Counter] = defaultdict(Counter)
     for (a, t, r, k), c in table.items():
         if t != TIMEOUT:
@@ -260,26 +296,7 @@ def _owned(sequences: Counter, groups: dict[str, int], clean: Counter = Counter(
                        and c[own] <= MISSED * max(whole[main], table[(a2, t2, r2, k2)][x]))
         if other:
             confused[(a, t, r, k)] = other[0]
-    by_answer: dict[tuple, list] = defaultdict(list)    # (action, K, next) -> contexts, most common first
-    for ctx, x in answer.items():
-        by_answer[(ctx[0], ctx[3], x)].append((-sum(table[ctx].values()), ctx))
-    for v in by_answer.values():
-        v.sort()
-    out: Counter = Counter()
-    for seq, n in sequences.items():
-        steps = []
-        for (a, t, r, k), nxt in contexts(seq):
-            c = table[(a, t, r, k)]
-            if (a, t, r, k) in confused and nxt == answer[(a, t, r, k)]:
-                t = confused[(a, t, r, k)]
-            elif answer[(a, t, r, k)] != nxt and by_answer.get((a, k, nxt)) \
-                    and c[nxt] <= DOUBTED * sum(c.values()):
-                owners = [ctx for _, ctx in by_answer[(a, k, nxt)]]
-                same = [ctx for ctx in owners if ctx[2] == r and ctx[1] != TIMEOUT and t != TIMEOUT]
-                t, r = (same or owners)[0][1:3]
-            steps.append((a, t, r, nxt))
-        out[tuple(steps)] += n
-    return out
+    return confused
 
 
 def overlaps(turns: Counter, floors: dict) -> dict[str, tuple[int, int]]:

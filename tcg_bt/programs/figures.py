@@ -81,6 +81,21 @@ def bench_table(r: dict) -> str:
     for n, s in (r.get("learn_jobs_s") or {}).items():
         rows.append(f"| learn {_n(n)} with the files parsed on {r.get('learn_jobs')} processes "
                     f"(`--jobs {r.get('learn_jobs')}`) | {s:.3f} s | | the same model |")
+    auto, auto_cpu = r.get("learn_jobs_auto_vs_one") or {}, r.get("learn_jobs_auto_cpu_vs_one") or {}
+    workers = r.get("learn_jobs_auto_workers") or {}
+    if auto:
+        rows.append(f"| learn with `--jobs auto` ({_each(workers)} process(es) at {_sizes(auto)}) "
+                    f"| | {_each(auto)} × one process (CPU, its workers' included: "
+                    f"{_each(auto_cpu)} ×) | ≤ 1.0 |")
+    rows.append(f"| `tcg-bt learn` of {get('startup_size', '{:,}')} demonstrations, the whole "
+                f"command | {get('startup_learn_s')} s | **{get('learn_cli_vs_inprocess')}×** "
+                f"(in-process learning {get('startup_in_process_s')} s + a bare interpreter "
+                f"{get('startup_bare_s')} s); `--help` {get('startup_help_s')} s, `show` "
+                f"{get('startup_show_s')} s | ≤ 1.5× |")
+    rows.append(f"| learning one long demonstration ({get('learn_long_bytes', '{:,}')} bytes), "
+                f"peak memory (tracemalloc, reading included) | {get('learn_long_peak_mib')} MiB, "
+                f"{get('learn_long_cpu_s')} s CPU | **{get('learn_long_peak_vs_bytes')}×** its "
+                f"bytes | ≤ 4× + a fixed part |")
     targets = {"10000": "≤ 40", "100000": "≤ 150"}
     rows += [
         f"| peak memory (tracemalloc) of reading + learning, {_sizes(peaks)} | {_each(peaks)} MiB | "
