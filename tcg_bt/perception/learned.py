@@ -221,50 +221,8 @@ class PerceptionModel:
         raw = d.get("labels")
         if not isinstance(raw, dict):
             raise ValueError(f"{where}.labels", "expected a mapping")
-        labels = {}
-        for label, p in raw.items():
-            w = f"{where}.labels.{label}"
-            if not isinstance(p, dict):
-                raise ValueError(w, "expected a mapping")
-            count = p.get("count")
-            if not _count(count, 1):
-                raise ValueError(f"{w}.count", "expected an integer >= 1")
-            durs = p.get("durations")
-            if not isinstance(durs, list) or len(durs) != len(QUANTILES) \
-                    or not all(_number(x) and x >= 0 for x in durs) \
-                    or any(a > b for a, b in zip(durs, durs[1:])):
-                raise ValueError(f"{w}.durations",
-                                 f"expected {len(QUANTILES)} increasing numbers >= 0")
-            margin = p.get("margin")
-            if not _number(margin) or margin < 0:
-                raise ValueError(f"{w}.margin", "expected a number >= 0")
-            gap = p.get("gap")
-            if gap is not None and (not _number(gap) or gap < 0):
-                raise ValueError(f"{w}.gap", "expected a number >= 0 or null")
-            floor = p.get("floor", 0.0)
-            if not _number(floor) or floor < 0:
-                raise ValueError(f"{w}.floor", "expected a number >= 0")
-            evidence = p.get("evidence", [0.0, 0.0])
-            if not isinstance(evidence, list) or len(evidence) != 2 \
-                    or not all(_number(x) and x >= 0 for x in evidence):
-                raise ValueError(f"{w}.evidence", "expected [acted, ignored], two numbers >= 0")
-            onset = p.get("onset_floors", [0.0, 0.0])
-            if not isinstance(onset, list) or len(onset) != 2 \
-                    or not all(_number(x) and x >= 0 for x in onset):
-                raise ValueError(f"{w}.onset_floors",
-                                 "expected [during, after], two numbers >= 0")
-            raw_onsets = p.get("onsets", [])
-            if not isinstance(raw_onsets, list) or not all(
-                    isinstance(o, list) and len(o) == 4 and isinstance(o[0], str)
-                    and _number(o[1]) and _number(o[2]) and o[1] <= o[2]
-                    and _count(o[3], 1)
-                    for o in raw_onsets):
-                raise ValueError(f"{w}.onsets", "expected [[action, earliest, latest, count], ...]")
-            onsets = tuple((o[0], float(o[1]), float(o[2]), o[3]) for o in raw_onsets)
-            labels[str(label)] = LabelPerception(count, tuple(float(x) for x in durs),
-                                                 float(margin), None if gap is None else float(gap),
-                                                 float(floor), tuple(float(x) for x in evidence),
-                                                 tuple(float(x) for x in onset), onsets)
+        labels = {str(label): _label_from_dict(p, f"{where}.labels.{label}")
+                  for label, p in raw.items()}
         raw_turns = d.get("turns", [])
         if not isinstance(raw_turns, list) or not all(
                 isinstance(t, list) and len(t) == 3 and isinstance(t[0], str)
@@ -272,6 +230,50 @@ class PerceptionModel:
                 and t[2] <= t[1] for t in raw_turns):
             raise ValueError(f"{where}.turns", "expected [[action, answered, by two or more], ...]")
         return cls(labels, float(dropout), calibrated, tuple((t[0], t[1], t[2]) for t in raw_turns))
+
+
+def _label_from_dict(p: Any, w: str) -> LabelPerception:
+    """One label's perception (`PerceptionModel.from_dict`), each field checked in order."""
+    if not isinstance(p, dict):
+        raise ValueError(w, "expected a mapping")
+    count = p.get("count")
+    if not _count(count, 1):
+        raise ValueError(f"{w}.count", "expected an integer >= 1")
+    durs = p.get("durations")
+    if not isinstance(durs, list) or len(durs) != len(QUANTILES) \
+            or not all(_number(x) and x >= 0 for x in durs) \
+            or any(a > b for a, b in zip(durs, durs[1:])):
+        raise ValueError(f"{w}.durations", f"expected {len(QUANTILES)} increasing numbers >= 0")
+    margin = p.get("margin")
+    if not _number(margin) or margin < 0:
+        raise ValueError(f"{w}.margin", "expected a number >= 0")
+    gap = p.get("gap")
+    if gap is not None and (not _number(gap) or gap < 0):
+        raise ValueError(f"{w}.gap", "expected a number >= 0 or null")
+    floor = p.get("floor", 0.0)
+    if not _number(floor) or floor < 0:
+        raise ValueError(f"{w}.floor", "expected a number >= 0")
+    evidence = _pair(p.get("evidence", [0.0, 0.0]), f"{w}.evidence",
+                     "expected [acted, ignored], two numbers >= 0")
+    onset = _pair(p.get("onset_floors", [0.0, 0.0]), f"{w}.onset_floors",
+                  "expected [during, after], two numbers >= 0")
+    raw_onsets = p.get("onsets", [])
+    if not isinstance(raw_onsets, list) or not all(
+            isinstance(o, list) and len(o) == 4 and isinstance(o[0], str)
+            and _number(o[1]) and _number(o[2]) and o[1] <= o[2] and _count(o[3], 1)
+            for o in raw_onsets):
+        raise ValueError(f"{w}.onsets", "expected [[action, earliest, latest, count], ...]")
+    onsets = tuple((o[0], float(o[1]), float(o[2]), o[3]) for o in raw_onsets)
+    return LabelPerception(count, tuple(float(x) for x in durs), float(margin),
+                           None if gap is None else float(gap), float(floor), evidence, onset,
+                           onsets)
+
+
+def _pair(v: Any, field: str, expected: str) -> tuple[float, float]:
+    """Two numbers >= 0, as floats, or ValueError(field, expected)."""
+    if not isinstance(v, list) or len(v) != 2 or not all(_number(x) and x >= 0 for x in v):
+        raise ValueError(field, expected)
+    return float(v[0]), float(v[1])
 
 
 def _count(x: Any, lo: int = 0) -> bool:
