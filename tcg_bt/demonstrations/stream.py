@@ -364,7 +364,10 @@ class DemonstrationStream:
 
     def _pass(self, raw: bool, sink: Callable[..., bool] | None = None) -> Iterator[Any]:
         """A pass over the demonstrations (`__iter__`); `raw`: see `planned`; `sink`: planned
-        files whose plan was seen and checked go to it instead (`_text_items`)."""
+        files whose plan was seen and checked go to it instead (`_text_items`). One loop on
+        purpose: the label checks' state (pairs checked, the first refusal, the first file
+        without robot actions) is shared by YAML and text items alike and read at every file,
+        and this is the per-file hot path of `tcg-bt learn` (a method call per file costs)."""
         trans = self.transitions
         direct: dict[Plan, tuple[bool, ...]] = {}  # plans a sink may take straight from
         # `_text_items`, with their transition marks
