@@ -35,7 +35,7 @@ from ..model import Edge, Group, TCGModel, allowed_destinations, mates
 from .statistics import Statistics, count
 from .ngrams import HISTORY_COST, MAX_CONTEXT, SLACK, examples_of, learn_group, score
 from .perceived import overlaps, through_perception, with_floors
-from .structure import nodes as structure_nodes, role_groups
+from .structure import decides as decides_of, nodes as structure_nodes, role_groups
 
 __all__ = ["HISTORY_COST", "MAX_CONTEXT", "SLACK", "checked", "counted_apart", "fit", "learn",
            "through_perception", "update"]
@@ -185,8 +185,10 @@ def fit(stats: Statistics, features: Sequence[str] = FEATURES, fallback: str | N
         sequences, floors = through_perception(stats, group_index)
         for label, (triggered, overlapped) in overlaps(stats.turns, floors).items():
             if label in nodes:        # the demonstrator waited for the responses kept to end
-                nodes[label] = dataclasses.replace(nodes[label],
-                                                   waits=2 * overlapped <= triggered)
+                waits = 2 * overlapped <= triggered
+                nodes[label] = dataclasses.replace(
+                    nodes[label], waits=waits,
+                    decides={} if waits else decides_of(nstats[label], nodes[label].timeout, tol))
     examples = examples_of(sequences, len(members), group_index, stats.longest)
 
     # --- 3. context selection, ITR factoring, n-gram tables -------------------------------
