@@ -350,8 +350,11 @@ class PolicySelector:
         begun in the listening window (or after the action's end, when later), with the
         response as it stands then (still going on, as the recording's next action
         overlapped it); the earliest such; without one, the window. A doubted weak
-        response does not count; the decision hears the response (begun more than the
-        tolerance before it)."""
+        response does not count. Never sooner than the tolerance after the action's end (a
+        response still going on then ends later than the action by more than the tolerance,
+        so its relation is the one learning read from the recording, `recorded_steps`, with
+        its real end) nor after the response's onset (the decision hears it: begun more
+        than the tolerance before)."""
         found = math.inf
         tol = self.tol
         lo = self.actions[-1][1] - tol
@@ -360,7 +363,7 @@ class PolicySelector:
             wait = node.decides.get(o.label)
             if wait is None or not self._valid(o.label) or (doubted is not None and doubted(o)):
                 continue
-            found = min(found, max(max(end, o.start) + wait, o.start + 2 * tol))
+            found = min(found, max(max(end, o.start) + wait, o.start + 2 * tol, end + tol))
         if self.perception is not None:
             # an open detection the filter will accept if it goes on: decide then, at the
             # earliest (`step` accepts it first; dropped, the deadline is found again)
@@ -370,7 +373,8 @@ class PolicySelector:
                 if wait is None or r.end is not None or not lo <= r.start < window \
                         or not self._valid(r.label):
                     continue
-                found = min(found, max(max(end, r.start) + wait, r.start + 2 * tol, p.ready(r)))
+                found = min(found, max(max(end, r.start) + wait, r.start + 2 * tol, end + tol,
+                                       p.ready(r)))
         return window if found == math.inf else found
 
     def step(self, t: float) -> Decision | None:
