@@ -41,6 +41,7 @@ lock file beside a path, for read-modify-write cycles such as `learn --update M
 """
 from __future__ import annotations
 
+import codecs
 import contextlib
 import errno
 import math
@@ -49,6 +50,7 @@ import re
 import shutil
 import stat
 import tempfile
+from array import array
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
@@ -141,6 +143,71 @@ def read_bytes(path: str | os.PathLike, what: str = "file") -> bytes:
         raise InputError(f"cannot read {what}: {exc.strerror or exc}", p) from None
     finally:
         os.close(fd)
+
+
+class CheckedReader:
+    """A regular file of at most `MAX_FILE_BYTES` read piece by piece (`read(n)`, as libyaml
+    reads its input), each piece checked as UTF-8 text on the way: a big file is never held
+    whole. A fault (not UTF-8, grown beyond the limit, an OS error) ends the input there and
+    is kept in `error`, an `InputError` with the offset and the line as `decode` gives it:
+    whoever reads must raise `error` when it is set (`yaml_reading.load_yaml` does)."""
+
+    def __init__(self, path: str | os.PathLike, what: str = "file") -> None:
+        self.path = os.fspath(path)
+        self.what = what
+        self.error: InputError | None = None
+        check_regular(self.path, what)
+        try:
+            self._fd = os.open(self.path, _OPEN_FLAGS)
+        except OSError as exc:
+            raise InputError(f"cannot read {what}: {exc.strerror or exc}", self.path) from None
+        try:
+            st = os.fstat(self._fd)
+        except OSError as exc:
+            self.close()
+            raise InputError(f"cannot read {what}: {exc.strerror or exc}", self.path) from None
+        if not _S_ISREG(st.st_mode):
+            self.close()
+            raise InputError(f"cannot read {what}: {file_kind(st.st_mode)}, expected a regular file",
+                             self.path)
+        self._size = 0              # bytes handed out
+        self._lines = 0             # newlines in the checked bytes
+        self._carry = b""           # the first bytes of a character the next piece ends
+
+    def read(self, n: int = -1) -> bytes:
+        if self._fd is None:
+            return b""
+        try:
+            piece = os.read(self._fd, n if n > 0 else 1 << 16)
+        except OSError as exc:
+            return self._fail(InputError(f"cannot read {self.what}: {exc.strerror or exc}", self.path))
+        if self._size + len(piece) > MAX_FILE_BYTES:
+            return self._fail(InputError(f"{self.what} is too large (more than {MAX_FILE_BYTES} "
+                                         "bytes)", self.path))
+        data = self._carry + piece if self._carry else piece
+        try:
+            _, used = codecs.utf_8_decode(data, "strict", not piece)
+        except UnicodeDecodeError as exc:
+            offset = self._size - len(self._carry) + exc.start
+            line = self._lines + data.count(b"\n", 0, exc.start) + 1
+            return self._fail(InputError(f"not UTF-8 text: byte 0x{data[exc.start]:02x} at offset "
+                                         f"{offset}", self.path, line))
+        self._lines += data.count(b"\n", 0, used)
+        self._carry = data[used:]
+        self._size += len(piece)
+        if not piece:
+            self.close()
+        return piece
+
+    def _fail(self, error: InputError) -> bytes:
+        self.error = error
+        self.close()
+        return b""
+
+    def close(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
 
 
 def check_utf8(data: bytes, path: str | None) -> None:
@@ -375,7 +442,7 @@ def compose_yaml(text: str, path: str | None, prefix: str = "not valid YAML", er
         loader.dispose()
 
 
-def load_yaml(text: str | bytes, path: str | None, prefix: str = "not valid YAML", error=InputError,
+def load_yaml(text: "str | bytes | CheckedReader", path: str | None, prefix: str = "not valid YAML", error=InputError,
               make: Callable[[tuple, dict], Any] | None = None) -> Any:
     """The Python data of a one-document YAML text, through the limits of this module.
 
@@ -386,13 +453,30 @@ def load_yaml(text: str | bytes, path: str | None, prefix: str = "not valid YAML
     model shares equal table counts and keeps edges in slots: `tcg_bt.model.model_file`)."""
     loader = _Loader(text)
     try:
-        return _EventConstructor(loader, make).document()
+        data = _EventConstructor(loader, make).document()
     except yaml.YAMLError as exc:
+        _check_read(text, error)
         raise _yaml_error(exc, path, prefix, error) from None
     except RecursionError:      # the pure-Python parser, without libyaml's nesting cap
+        _check_read(text, error)
         raise error(f"{prefix}: nested too deeply", path) from None
+    except Exception:
+        _check_read(text, error)
+        raise
     finally:
         loader.dispose()
+    _check_read(text, error)
+    return data
+
+
+def _check_read(source: Any, error) -> None:
+    """The fault of a `CheckedReader` source, if it had one: it ended the input there, so it
+    comes before whatever the parser made of the truncated text."""
+    fault = getattr(source, "error", None)
+    if fault is not None:
+        if isinstance(fault, error):
+            raise fault from None
+        raise error(fault.reason, fault.path, fault.line, fault.field) from None
 
 
 MAX_MERGED = 10_000             # mapping entries that YAML merge keys (<<) may copy, in all
@@ -421,7 +505,8 @@ class _Frame:
         self.kind, self.data, self.anchor, self.tag, self.mark = kind, data, anchor, tag, mark
         self.key = _NO_KEY
         self.key_mark = None
-        self.lines: list[int] | None = [] if kind == _MAP_FRAME else None
+        # each key's line (for a duplicate's message), 4 bytes each: no int objects
+        self.lines: array | None = array("I") if kind == _MAP_FRAME else None
         self.merges: dict | None = None
         self.where = where          # its key or index in the collection holding it
         self.kinds: list | None = None

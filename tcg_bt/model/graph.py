@@ -7,7 +7,7 @@ when their files would be (`to_dict`); `describe` and `to_dot` print one.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, fields
-from typing import Any
+from typing import Any, Iterator
 
 from ..context import END, TIMEOUT
 from ..intervals import COMPARISON_NAMES
@@ -93,19 +93,16 @@ class TCGModel:
 
     def _index(self) -> None:
         self.triggers: dict[str, set[str]] = {}
-        self.destinations: dict[str, set[str]] = {}
         self.edge_counts: dict[tuple[str, str], dict[str, int]] = {}   # (origin, trigger) -> dest -> n
-        waits: dict[tuple[str, str], list[float]] = {}
+        by_key: dict[tuple[str, str], list[Edge]] = {}
         for e in self.edges:
             self.triggers.setdefault(e.origin, set()).add(e.trigger)
-            self.destinations.setdefault(e.origin, set()).add(e.destination)
             by = self.edge_counts.setdefault((e.origin, e.trigger), {})
             by[e.destination] = by.get(e.destination, 0) + e.count
-            waits.setdefault((e.origin, e.trigger), []).extend([e.wait * e.count, e.count])
-        self.trigger_wait = {k: (sum(v[0::2]) / max(1, sum(v[1::2]))) for k, v in waits.items()}
-        for label, node in self.nodes.items():
-            if node.is_terminal:
-                self.destinations.setdefault(label, set()).add(END)
+            by_key.setdefault((e.origin, e.trigger), []).append(e)
+        # the mean wait after a trigger, weighed by the edges' counts (summed in edge order)
+        self.trigger_wait = {k: sum(e.wait * e.count for e in v) / max(1, sum(e.count for e in v))
+                             for k, v in by_key.items()}
         self._allowed: dict[tuple[str, str], dict[str, int]] = {}
         self._caches: dict[str, dict] = {}
 
@@ -161,73 +158,80 @@ class TCGModel:
 
     def describe(self) -> str:
         """Nodes and edges, readably (`tcg-bt show`)."""
-        lines = [f"TCG model ({self.summary.get('demonstrations', '?')} demonstrations, "
-                 f"tolerance {self.tolerance} s, relations {self.relations}, "
-                 f"fallback {self.fallback or 'end session'})", "", "nodes:"]
+        return "\n".join(self.describe_lines())
+
+    def describe_lines(self) -> Iterator[str]:
+        """`describe`'s lines one at a time: `tcg-bt show` of a big model prints them as they
+        come, never the whole text at once."""
+        yield from [f"TCG model ({self.summary.get('demonstrations', '?')} demonstrations, "
+                   f"tolerance {self.tolerance} s, relations {self.relations}, "
+                   f"fallback {self.fallback or 'end session'})", "", "nodes:"]
         silent = never_timed_out(self)
         for n in sorted(self.nodes.values(), key=lambda n: (-n.start, n.label)):
             flags = [f for f, on in (("start", n.start), ("terminal", n.terminal),
                                      (f"never timed out: listens up to max_wait "
                                       f"{self.max_wait:g} s", n.label in silent)) if on]
-            lines.append(f"  {n.label:<10} duration {n.duration:6.2f} s  timeout {n.timeout:6.2f} s  "
-                         f"seen {n.count:>5}  {'waits' if n.waits else 'acts during responses'}"
-                         f"{'  [' + ', '.join(flags) + ']' if flags else ''}")
-        lines += ["", "edges:"]
+            yield (f"  {n.label:<10} duration {n.duration:6.2f} s  timeout {n.timeout:6.2f} s  "
+                   f"seen {n.count:>5}  {'waits' if n.waits else 'acts during responses'}"
+                   f"{'  [' + ', '.join(flags) + ']' if flags else ''}")
+        yield from ["", "edges:"]
         for e in self.edges:
-            lines.append(f"  {e.origin:<10} --{e.trigger}--> {e.destination:<10} "
-                         f"wait {e.wait:6.2f} s  seen {e.count:>5}")
+            yield (f"  {e.origin:<10} --{e.trigger}--> {e.destination:<10} "
+                   f"wait {e.wait:6.2f} s  seen {e.count:>5}")
         heard = listens_for(self)
-        lines += ["", "role groups (members share the occurrence count K, the decision tables "
-                  "and the responses listened for):"]
+        yield from ["", "role groups (members share the occurrence count K, the decision tables "
+                    "and the responses listened for):"]
         for i, g in enumerate(self.groups):
             hears = sorted(set().union(*(heard.get(m, ()) for m in g.members)) - {"TIMEOUT"})
-            lines.append(f"  group {i}: {', '.join(g.members)}; listen for "
-                         f"{', '.join(hears) or 'nothing (timeout only)'}")
-        lines += ["", "decisions (context features per role group; order n = features + 1):"]
+            yield (f"  group {i}: {', '.join(g.members)}; listen for "
+                   f"{', '.join(hears) or 'nothing (timeout only)'}")
+        yield from ["", "decisions (context features per role group; order n = features + 1):"]
         for g in self.groups:
-            lines.append(f"  after {', '.join(g.members)}: context {'+'.join(g.features) or '(none)'}"
-                         f" (order {len(g.features) + 1}), {len(g.tables[0].counts)} contexts"
-                         f"{f', {g.ambiguous} ambiguous' if g.ambiguous else ''}")
+            yield (f"  after {', '.join(g.members)}: context {'+'.join(g.features) or '(none)'}"
+                   f" (order {len(g.features) + 1}), {len(g.tables[0].counts)} contexts"
+                   f"{f', {g.ambiguous} ambiguous' if g.ambiguous else ''}")
             if g.comparisons:
-                lines.append("    R decided by " + "; ".join(f"{c} ({COMPARISON_NAMES[c]})"
-                                                         for c in g.comparisons))
+                yield ("    R decided by " + "; ".join(f"{c} ({COMPARISON_NAMES[c]})"
+                                                   for c in g.comparisons))
             if g.shares:
-                lines.append("    members share continuations and endings (context without L)")
+                yield ("    members share continuations and endings (context without L)")
             sel = g.selection
             if sel.get("criterion") == "leave-one-out":
-                lines.append(f"    chosen by leave-one-out: {sel.get('score')} "
-                             f"(runner-up {sel.get('runner_up')}: {sel.get('runner_up_score')}, "
-                             f"{sel.get('candidates')} candidates)")
+                yield (f"    chosen by leave-one-out: {sel.get('score')} "
+                       f"(runner-up {sel.get('runner_up')}: {sel.get('runner_up_score')}, "
+                       f"{sel.get('candidates')} candidates)")
         if self.perception is not None:    # the perception model (tcg_bt.perception)
-            lines += ["", self.perception.describe()]
+            yield from ["", self.perception.describe()]
         never = unheard(self)              # warned about at learning time too (tcg_bt.checks)
         if never:
-            lines += ["", "never seen after (discarded there; a safety response belongs in a "
-                      "tree branch):"]
-            lines += [f"  {label} after {', '.join(actions)}" for label, actions in never.items()]
-        return "\n".join(lines)
+            yield from ["", "never seen after (discarded there; a safety response belongs in a "
+                        "tree branch):"]
+            yield from (f"  {label} after {', '.join(actions)}" for label, actions in never.items())
 
     def to_dot(self) -> str:
         """Graphviz DOT in the style of the paper's Fig. 4 and 5."""
-        out = ["digraph TCG {", "  rankdir=LR;", '  node [shape=circle, fontname="Helvetica"];']
+        return "\n".join(self.dot_lines())
+
+    def dot_lines(self) -> Iterator[str]:
+        """`to_dot`'s lines one at a time (`tcg-bt show --dot`)."""
+        yield from ["digraph TCG {", "  rankdir=LR;", '  node [shape=circle, fontname="Helvetica"];']
         q = _dot_quote
         for n in sorted(self.nodes.values(), key=lambda n: n.label):
             shape = "doublecircle" if n.is_terminal else "circle"
-            out.append(f'  {q(n.label)} [shape={shape}];')
+            yield (f'  {q(n.label)} [shape={shape}];')
         starts = [n.label for n in self.nodes.values() if n.start]
         for s in sorted(starts):
-            out.append(f'  {q("__start_" + s)} [shape=point]; {q("__start_" + s)} -> {q(s)};')
+            yield (f'  {q("__start_" + s)} [shape=point]; {q("__start_" + s)} -> {q(s)};')
         aliased = self._aliased()
         for e in self.edges:
             label = "T/O" if e.trigger == "TIMEOUT" else e.trigger
             color = ', color=red, fontcolor=red' if (e.origin, e.trigger) in aliased else ""
-            out.append(f'  {q(e.origin)} -> {q(e.destination)} [label={q(label)}{color}];')
+            yield (f'  {q(e.origin)} -> {q(e.destination)} [label={q(label)}{color}];')
         notes = [f"after {', '.join(g.members)}: R decided by {', '.join(g.comparisons)}"
                  for g in self.groups if g.comparisons and "R" in g.features]
         if notes:
-            out.append("  labelloc=b; label=" + q("\n".join(notes)) + ";")
-        out.append("}")
-        return "\n".join(out)
+            yield ("  labelloc=b; label=" + q("\n".join(notes)) + ";")
+        yield "}"
 
     def _aliased(self) -> set[tuple[str, str]]:
         """(origin, trigger) pairs leading to more than one action: perceptual aliasing."""

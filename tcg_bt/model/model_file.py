@@ -13,7 +13,7 @@ from typing import Any, Iterator
 import yaml
 
 from ..errors import InputError, ModelError
-from ..files import atomic_write, check_utf8, load_yaml, read_bytes, token
+from ..files import CheckedReader, atomic_write, load_yaml, token
 from .graph import Edge, Group, Node, Table, TCGModel, to_dict
 from .schema import FORMAT, EdgeRow, check, split_key
 
@@ -211,8 +211,10 @@ def _from_dict(d: Any, consume: bool = False) -> TCGModel:
     nodes = {label: Node(label, float(nd["duration"]), float(nd["timeout"]), nd["count"],
                          nd["terminal"], nd["start"], nd["waits"], nd["group"])
              for label, nd in d["nodes"].items()}
-    edges = [Edge(ed["origin"], ed["destination"], ed["trigger"], float(ed["wait"]), ed["count"])
-             for ed in d["edges"]]
+    # consumed: each row is replaced by its edge, one at a time (the memory of one is the next's)
+    edges = d["edges"] if consume else list(d["edges"])
+    for i, ed in enumerate(edges):
+        edges[i] = Edge(ed["origin"], ed["destination"], ed["trigger"], float(ed["wait"]), ed["count"])
     if consume:
         d["edges"] = None
     parts: dict[str, str] = {}      # a context key's values, one object each (big tables)
@@ -223,13 +225,19 @@ def _from_dict(d: Any, consume: bool = False) -> TCGModel:
             tf = tuple(td["features"])
             where = f"groups[{i}].tables[{j}].counts"
             counts = {}
-            for k, c in td["counts"].items():
+            rows = td["counts"]
+            if consume:         # each key's text is freed as its tuple is made (a big table)
+                td["counts"] = None
+                keys: list = list(rows)
+                pairs = ((k, rows.pop(k)) for k in _taken(keys))
+            else:
+                pairs = rows.items()
+            for k, c in pairs:
                 key = tuple(parts.setdefault(p, p) for p in split_key(str(k), len(tf), where))
                 # read-only, so equal count mappings are one object (`load` shares them)
                 counts[key] = c if all(a.__class__ is str for a in c) else \
                     {str(a): n for a, n in c.items()}
-            if consume:
-                td["counts"] = None
+            del rows
             tables.append(Table(tf, counts, _factor_maps(td["factors"]) if "factors" in td else None))
         groups.append(Group(tuple(gd["members"]), tuple(gd["features"]), _factor_maps(gd["factors"]),
                             tables, int(gd.get("ambiguous", 0)), tuple(gd.get("comparisons") or []),
@@ -239,6 +247,15 @@ def _from_dict(d: Any, consume: bool = False) -> TCGModel:
                     fallback=d.get("fallback"), max_wait=float(d["max_wait"]),
                     summary=dict(d.get("summary") or {}), statistics=d.get("statistics"),
                     perception=_perception_from_dict(d))
+
+
+def _taken(items: list) -> Iterator:
+    """The items of a list in order, each taken out of it as it is given (the list ends empty
+    of references, so what only it held is freed one item at a time)."""
+    for i, item in enumerate(items):
+        items[i] = None
+        yield item
+        del item
 
 
 def _factor_maps(d: dict) -> dict[str, dict[str, str]]:
@@ -260,14 +277,15 @@ def load(path: str | Path) -> TCGModel:
     """
     path = str(path)
     try:
-        data = read_bytes(path, "model")
-        check_utf8(data, path)      # else the offset and the line; libyaml reads the bytes
+        source = CheckedReader(path, "model")
     except ModelError:
         raise
     except InputError as exc:
         raise ModelError(exc.reason, exc.path, exc.line, exc.field) from None
-    parsed = _parsed(data, path, "corrupt model file")
-    del data                        # the file's bytes, the data and the model: two at a time
+    try:        # read piece by piece as parsed: the file's bytes are never held whole
+        parsed = _parsed(source, path, "corrupt model file")
+    finally:
+        source.close()
     return from_dict(parsed, path, consume=True)
 
 
@@ -275,7 +293,7 @@ def loads(text: str, source: str = "<string>") -> TCGModel:
     return from_dict(_parsed(text, source, "corrupt model"), source)
 
 
-def _parsed(text: str | bytes, where: str, prefix: str) -> Any:
+def _parsed(text: str | CheckedReader, where: str, prefix: str) -> Any:
     """The model file's data; equal count mappings of the tables are one object (a big
     model's tables repeat a few small ones thousands of times)."""
     return load_yaml(text, where, prefix, ModelError, make=_Compact())

@@ -343,13 +343,8 @@ def check_consistency(d: dict) -> None:
         raise ModelError(f"counts disagree: {summary['demonstrations']} demonstrations, the "
                          f"nodes' starts add up to {starts}", field="summary.demonstrations")
     out = dict.fromkeys(nodes, 0)
-    seen: dict[tuple[str, str, str], int] = {}
-    for i, ed in enumerate(edges):
-        key = (ed["origin"], ed["destination"], ed["trigger"])
-        if key in seen:
-            raise ModelError(f"edge {key[0]} -> {key[1]} on {key[2]} is also edges[{seen[key]}]",
-                             field=f"edges[{i}]")
-        seen[key] = i
+    _check_distinct_edges(edges)
+    for ed in edges:
         out[ed["origin"]] += ed["count"]
     for label, nd in nodes.items():
         if out[label] + nd["terminal"] != nd["count"]:
@@ -357,9 +352,9 @@ def check_consistency(d: dict) -> None:
                              f"ended {nd['terminal']} demonstrations, so count should be "
                              f"{out[label] + nd['terminal']}, got {nd['count']}",
                              field=f"nodes.{label}.count")
-    into: dict[str, set[str]] = {}
+    into: dict[str, list[str]] = {}     # lists, not sets: a big model's edges, 8 bytes each
     for ed in edges:
-        into.setdefault(ed["destination"], set()).add(ed["origin"])
+        into.setdefault(ed["destination"], []).append(ed["origin"])
     reach = [label for label, nd in nodes.items() if nd["terminal"]]
     ending = set(reach)
     while reach:
@@ -379,6 +374,29 @@ def check_consistency(d: dict) -> None:
             if key in summary and key in stats and summary[key] != stats[key]:
                 raise ModelError(f"counts disagree: summary {summary[key]}, statistics "
                                  f"{token(stats[key])}", field=f"summary.{key}")
+
+
+def _check_distinct_edges(edges: list) -> None:
+    """No two edges with one origin, destination and trigger (the first such edge named):
+    compared origin by origin, so a big model's edges are never all keyed at once."""
+    by_origin: dict[str, list[int]] = {}
+    for i, ed in enumerate(edges):
+        by_origin.setdefault(ed["origin"], []).append(i)
+    first: tuple[int, int] | None = None            # (the duplicate, the edge it repeats)
+    for indexes in by_origin.values():
+        seen: dict[tuple[str, str], int] = {}
+        for i in indexes:
+            key = (edges[i]["destination"], edges[i]["trigger"])
+            j = seen.setdefault(key, i)
+            if j != i:
+                if first is None or i < first[0]:
+                    first = (i, j)
+                break
+    if first is not None:
+        i, j = first
+        ed = edges[i]
+        raise ModelError(f"edge {ed['origin']} -> {ed['destination']} on {ed['trigger']} is also "
+                         f"edges[{j}]", field=f"edges[{i}]")
 
 
 def _check_tables(gd: dict, nodes: dict, w: str) -> None:

@@ -189,7 +189,8 @@ def _tell_listing(command: str, listing, verbose: bool) -> None:
 def _cmd_show(args) -> int:
     from ..model import load
     model = load(args.model)
-    print(model.to_dot() if args.dot else model.describe())
+    for line in model.dot_lines() if args.dot else model.describe_lines():
+        print(line)             # as they come: a big model's text is never whole in memory
     return 0
 
 

@@ -30,3 +30,28 @@ def test_wrong_version_and_corrupt_files(tmp_path):
         load_model(p)
     with pytest.raises(ModelError, match="cannot read model"):
         load_model(tmp_path / "missing.yaml")
+
+
+def test_a_big_model_loads_from_its_file_piece_by_piece_as_from_its_text(tmp_path):
+    """`load` reads the file in pieces as libyaml asks (never the bytes whole): the same model
+    as `loads` of the text, labels whose UTF-8 bytes the pieces cut included."""
+    from tcg_bt.demonstrations import Demonstration
+    from tcg_bt.model import load, loads
+    long = lambda label: label if label == "x" else label + "Ö€𝄞" * 400     # noqa: E731
+    demos = [Demonstration(d.name, [a._replace(label=long(a.label)) for a in d.actions])
+             for d in fig2_demos()]
+    text = dumps(learn(demos, ["x"]))
+    assert len(text.encode()) > 3 * 16384
+    path = tmp_path / "m.yaml"
+    path.write_text(text, encoding="utf-8")
+    assert load(path) == loads(text)
+
+
+def test_a_model_not_utf8_past_the_first_piece_names_the_offset_and_the_line(tmp_path):
+    from tcg_bt.errors import ModelError
+    from tcg_bt.model import load
+    path = tmp_path / "m.yaml"
+    path.write_bytes(b"format: tcg-bt/1\n" + b"# padding\n" * 4000 + b"x: \xff\n")
+    with pytest.raises(ModelError) as err:
+        load(path)
+    assert (err.value.reason, err.value.line) == ("not UTF-8 text: byte 0xff at offset 40020", 4002)
