@@ -195,7 +195,8 @@ def test_cli_update(tmp_path, capsys):
     capsys.readouterr()
     assert main(["learn", "--update", str(tmp_path / "m4.yaml"), str(tmp_path / "new"),
                  "-o", str(tmp_path / "m5.yaml")]) == 2
-    assert "keeps no statistics" in capsys.readouterr().err
+    assert (f"{tmp_path / 'm4.yaml'}, field 'statistics': the model keeps no statistics"
+            in capsys.readouterr().err)
     assert not (tmp_path / "m5.yaml").exists()
     save_model(m2, tmp_path / "m6.yaml")
     assert load_model(tmp_path / "m6.yaml") == m2

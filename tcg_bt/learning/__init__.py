@@ -19,6 +19,7 @@
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import gc
 from collections import defaultdict
@@ -100,13 +101,15 @@ def checked(demos: Iterable[Demonstration], checker: Checker | None) -> Iterator
 
 
 def update(model: TCGModel, demos: Iterable[Demonstration], transitions: Iterable[str] = (),
-           check: bool = True) -> TCGModel:
+           check: bool = True, source: str | None = None) -> TCGModel:
     """The model of the old demonstrations and these, from the statistics the model kept:
-    equal to learning from all of them at once."""
+    equal to learning from all of them at once. `source`: the model's file, which an error
+    about its statistics names (`tcg-bt learn --update M`)."""
     if model.statistics is None:
         raise InputError("the model keeps no statistics to update (learn it with --keep-statistics)",
-                         field="statistics")
-    old = Statistics.from_dict(model.statistics)
+                         source, field="statistics")
+    with _naming(source):
+        old = Statistics.from_dict(model.statistics)
     trans = set(transitions) | old.transitions
     checker = Checker(trans, old.tolerance) if check else None
     new = count(checked(demos, checker), trans, old.tolerance, old.relations,
@@ -114,11 +117,23 @@ def update(model: TCGModel, demos: Iterable[Demonstration], transitions: Iterabl
     if checker is not None:
         warn(checker.findings())
     options = model.statistics.get("options") or {}     # null is "not given", as the check reads it
-    out = fit(old.merged(new), tuple(options.get("features", FEATURES)),
-              options.get("fallback", "auto"), True)
+    with _naming(source):
+        merged = old.merged(new)
+    out = fit(merged, tuple(options.get("features", FEATURES)), options.get("fallback", "auto"), True)
     if checker is not None:
         warn_coverage(out)
     return out
+
+
+@contextlib.contextmanager
+def _naming(source: str | None) -> Iterator[None]:
+    """An error about the kept statistics that names no file names `source`, the model's."""
+    try:
+        yield
+    except InputError as exc:
+        if exc.path is not None or source is None:
+            raise
+        raise type(exc)(exc.reason, source, exc.line, exc.field) from None
 
 
 def fit(stats: Statistics, features: Sequence[str] = FEATURES, fallback: str | None = "auto",

@@ -124,7 +124,7 @@ def _learn(args) -> int:
         warnings.simplefilter("always", LearningWarning)
         if base is not None:
             from ..learning import update
-            model = update(base, demos, trans)
+            model = update(base, demos, trans, source=args.update)
         else:
             clean = ()
             if args.perceived and args.perception_from:    # weighed in the joint learning

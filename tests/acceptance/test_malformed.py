@@ -514,8 +514,8 @@ ISSUE_23_CASES = [
     ("demos_under_a_file", _demos_under_a_file, 2,
      ["file/sub: cannot write demonstrations:", "file is a file, not a folder"], {"file"}),
     ("update_without_statistics", _update_of_a_model_without_statistics, 2,
-     # (the message does not name the model yet: the command line should add its path)
-     ["field 'statistics': the model keeps no statistics to update (learn it with --keep-statistics)"],
+     ["packaging.yaml, field 'statistics': the model keeps no statistics to update (learn it "
+      "with --keep-statistics)"],
      set()),
 ]
 
