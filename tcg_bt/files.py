@@ -12,14 +12,16 @@ Reading (`read_bytes`, `read_text`):
 - at most `MAX_FILE_BYTES`;
 - UTF-8 text, else an error giving the byte offset and the line, never the bytes.
 
-YAML (`load_yaml`, `compose_yaml`): libyaml's C parser when present (fast on
+YAML (`load_yaml`, `load_written`): libyaml's C parser when present (fast on
 big files; it also caps nesting at 1,000 levels), the safe constructor's data (no
 Python objects), at most `MAX_ALIASES` alias references and no recursive
 alias (a 3 KB "billion laughs" file is refused at once), no duplicate keys,
 integers of at most `MAX_INT_DIGITS` digits, merge keys copying at most
-`MAX_MERGED` entries. `load_yaml` builds the data from the parser's events as they
-come (`_EventConstructor`), never a node graph of the whole document (which took
-ten times the data's memory and most of the time of reading a big model).
+`MAX_MERGED` entries. Both build the data from the parser's events as they come
+(`_EventConstructor`), never a node graph of the whole document (which took ten
+times the data's memory): `load_yaml` a model's values, `load_written` a demonstration
+file's text as written, each collection handed to the reader as soon as it ends. A
+model file is parsed from a `CheckedReader`, piece by piece: its bytes are never whole.
 
 Numbers (`number`, `integer`): finite, within bounds, not a bool.
 
@@ -45,6 +47,7 @@ import codecs
 import contextlib
 import errno
 import math
+import operator
 import os
 import re
 import shutil
@@ -364,82 +367,10 @@ _Loader.add_constructor(_INT, _Loader.construct_limited_int)
 _Loader.add_constructor("tag:yaml.org,2002:map", _Loader.construct_yaml_map)
 
 
-def _check_graph(root) -> None:
-    """Refuse more than `MAX_ALIASES` alias references and recursive aliases.
-
-    A composed YAML graph shares the node of an anchor among its aliases, so a
-    collection reached twice is an alias (an alias of a scalar cannot amplify and
-    is not counted); iterative, so any depth is fine.
-    """
-    scalar = yaml.ScalarNode
-    seq = yaml.SequenceNode
-    if isinstance(root, scalar):
-        return
-    seen: set[int] = set()
-    on_path: set[int] = set()
-    aliases = 0
-    stack: list[Any] = [root]
-    while stack:
-        node = stack.pop()
-        if node is None:                     # the marker after a collection's children
-            on_path.discard(stack.pop())
-            continue
-        key = id(node)
-        if key in seen:
-            if key in on_path:
-                raise YAMLLimitError("recursive alias", node.start_mark)
-            aliases += 1
-            if aliases > MAX_ALIASES:
-                raise YAMLLimitError(f"more than {MAX_ALIASES} alias references", node.start_mark)
-            continue
-        seen.add(key)
-        on_path.add(key)
-        stack.append(key)
-        stack.append(None)
-        if node.__class__ is seq or isinstance(node, seq):
-            stack.extend(c for c in node.value if c.__class__ is not scalar)
-        else:
-            for k, v in node.value:
-                if k.__class__ is not scalar:
-                    stack.append(k)
-                if v.__class__ is not scalar:
-                    stack.append(v)
-
-
 def _yaml_error(exc: yaml.YAMLError, path: str | None, prefix: str, error=InputError):
     mark = getattr(exc, "problem_mark", None)
     problem = getattr(exc, "problem", None) or str(exc).split("\n", 1)[0]
     return error(f"{prefix}: {problem}", path, mark.line + 1 if mark is not None else None)
-
-
-_PLAIN = "tag:tcg-bt,2025:plain"      # a plain scalar whose type is decided when it is read
-
-
-class _PlainLoader(_Loader):
-    """Composes without resolving plain scalars (most of a big file's time): `ScalarReader`
-    resolves the ones that are read as values; labels and names are taken as written."""
-
-    def resolve(self, kind, value, implicit):
-        if kind is yaml.ScalarNode and implicit[0]:
-            return _PLAIN
-        return super().resolve(kind, value, implicit)
-
-
-def compose_yaml(text: str, path: str | None, prefix: str = "not valid YAML", error=InputError):
-    """The checked node graph of a one-document YAML text (None if empty).
-
-    Plain scalars are left unresolved (tag `_PLAIN`): read their values with `ScalarReader`.
-    """
-    loader = _PlainLoader(text)
-    try:
-        node = loader.get_single_node()
-        if node is not None:
-            _check_graph(node)
-        return node
-    except yaml.YAMLError as exc:
-        raise _yaml_error(exc, path, prefix, error) from None
-    finally:
-        loader.dispose()
 
 
 def load_yaml(text: "str | bytes | CheckedReader", path: str | None, prefix: str = "not valid YAML", error=InputError,
@@ -783,30 +714,158 @@ def _check_collection_tag(tag: str, kind: int, mark) -> None:
         raise yaml.constructor.ConstructorError(None, None, problem, mark)
 
 
+class Quoted(str):
+    """A scalar's text written quoted, or tagged `!!str` (`load_written`): text, whatever it
+    says (a plain scalar is an exact `str`, its type not yet decided)."""
+
+    __slots__ = ()
+
+
+class Tagged(str):
+    """A scalar's text written with an explicit tag (`!!int 5`), the tag in `tag`."""
+
+    tag: str
+
+
+class Written:
+    """A collection as written (`load_written`): `items` in order (a mapping's are (key, value)
+    pairs, keys of any kind, a repeated key kept for the reader to name), the 1-based `line`
+    of its start and, in `lines`, of each item (a mapping's: of its key; of its values in
+    `value_lines`)."""
+
+    __slots__ = ("mapping", "items", "line", "lines", "value_lines", "anchor", "where", "key",
+                 "key_line")
+
+    def __init__(self, mapping: bool, line: int, anchor: str | None, where: Any) -> None:
+        self.mapping, self.line, self.anchor, self.where = mapping, line, anchor, where
+        self.items: list = []
+        self.lines = array("I")
+        self.value_lines = array("I") if mapping else None
+        self.key: Any = _NO_KEY
+        self.key_line = 0
+
+
+def load_written(text: str | bytes, path: str | None, make: Callable[[tuple, Written], Any],
+                 prefix: str = "not valid YAML", error=InputError) -> tuple[Any, int]:
+    """A one-document YAML text as written, and the line of its root (None if empty): scalars
+    as their text (a plain one a `str`, else `Quoted` or `Tagged`; `written_value` reads it),
+    each collection given to `make(path, written)` once read whole (the keys and indexes from
+    the root to it), its value what `make` returns. The limits of `load_yaml` on aliases,
+    without its checks of keys: the reader names a repeated or odd key with its field. Built
+    as the events arrive, as `load_yaml` is (a demonstration file: `yaml_format`)."""
+    loader = _Loader(text)
+    try:
+        return _WrittenConstructor(loader, make).document_as_written()
+    except yaml.YAMLError as exc:
+        raise _yaml_error(exc, path, prefix, error) from None
+    except RecursionError:
+        raise error(f"{prefix}: nested too deeply", path) from None
+    finally:
+        loader.dispose()
+
+
+_where = operator.attrgetter("where")
+
+
+class _WrittenConstructor(_EventConstructor):
+    """`_EventConstructor`'s anchors and aliases, with scalars and collections as written."""
+
+    def document_as_written(self) -> tuple[Any, int | None]:
+        get = self.loader.get_event
+        get()                                   # StreamStartEvent
+        ev = self.loader.peek_event()
+        if ev.__class__ is yaml.StreamEndEvent:
+            return None, None
+        get()                                   # DocumentStartEvent
+        line = self.loader.peek_event().start_mark.line + 1
+        value = self._written()
+        get()                                   # DocumentEndEvent
+        ev = get()
+        if ev.__class__ is not yaml.StreamEndEvent:
+            raise yaml.composer.ComposerError("expected a single document in the stream", None,
+                                              "but found another document", ev.start_mark)
+        return value, line
+
+    def _written(self) -> Any:
+        get = self.loader.get_event
+        make = self.make
+        stack: list[Written] = []
+        top: Written | None = None
+        scalar_event, alias_event = yaml.ScalarEvent, yaml.AliasEvent
+        seq_start, map_start = yaml.SequenceStartEvent, yaml.MappingStartEvent
+        while True:
+            ev = get()
+            cls = ev.__class__
+            if cls is scalar_event:
+                tag = ev.tag
+                if ev.implicit[0] and (tag is None or tag == "!"):
+                    value: Any = ev.value
+                elif tag is None or tag == "!" or tag == _STR:
+                    value = Quoted(ev.value)
+                else:
+                    value = Tagged(ev.value)
+                    value.tag = tag
+                if ev.anchor is not None:
+                    self._anchor(ev.anchor, value, False, ev.start_mark)
+                line = ev.start_mark.line + 1
+            elif cls is alias_event:
+                value, _, mark = self._alias(ev)
+                line = mark.line + 1
+            elif cls is seq_start or cls is map_start:
+                if ev.anchor is not None:
+                    self._check_anchor(ev.anchor, ev.start_mark)
+                    self.open_anchors[ev.anchor] = ev.start_mark
+                where = None if top is None else top.key if top.mapping else len(top.items)
+                if top is not None:
+                    stack.append(top)
+                top = Written(cls is map_start, ev.start_mark.line + 1, ev.anchor, where)
+                continue
+            else:                               # the end of the open collection
+                frame = top
+                line = frame.line
+                value = make((*map(_where, stack[1:]), frame.where) if stack else (), frame)
+                if frame.anchor is not None:
+                    del self.open_anchors[frame.anchor]
+                    self.anchors[frame.anchor] = (value, True, ev.start_mark)
+                top = stack.pop() if stack else None
+            if top is None:
+                return value
+            if not top.mapping:
+                top.items.append(value)
+                top.lines.append(line)
+            elif top.key is _NO_KEY:
+                top.key = value
+                top.key_line = line
+            else:
+                top.items.append((top.key, value))
+                top.lines.append(top.key_line)
+                top.value_lines.append(line)
+                top.key = _NO_KEY
+
+
 _DECIMAL = re.compile(r"[-+]?(?:[0-9]+\.[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?\Z")
+_VALUE_LOADER: list = []                # one loader, made when first needed
 
 
-class ScalarReader:
-    """Python values of scalar nodes (`'.nan'` is NaN, `'3'` is 3) with the integer limit.
-
-    A plain decimal such as `2.874` is read directly (the common case of times); any
-    other scalar goes through YAML's resolver and the safe constructor.
-    """
-
-    def __init__(self) -> None:
-        self._loader = _Loader("")
-
-    def __call__(self, node):
-        if not isinstance(node, yaml.ScalarNode):
-            return node
-        if node.tag == _PLAIN:
-            if _DECIMAL.match(node.value):
-                return float(node.value)
-            tag = yaml.resolver.Resolver.resolve(self._loader, yaml.ScalarNode, node.value, (True, False))
-            node = yaml.ScalarNode(tag, node.value, node.start_mark, node.end_mark, node.style)
-        value = self._loader.construct_object(node)
-        self._loader.constructed_objects.clear()
-        return value
+def written_value(text: str) -> Any:
+    """The Python value of a scalar read as written (plain `'.nan'` is NaN, `'3'` is 3,
+    `Tagged` as its tag says, `Quoted` is text), through the integer limit; a YAML error
+    (a `YAMLLimitError` beyond the limit) if it cannot be read."""
+    cls = text.__class__
+    if cls is Quoted:
+        return text
+    if cls is str and _DECIMAL.match(text):         # the common case of times
+        return float(text)
+    if not _VALUE_LOADER:
+        _VALUE_LOADER.append(_Loader(""))
+    loader = _VALUE_LOADER[0]
+    tag = yaml.resolver.Resolver.resolve(loader, yaml.ScalarNode, text, (True, False)) \
+        if cls is str else text.tag
+    node = yaml.ScalarNode(tag, str(text), None, None)
+    try:
+        return loader.construct_object(node)
+    finally:
+        loader.constructed_objects.clear()
 
 
 # --- writing -----------------------------------------------------------------------------------

@@ -49,3 +49,44 @@ def test_bad_yaml(text, line, field, message):
         parse_yaml(text, "bad.yaml")
     assert (err.value.line, err.value.field) == (line, field)
     assert message in str(err.value)
+
+
+@pytest.mark.parametrize("text,line,field,message", [
+    # the line of the value at fault, not of its action
+    ("demonstrations:\n  - name: a\n    actions:\n      - label: A\n        start: 0\n        end: [1]\n",
+     6, "demonstrations[0].actions[0].end", "cannot read time: expected a number, got a list"),
+    ("demonstrations:\n  - name: a\n    actions:\n      - - A\n        - 0\n        - 9999999999999999\n",
+     6, "demonstrations[0].actions[0].end", "cannot read time: integer of 16 digits (at most 15)"),
+    # a tag whose constructor refuses the text: an error, never a traceback
+    ("demonstrations:\n  - name: a\n    actions:\n      - [A, !!int ero, 2.0]\n", 4,
+     "demonstrations[0].actions[0].start", "cannot read time 'ero'"),
+    ("demonstrations:\n  - name: a\n    actions:\n      - [A, !!float , 2.0]\n", 4,
+     "demonstrations[0].actions[0].start", "cannot read time ''"),
+    ("demonstrations:\n  - 5\n", 2, "demonstrations[0]", "each demonstration must be a mapping"),
+    ("demonstrations:\n  - name: a\n    actions: 5\n", 2, "demonstrations[0].actions", "missing list 'actions'"),
+    ("transitions: {X: 1}\ndemonstrations: []\n", 1, "transitions", "must be a list of labels"),
+    ("- a\n", 1, None, "expected a mapping with 'demonstrations'"),
+])
+def test_bad_yaml_names_the_value_at_fault(text, line, field, message):
+    with pytest.raises(InputError) as err:
+        parse_yaml(text, "bad.yaml")
+    assert (err.value.line, err.value.field) == (line, field)
+    assert message in str(err.value)
+
+
+def test_yaml_demonstrations_read_as_written():
+    """Labels and names are the text as written (`1`, `null`, `yes` are labels); times are
+    YAML's numbers or text float() reads; aliases of actions and of action lists are followed."""
+    demos, trans = parse_yaml(
+        "transitions: [X, &t Y]\ndemonstrations:\n"
+        "  - name: 1\n    actions: &acts\n      - &one [null, 0x10, 17]\n      - [yes, 1_7, '18.5']\n"
+        "  - name: b\n    actions: *acts\n"
+        "  - name: c\n    actions: [*one, [*t, 17, 18], {label: '01', start: !!float 19, end: 20}]\n",
+        "d.yaml")
+    assert trans == {"X", "Y"}
+    assert [d.name for d in demos] == ["1", "b", "c"]
+    assert [(a.label, a.start, a.end, a.transition, a.index) for a in demos[0].actions] == [
+        ("null", 16.0, 17.0, False, 0), ("yes", 17.0, 18.5, False, 0)]
+    assert demos[1].actions == demos[0].actions
+    assert [(a.label, a.start, a.transition) for a in demos[2].actions] == [
+        ("null", 16.0, False), ("Y", 17.0, True), ("01", 19.0, False)]
