@@ -23,7 +23,7 @@ from typing import Any, Iterable
 from .context import END, FEATURES, NONE, TIMEOUT
 from .demonstrations import Demonstration
 from .errors import InputError, ModelError
-from .files import MAX_INT_DIGITS, MAX_SECONDS, integer, number, token
+from .limits import MAX_INT_DIGITS, MAX_SECONDS, integer, number, token
 from .intervals import POINT, RELATIONS, relation_of
 from .perception import LOW, PerceptionCounts
 from .model.schema import MAX_ACTIONS, MAX_DURATION, RELATIONS as RELATION_SETS, RESERVED_ACTIONS, \

@@ -52,7 +52,8 @@ from py_trees.ports import PortsMixin, get_ports_registry
 
 from ..clock import Clock
 from ..errors import InputError
-from ..files import check_regular, read_bytes, token
+from ..files import check_regular, read_bytes
+from ..limits import token
 from ..model import TCGModel
 from ..protocols import Executor, Human
 from .actions import NaoAction, RobotAction, SawyerAction

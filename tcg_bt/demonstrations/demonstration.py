@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import Iterable, NamedTuple, Sequence
 
 from ..errors import InputError
-from ..files import MAX_SECONDS
+from ..limits import MAX_SECONDS
 
 class Action(NamedTuple):
     """One atomic action {l, s_t, e_t, tau}; `index` is its occurrence k in the demonstration.

@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator
 
 from ..errors import InputError
-from ..files import read_listed_text, read_text, token
+from ..files import read_listed_text, read_text
+from ..limits import token
 from .demonstration import Action, Demonstration, check_label, check_labels
 from .text_format import (Plan, Planned, build_planned, parse_text, parse_text_careful, plan_text,
                           stems_of)

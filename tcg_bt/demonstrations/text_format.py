@@ -26,7 +26,7 @@ from array import array
 from typing import Callable, Iterable, NamedTuple
 
 from ..errors import InputError
-from ..files import MAX_SECONDS, token
+from ..limits import MAX_SECONDS, token
 from .demonstration import Action, Demonstration, check_time, checked_demonstration
 
 

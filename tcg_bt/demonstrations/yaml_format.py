@@ -19,7 +19,8 @@ from typing import Any, Iterable, NamedTuple, Sequence
 import yaml
 
 from ..errors import InputError
-from ..files import MAX_SECONDS, Written, load_written, token, written_value
+from ..limits import MAX_SECONDS, token
+from ..yaml_written import Written, load_written, written_value
 from .demonstration import Action, Demonstration, check_time, checked_demonstration
 
 DEMOS_FORMAT = "tcg-bt-demos/1"

@@ -30,7 +30,7 @@ from ..checks import Checker, warn, warn_coverage
 from ..context import END, FEATURES
 from ..demonstrations import Demonstration, check_label
 from ..errors import InputError
-from ..files import MAX_SECONDS
+from ..limits import MAX_SECONDS
 from ..model import Edge, Group, TCGModel, allowed_destinations, mates
 from ..statistics import Statistics, count
 from .ngrams import HISTORY_COST, MAX_CONTEXT, SLACK, examples_of, learn_group

@@ -17,7 +17,7 @@ from typing import Any
 from ..context import END, FEATURES, TIMEOUT
 from ..intervals import COMPARISONS
 from ..errors import ModelError
-from ..files import MAX_INT_DIGITS, MAX_SECONDS, integer, number, token
+from ..limits import MAX_INT_DIGITS, MAX_SECONDS, integer, number, token
 
 FORMAT = "tcg-bt/1"                     # the model file's version
 RELATIONS = ("allen", "point")

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from ..files import MAX_INT_DIGITS
+from ..limits import MAX_INT_DIGITS
 
 QUANTILES = (0.0, 0.1, 0.25, 0.5, 0.75, 0.9, 1.0)
 MERGE_FRACTION = 0.5   # pieces closer than this fraction of the learned gap are one response

@@ -83,7 +83,7 @@ def _cmd_learn(args) -> int:
 def _learn(args) -> int:
     from ..demonstrations import iter_demonstrations
     from ..learning import learn
-    from ..files import MAX_SECONDS
+    from ..limits import MAX_SECONDS
     from ..model import load, save
     if not 0 <= args.tolerance <= MAX_SECONDS:    # also NaN; learn() says the same in the library
         raise InputError(f"tolerance must be a finite number >= 0 and <= {MAX_SECONDS:g}, "

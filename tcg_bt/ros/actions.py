@@ -165,7 +165,8 @@ def load_goals(source: str | Path | Mapping, actions) -> dict[str, GoalSpec]:
     else:
         path = str(source)
         # tcg_bt.files: a regular UTF-8 file (never a FIFO), YAML with alias and digit limits
-        from ..files import check_regular, load_yaml, read_text
+        from ..files import check_regular, read_text
+        from ..yaml_reading import load_yaml
         if check_regular(path, "action goals").st_size > MAX_GOALS_FILE:
             raise InputError(f"action goals file larger than {MAX_GOALS_FILE} bytes", path=path)
         data = load_yaml(read_text(path, "action goals"), path)

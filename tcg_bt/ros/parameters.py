@@ -206,7 +206,8 @@ def check_params_files(ros_args: Sequence[str]) -> None:
             raise InputError("--params-file needs a file name", field="--params-file")
         path = args[i + 1]
         # tcg_bt.files: a regular UTF-8 file (never a FIFO), YAML with alias and digit limits
-        from ..files import load_yaml, read_text
+        from ..files import read_text
+        from ..yaml_reading import load_yaml
         data = load_yaml(read_text(path, "params file"), path, "params file is not valid YAML")
         if not isinstance(data, dict):
             raise InputError("a params file maps node names to {ros__parameters: {...}}",

@@ -15,7 +15,6 @@ from sim_humans.operator import TRANSITIONS, generate, write_set
 from tcg_bt import InputError, learn, read_demonstrations
 from tcg_bt.programs.cli import main
 from tcg_bt.demonstrations import parse_yaml
-from tcg_bt.files import atomic_write
 from tcg_bt.model import dumps, load, loads, save
 from tests.tree_edits import apply_edits, paths
 
@@ -88,37 +87,6 @@ def test_symlinks_in_a_demonstration_folder(tmp_path, capsys):
     (folder / "dangling.txt").symlink_to(tmp_path / "nowhere")
     rc, err = _learn(capsys, folder, "--transitions", T)
     assert rc == 2 and "dangling.txt: cannot read file: No such file or directory" in err
-
-
-def test_a_listed_file_replaced_after_the_listing_is_read_the_careful_way(tmp_path):
-    """The folder listing spares a stat for what it saw as a regular file; should the path
-    have become a link, a FIFO or a folder since, reading says what it is, never hangs."""
-    from tcg_bt.demonstrations import list_files
-    from tcg_bt.files import read_listed_text, read_text
-    folder = _demos(tmp_path / "demos", 2)
-    outside = tmp_path / "outside.txt"          # a link to a file of the folder is read once
-    outside.write_text(sorted(folder.iterdir())[0].read_text())
-    (folder / "link.txt").symlink_to(outside)
-    os.mkfifo(folder / "pipe.txt")
-    files, regular = list_files([folder])
-    assert dict(zip(map(os.path.basename, files), regular)) == {
-        "link.txt": False, "object_naming_000.txt": True, "object_naming_001.txt": True,
-        "pipe.txt": False}
-    first, second = files[1], files[2]
-    assert read_listed_text(first) == read_text(first)
-    os.replace(folder / "link.txt", second)             # now a link to a copy of the first file
-    assert read_listed_text(second) == read_text(first)
-    os.unlink(second)
-    os.mkfifo(second)
-    with pytest.raises(InputError, match="cannot read file: a FIFO, expected a regular file"):
-        read_listed_text(second)
-    os.unlink(second)
-    os.mkdir(second)
-    with pytest.raises(InputError, match="cannot read file: a folder, expected a regular file"):
-        read_listed_text(second)
-    os.rmdir(second)
-    with pytest.raises(InputError, match="cannot read file: No such file or directory"):
-        read_listed_text(second)
 
 
 def test_a_symlink_to_another_file_never_shows_its_content(tmp_path, capsys):
@@ -244,11 +212,6 @@ def test_concurrent_writers_and_readers_never_see_a_torn_file(tmp_path, model):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.yaml", "stop"]
 
 
-def test_atomic_write_into_a_missing_folder(tmp_path):
-    with pytest.raises(InputError, match="does not exist"):
-        atomic_write(tmp_path / "no" / "f.txt", "x")
-
-
 # --- times and labels: anything learned loads back ----------------------------------------
 def test_times_at_the_bound_learn_a_model_that_loads_back():
     text = textwrap.dedent("""
@@ -320,17 +283,6 @@ def test_a_bag_with_a_reserved_label_is_refused(tmp_path, capsys):
     bag = write_bag(tmp_path / "bag", [demo], session_topic=None)
     assert main(["learn", "--bag", str(bag)]) == 2
     assert "robot action 'END' has a reserved name" in capsys.readouterr().err
-
-
-def test_big_files_still_load_fast(tmp_path):
-    """Not a timing assertion: the C parser is used for demonstrations too (no pure-Python YAML)."""
-    import yaml
-    from tcg_bt import files
-    assert files._Base is getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-    demos = generate("object_naming", 200, seed=1)
-    write_set(demos, tmp_path / "y", fmt="yaml", transitions=TRANSITIONS["object_naming"])
-    got, _ = read_demonstrations([tmp_path / "y"], TRANSITIONS["object_naming"])
-    assert len(got) == 200
 
 
 # --- the ROS node's own input files (params file, action goals) go the same way in ------------
@@ -647,29 +599,6 @@ def _said_waiting(proc) -> bool:
         proc.waited += chunk or ""
     sel.close()
     return "waiting for another writer" in proc.waited
-
-
-def test_the_lock_excludes_a_second_holder_and_leaves_no_file(tmp_path):
-    from tcg_bt.files import exclusive_lock
-    m = tmp_path / "m.yaml"
-    probe = textwrap.dedent("""
-        import fcntl, os, sys
-        fd = os.open(sys.argv[1], os.O_RDWR)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            print("free")
-        except BlockingIOError:
-            print("held")
-    """)
-    with exclusive_lock(m):
-        lock = tmp_path / ".m.yaml.lock"
-        assert lock.exists()
-        out = subprocess.run([sys.executable, "-c", probe, str(lock)], capture_output=True, text=True)
-        assert out.stdout.strip() == "held"
-    assert list(tmp_path.iterdir()) == []
-    with exclusive_lock(m):                 # and it can be taken again
-        pass
-    assert list(tmp_path.iterdir()) == []
 
 
 def test_a_demonstration_longer_than_the_bound_is_learned_but_never_written(tmp_path, capsys):
@@ -1001,98 +930,6 @@ def test_labels_beyond_ascii_are_escaped_on_an_ascii_terminal(tmp_path):
                               env=environ, timeout=60)
         assert proc.returncode == 0 and proc.stderr == b""
         assert "GR\\xdcSS" in proc.stdout.decode("ascii")
-
-
-# --- issue 23: the YAML reader builds its data from the parser's events -----------------------
-# (`files.load_yaml`: no node graph of the whole document; the same data and errors as the safe
-# loader with this module's limits)
-YAML_SAME_AS_SAFE_LOAD = [
-    "a: 1", "!!set {a: 1}", "!!omap [{a: 1}, {b: 2}]", "!!pairs [{a: 1}, {a: 2}]",
-    "a: &a {x: 1, y: 2}\nb: {<<: *a, y: 3}", "a: &a {x: 1}\nb: &b {x: 2, z: 1}\nc: {<<: [*a, *b]}",
-    "x: [1.5, -2.0, .5, -.5, 1e5, 1.0e+5, 0x1f, 017, 1_000, .inf, 2001-12-14, yes, No, ~, null, '', \"3\"]",
-    "", "---\n...", "a: !!str 1", "a: !!int '12'", "a: !!float 1", "a: !!binary aGVsbG8=",
-    "[a, {b: [c, {d: e}]}]", "a: &x [1]\nb: *x", "? !!merge foo\n: {a: 1}", "&x a: *x",
-    "a: &s text\nb: *s\nc: [*s, *s]", "\ufeffa: 1", "a: |\n  two\n  lines\n", "a: -0",
-]
-YAML_ERRORS = [
-    ("a: *x", 1, "found undefined alias"),
-    ("a: &x 1\nb: &x 2", 2, "second occurrence"),
-    ("!!timestamp [1]", 1, "expected a scalar node, but found sequence"),
-    ("a: =", 1, "could not determine a constructor for the tag 'tag:yaml.org,2002:value'"),
-    ("--- 1\n--- 2", 2, "but found another document"),
-    ("? [1]\n: 2", 1, "a mapping key must be a scalar"),
-    ("a: !foo 1", 1, "could not determine a constructor for the tag '!foo'"),
-    ("<<: 1", 1, "expected a mapping or list of mappings for merging, but found scalar"),
-    ("a: {<<: [1]}", 1, "expected a mapping for merging, but found scalar"),
-    ("a: 1\nb: 2\na: 3", 3, "duplicate key 'a' (first on line 1)"),
-    ("1: x\n1.0: y", 2, "duplicate key '1.0' (first on line 1)"),
-    ("a: 12345678901234567", 1, "integer of 17 digits (at most 15)"),
-    ("a: &x [*x]", 1, "recursive alias"),
-    ("!!omap {a: 1}", 1, "expected a sequence, but found mapping"),
-    ("a: !!seq {b: 1}", 1, "expected a sequence node, but found mapping"),
-    ("a: !!python/object x", 1, "could not determine a constructor for the tag"),
-    ("- <<", 1, "could not determine a constructor for the tag 'tag:yaml.org,2002:merge'"),
-    ("a: b: c", 1, "mapping values are not allowed in this context"),
-    ("&m <<: {x: 1}\nb: *m", 1, "could not determine a constructor for the tag 'tag:yaml.org,2002:merge'"),
-    ("a: &m {k: 1}\n" + "".join(f"b{i}: {{<<: *m}}\n" for i in range(3)), None, None),   # fine
-]
-
-
-@pytest.mark.parametrize("text", YAML_SAME_AS_SAFE_LOAD)
-def test_yaml_from_events_is_the_safe_loaders_data(text):
-    import yaml
-    from tcg_bt.files import load_yaml
-    assert repr(load_yaml(text, "f.yaml")) == repr(yaml.load(text, Loader=yaml.CSafeLoader))
-
-
-@pytest.mark.parametrize("text,line,problem", YAML_ERRORS, ids=[c[2] or "merges" for c in YAML_ERRORS])
-def test_yaml_from_events_gives_the_safe_loaders_errors_with_the_line(text, line, problem):
-    from tcg_bt.files import load_yaml
-    if problem is None:
-        assert load_yaml(text, "f.yaml")["b2"] == {"k": 1}
-        return
-    with pytest.raises(InputError) as info:
-        load_yaml(text, "f.yaml")
-    assert info.value.line == line and problem in info.value.reason, info.value
-
-
-def test_merge_keys_copy_a_bounded_number_of_entries():
-    from tcg_bt.files import MAX_MERGED, load_yaml
-    big = "{" + ", ".join(f"k{i}: {i}" for i in range(MAX_MERGED // 8 + 1)) + "}"
-    text = f"a: &m {big}\n" + "".join(f"b{i}: {{<<: *m}}\n" for i in range(8))
-    with pytest.raises(InputError, match=f"merge keys copy more than {MAX_MERGED} entries"):
-        load_yaml(text, "f.yaml")
-
-
-def test_yaml_from_events_reads_any_data_the_dumper_writes():
-    """Random nested data, written block and flow style, reads back equal (as the safe loader)."""
-    import yaml
-    from hypothesis import given, settings
-    from hypothesis import strategies as st
-    from tcg_bt.files import load_yaml
-    scalars = st.one_of(st.none(), st.booleans(), st.integers(-10**15 + 1, 10**15 - 1),
-                        st.floats(allow_nan=False), st.text(max_size=12))
-    data = st.recursive(scalars, lambda inner: st.one_of(
-        st.lists(inner, max_size=5), st.dictionaries(st.one_of(st.text(max_size=6), st.integers(-10**15 + 1, 10**15 - 1)),
-                                                     inner, max_size=5)), max_leaves=40)
-
-    @settings(max_examples=300, deadline=None)
-    @given(data, st.sampled_from([None, True, False]))
-    def check(value, flow):
-        text = yaml.safe_dump(value, default_flow_style=flow)
-        assert load_yaml(text, "f.yaml") == yaml.load(text, Loader=yaml.CSafeLoader) == value
-    check()
-
-
-def test_a_model_is_read_with_its_table_counts_shared_and_its_edges_in_slots(tmp_path):
-    """`load` of a model: the same model as from the plain data, equal table counts one object."""
-    import yaml
-    from tcg_bt.model import from_dict, load
-    src = ROOT / "tcg_bt" / "models" / "object_naming.yaml"
-    m = load(src)
-    assert m == from_dict(yaml.safe_load(src.read_text()))
-    counts = [c for g in m.groups for t in g.tables for c in t.counts.values()]
-    assert len({id(c) for c in counts}) == len({tuple(c.items()) for c in counts})
 
 
 def test_run_scripted_refuses_a_start_that_is_not_finite():

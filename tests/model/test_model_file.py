@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import pytest
 
 from tcg_bt import ModelError, learn, load_model, save_model
@@ -55,3 +57,14 @@ def test_a_model_not_utf8_past_the_first_piece_names_the_offset_and_the_line(tmp
     with pytest.raises(ModelError) as err:
         load(path)
     assert (err.value.reason, err.value.line) == ("not UTF-8 text: byte 0xff at offset 40020", 4002)
+
+
+def test_a_model_is_read_with_its_table_counts_shared_and_its_edges_in_slots(tmp_path):
+    """`load` of a model: the same model as from the plain data, equal table counts one object."""
+    import yaml
+    from tcg_bt.model import from_dict, load
+    src = Path(__file__).resolve().parents[2] / "tcg_bt" / "models" / "object_naming.yaml"
+    m = load(src)
+    assert m == from_dict(yaml.safe_load(src.read_text()))
+    counts = [c for g in m.groups for t in g.tables for c in t.counts.values()]
+    assert len({id(c) for c in counts}) == len({tuple(c.items()) for c in counts})
