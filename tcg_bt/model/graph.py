@@ -6,6 +6,7 @@ when their files would be (`to_dict`); `describe` and `to_dot` print one.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any, Iterator
 
@@ -93,18 +94,32 @@ class TCGModel:
 
     def _index(self) -> None:
         self.triggers: dict[str, set[str]] = {}
-        self.edge_counts: dict[tuple[str, str], dict[str, int]] = {}   # (origin, trigger) -> dest -> n
-        by_key: dict[tuple[str, str], list[Edge]] = {}
         for e in self.edges:
             self.triggers.setdefault(e.origin, set()).add(e.trigger)
-            by = self.edge_counts.setdefault((e.origin, e.trigger), {})
-            by[e.destination] = by.get(e.destination, 0) + e.count
-            by_key.setdefault((e.origin, e.trigger), []).append(e)
-        # the mean wait after a trigger, weighed by the edges' counts (summed in edge order)
-        self.trigger_wait = {k: sum(e.wait * e.count for e in v) / max(1, sum(e.count for e in v))
-                             for k, v in by_key.items()}
         self._allowed: dict[tuple[str, str], dict[str, int]] = {}
         self._caches: dict[str, dict] = {}
+        self.__dict__.pop("edge_counts", None)      # made again when first asked for
+        self.__dict__.pop("trigger_wait", None)
+
+    @functools.cached_property
+    def edge_counts(self) -> dict[tuple[str, str], dict[str, int]]:
+        """(origin, trigger) -> destination -> count; made when first asked for (acting asks,
+        `tcg-bt show` of a big model never does)."""
+        out: dict[tuple[str, str], dict[str, int]] = {}
+        for e in self.edges:
+            by = out.setdefault((e.origin, e.trigger), {})
+            by[e.destination] = by.get(e.destination, 0) + e.count
+        return out
+
+    @functools.cached_property
+    def trigger_wait(self) -> dict[tuple[str, str], float]:
+        """(origin, trigger) -> the mean wait after the trigger, weighed by the edges' counts
+        (summed in edge order); made when first asked for."""
+        by_key: dict[tuple[str, str], list[Edge]] = {}
+        for e in self.edges:
+            by_key.setdefault((e.origin, e.trigger), []).append(e)
+        return {k: sum(e.wait * e.count for e in v) / max(1, sum(e.count for e in v))
+                for k, v in by_key.items()}
 
     def cache(self, name: str) -> dict:
         """A memo that lives as long as this model object (never copied, never saved)."""
