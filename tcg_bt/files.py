@@ -176,21 +176,6 @@ class CheckedReader:
             self._fd = None
 
 
-def check_utf8(data: bytes, path: str | None) -> None:
-    """`decode`'s check without its copy: an error with offset and line unless `data` is
-    UTF-8 (read in pieces of 1 MiB, so a big file is not held twice)."""
-    import codecs
-    decoder = codecs.getincrementaldecoder("utf-8")()
-    view = memoryview(data)
-    step = 1 << 20
-    for start in range(0, len(data), step):
-        try:
-            decoder.decode(view[start:start + step], start + step >= len(data))
-        except UnicodeDecodeError:
-            decode(data, path)          # the error, with its offset and line
-            raise
-
-
 def decode(data: bytes, path: str | None) -> str:
     """UTF-8 text (a leading byte-order mark is dropped); else an error with offset and line."""
     try:
