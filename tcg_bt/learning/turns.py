@@ -14,7 +14,7 @@ from typing import Any
 
 from ..context import END, NONE, TIMEOUT
 from ..errors import ModelError
-from ..files import token
+from ..limits import token
 from ..intervals import POINT, RELATIONS, relation_of
 from ..perception import PerceptionCounts
 

@@ -17,7 +17,7 @@ from typing import Any
 from ..context import END, FEATURES, TIMEOUT
 from ..intervals import COMPARISONS
 from ..errors import ModelError
-from ..files import MAX_INT_DIGITS, MAX_SECONDS, integer, number, token
+from ..limits import MAX_INT_DIGITS, MAX_SECONDS, integer, number, token
 
 FORMAT = "tcg-bt/1"                     # the model file's version
 RELATIONS = ("allen", "point")
@@ -402,13 +402,8 @@ def _check_starts_and_endings(nodes: dict, summary: dict) -> None:
 def _check_edge_counts(nodes: dict, edges: list) -> None:
     """Each edge once; a node's count is its edges' counts plus its endings."""
     out = dict.fromkeys(nodes, 0)
-    seen: dict[tuple[str, str, str], int] = {}
-    for i, ed in enumerate(edges):
-        key = (ed["origin"], ed["destination"], ed["trigger"])
-        if key in seen:
-            raise ModelError(f"edge {key[0]} -> {key[1]} on {key[2]} is also edges[{seen[key]}]",
-                             field=f"edges[{i}]")
-        seen[key] = i
+    _check_distinct_edges(edges)
+    for ed in edges:
         out[ed["origin"]] += ed["count"]
     for label, nd in nodes.items():
         if out[label] + nd["terminal"] != nd["count"]:
@@ -420,9 +415,9 @@ def _check_edge_counts(nodes: dict, edges: list) -> None:
 
 def _check_every_node_ends(nodes: dict, edges: list) -> None:
     """Every node reaches a terminal node through the edges (no cycle without end)."""
-    into: dict[str, set[str]] = {}
+    into: dict[str, list[str]] = {}     # lists, not sets: a big model's edges, 8 bytes each
     for ed in edges:
-        into.setdefault(ed["destination"], set()).add(ed["origin"])
+        into.setdefault(ed["destination"], []).append(ed["origin"])
     reach = [label for label, nd in nodes.items() if nd["terminal"]]
     ending = set(reach)
     while reach:
@@ -434,6 +429,29 @@ def _check_every_node_ends(nodes: dict, edges: list) -> None:
         if label not in ending:
             raise ModelError("no path from this node to a terminal node: a session that gets "
                              "here could never end", field=f"nodes.{label}")
+
+
+def _check_distinct_edges(edges: list) -> None:
+    """No two edges with one origin, destination and trigger (the first such edge named):
+    compared origin by origin, so a big model's edges are never all keyed at once."""
+    by_origin: dict[str, list[int]] = {}
+    for i, ed in enumerate(edges):
+        by_origin.setdefault(ed["origin"], []).append(i)
+    first: tuple[int, int] | None = None            # (the duplicate, the edge it repeats)
+    for indexes in by_origin.values():
+        seen: dict[tuple[str, str], int] = {}
+        for i in indexes:
+            key = (edges[i]["destination"], edges[i]["trigger"])
+            j = seen.setdefault(key, i)
+            if j != i:
+                if first is None or i < first[0]:
+                    first = (i, j)
+                break
+    if first is not None:
+        i, j = first
+        ed = edges[i]
+        raise ModelError(f"edge {ed['origin']} -> {ed['destination']} on {ed['trigger']} is also "
+                         f"edges[{j}]", field=f"edges[{i}]")
 
 
 def _check_tables(gd: dict, nodes: dict, w: str) -> None:

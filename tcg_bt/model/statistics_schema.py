@@ -13,7 +13,7 @@ from typing import Any, NamedTuple
 
 from ..context import END, FEATURES, NONE, TIMEOUT
 from ..errors import ModelError
-from ..files import MAX_INT_DIGITS, MAX_SECONDS, integer, number, token
+from ..limits import MAX_INT_DIGITS, MAX_SECONDS, integer, number, token
 from ..intervals import POINT, RELATIONS
 from ..perception import LOW, PerceptionCounts
 from .schema import MAX_ACTIONS, MAX_DURATION, RELATIONS as RELATION_SETS, RESERVED_ACTIONS, \

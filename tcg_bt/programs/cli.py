@@ -85,7 +85,7 @@ def _cmd_learn(args) -> int:
 def _learn(args) -> int:
     from ..demonstrations import iter_demonstrations
     from ..learning import learn
-    from ..files import MAX_SECONDS
+    from ..limits import MAX_SECONDS
     from ..model import load, save
     if not 0 <= args.tolerance <= MAX_SECONDS:    # also NaN; learn() says the same in the library
         raise InputError(f"tolerance must be a finite number >= 0 and <= {MAX_SECONDS:g}, "
@@ -126,7 +126,7 @@ def _learn(args) -> int:
         warnings.simplefilter("always", LearningWarning)
         if base is not None:
             from ..learning import update
-            model = update(base, demos, trans)
+            model = update(base, demos, trans, source=args.update)
         else:
             clean = ()
             if args.perceived and args.perception_from:    # weighed in the joint learning
@@ -191,7 +191,8 @@ def _tell_listing(command: str, listing, verbose: bool) -> None:
 def _cmd_show(args) -> int:
     from ..model import load
     model = load(args.model)
-    print(model.to_dot() if args.dot else model.describe())
+    for line in model.dot_lines() if args.dot else model.describe_lines():
+        print(line)             # as they come: a big model's text is never whole in memory
     return 0
 
 

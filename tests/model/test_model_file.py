@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import pytest
 
 from tcg_bt import ModelError, learn, load_model, save_model
@@ -40,3 +42,39 @@ def test_decides_round_trip_and_are_left_out_where_there_are_none(tmp_path):
     assert back == m and back.nodes["OFFER"].decides == m.nodes["OFFER"].decides != {}
     text = (tmp_path / "m.yaml").read_text()
     assert text.count("decides") == 1            # OFFER's; the nodes that wait have none
+
+
+def test_a_big_model_loads_from_its_file_piece_by_piece_as_from_its_text(tmp_path):
+    """`load` reads the file in pieces as libyaml asks (never the bytes whole): the same model
+    as `loads` of the text, labels whose UTF-8 bytes the pieces cut included."""
+    from tcg_bt.demonstrations import Demonstration
+    from tcg_bt.model import load, loads
+    long = lambda label: label if label == "x" else label + "Ö€𝄞" * 400     # noqa: E731
+    demos = [Demonstration(d.name, [a._replace(label=long(a.label)) for a in d.actions])
+             for d in fig2_demos()]
+    text = dumps(learn(demos, ["x"]))
+    assert len(text.encode()) > 3 * 16384
+    path = tmp_path / "m.yaml"
+    path.write_text(text, encoding="utf-8")
+    assert load(path) == loads(text)
+
+
+def test_a_model_not_utf8_past_the_first_piece_names_the_offset_and_the_line(tmp_path):
+    from tcg_bt.errors import ModelError
+    from tcg_bt.model import load
+    path = tmp_path / "m.yaml"
+    path.write_bytes(b"format: tcg-bt/1\n" + b"# padding\n" * 4000 + b"x: \xff\n")
+    with pytest.raises(ModelError) as err:
+        load(path)
+    assert (err.value.reason, err.value.line) == ("not UTF-8 text: byte 0xff at offset 40020", 4002)
+
+
+def test_a_model_is_read_with_its_table_counts_shared_and_its_edges_in_slots(tmp_path):
+    """`load` of a model: the same model as from the plain data, equal table counts one object."""
+    import yaml
+    from tcg_bt.model import from_dict, load
+    src = Path(__file__).resolve().parents[2] / "tcg_bt" / "models" / "object_naming.yaml"
+    m = load(src)
+    assert m == from_dict(yaml.safe_load(src.read_text()))
+    counts = [c for g in m.groups for t in g.tables for c in t.counts.values()]
+    assert len({id(c) for c in counts}) == len({tuple(c.items()) for c in counts})
