@@ -27,7 +27,7 @@ from tcg_bt.tasks import DEFAULT_DURATIONS, HANDOVER, OBJECT_NAMING, PACKAGING, 
 from .inspector import Inspector, InspectorConfig
 from .participant import ANSWER_LABELS, Participant, ParticipantConfig
 from .population import check_population, varied_session
-from .receiver import OFFER, REACH, WAVE, Receiver, ReceiverConfig
+from .receiver import OFFER, WAVE, Receiver, ReceiverConfig
 
 HANDOVER_ROBOT = HANDOVER.actions
 

@@ -30,7 +30,7 @@ import math
 import random
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Sequence
 
 from tcg_bt.demonstrations import Action, Demonstration, format_text, reindex
 from tcg_bt.intervals import relation

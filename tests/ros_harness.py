@@ -9,7 +9,6 @@ import itertools
 import json
 import os
 import random
-import signal
 import subprocess
 import sys
 import time

@@ -2,7 +2,6 @@
 import math
 
 import pytest
-import yaml
 
 from tcg_bt.errors import InputError
 from tcg_bt.yaml_reading import YAMLLimitError

@@ -17,7 +17,7 @@ beside the selector, which `setup` reports.
 import heapq
 import random
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Sequence
+from typing import Any, Iterable, Sequence
 
 import py_trees
 from py_trees.common import Access, Status
