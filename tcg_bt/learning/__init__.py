@@ -173,45 +173,25 @@ def fit(stats: Statistics, features: Sequence[str] = FEATURES, fallback: str | N
     """Algorithm 1 from counted statistics (see `tcg_bt.learning.statistics`)."""
     tol = stats.tolerance
     relations = stats.relations
-    transitions = tuple(sorted(stats.transitions))
-    nstats = stats.nodes
-    labels = sorted(nstats)
-    terminals = {label: nstats[label].terminal for label in labels}
+    labels = sorted(stats.nodes)
+    terminals = {label: stats.nodes[label].terminal for label in labels}
 
-    # --- 1. structure -------------------------------------------------------------------
-    # Role groups: the destinations of one origin are alternatives at one decision.
+    # --- 1. structure: role groups (the destinations of one origin are alternatives at one
+    # decision), nodes and edges
     members, group_index = role_groups(labels, stats.edges)
     nodes, dests = structure_nodes(stats, group_index)
     edges = [Edge(o, dst, t, w.mean(), w.n) for (o, dst, t), w in sorted(stats.edges.items())]
-    edge_counts: dict[tuple[str, str], dict[str, int]] = defaultdict(dict)
-    for e in edges:
-        edge_counts[(e.origin, e.trigger)][e.destination] = e.count
-    triggers: dict[str, set[str]] = defaultdict(set)
-    for (o, t) in edge_counts:
-        triggers[o].add(t)
+    allowed = _allowed_rule(edges, terminals)
 
-    def allowed(label: str, trigger: str, group: Group) -> dict[str, int]:
-        return allowed_destinations(label, trigger, group.members, group.shares, edge_counts,
-                                    triggers, terminals, mates(group, label))
-
-    # --- 2. decision contexts -----------------------------------------------------------
+    # --- 2. decision contexts (through perception: what the filter keeps)
     sequences, floors = stats.sequences, {}
-    if stats.turns is not None:       # recorded through perception: what the filter keeps
-        sequences, floors = through_perception(stats, group_index)
-        for label, (triggered, overlapped) in overlaps(stats.turns, floors).items():
-            if label in nodes:        # the demonstrator waited for the responses kept to end
-                waits = 2 * overlapped <= triggered
-                nodes[label] = dataclasses.replace(
-                    nodes[label], waits=waits,
-                    decides={} if waits else decides_of(nstats[label], nodes[label].timeout, tol))
+    if stats.turns is not None:
+        sequences, floors = _perceived(stats, nodes, group_index)
     examples = examples_of(sequences, len(members), group_index, stats.longest)
 
-    # --- 3. context selection, ITR factoring, n-gram tables -------------------------------
+    # --- 3. context selection, ITR factoring, n-gram tables
     usable = [f for f in FEATURES if f in features]
-    continuations = {o: set(ds) | ({END} if terminals[o] else set()) for o, ds in dests.items()}
-    for label in labels:
-        if terminals[label]:
-            continuations.setdefault(label, {END})
+    continuations = _continuations(dests, labels, terminals)
     # the noise allowances only where perception evidently corrupted the recordings (a floor
     # dropped a detection, a decision was repaired): a clean set learns as without --perceived
     slack = SLACK if stats.turns is not None and sequences != stats.sequences else 0.0
@@ -229,19 +209,63 @@ def fit(stats: Statistics, features: Sequence[str] = FEATURES, fallback: str | N
             groups = [learn_group(group, examples[gi], usable, relations, allowed, continuations)
                       for gi, group in enumerate(members)]
 
-    option = fallback
-    if fallback == "auto":
-        fallback = next((n for n in nodes if n.upper() == "ABORT"), None)
-    elif fallback is not None and fallback not in nodes:
-        raise InputError(f"fallback {fallback!r} is not an action of the demonstrations", field="fallback")
     summary = {"demonstrations": stats.demonstrations, "longest": stats.longest,
                "sources": list(stats.sources)}
     kept = None
     if keep_statistics:
-        kept = {**stats.to_dict(), "options": {"features": list(features), "fallback": option}}
-    model = TCGModel(nodes=nodes, edges=edges, groups=groups, transitions=transitions,
-                     tolerance=tol, relations=relations, fallback=fallback,
+        kept = {**stats.to_dict(), "options": {"features": list(features), "fallback": fallback}}
+    model = TCGModel(nodes=nodes, edges=edges, groups=groups,
+                     transitions=tuple(sorted(stats.transitions)), tolerance=tol,
+                     relations=relations, fallback=_fallback(fallback, nodes),
                      max_wait=round(max(2.0 * stats.longest_response, 5.0), 3), summary=summary,
                      statistics=kept)
     model.perception = with_floors(stats.perception.model(tol), floors)   # tcg_bt.perception
     return model
+
+
+def _allowed_rule(edges: list[Edge], terminals: dict[str, bool]):
+    """`allowed(label, trigger, group)`: the destinations a decision may choose after `label`
+    on `trigger` (`tcg_bt.model.allowed_destinations`) over these edges."""
+    edge_counts: dict[tuple[str, str], dict[str, int]] = defaultdict(dict)
+    for e in edges:
+        edge_counts[(e.origin, e.trigger)][e.destination] = e.count
+    triggers: dict[str, set[str]] = defaultdict(set)
+    for (o, t) in edge_counts:
+        triggers[o].add(t)
+
+    def allowed(label: str, trigger: str, group: Group) -> dict[str, int]:
+        return allowed_destinations(label, trigger, group.members, group.shares, edge_counts,
+                                    triggers, terminals, mates(group, label))
+    return allowed
+
+
+def _perceived(stats: Statistics, nodes: dict, group_index: dict[str, int]) -> tuple:
+    """The sequences and floors of a set recorded through perception (`through_perception`),
+    each node's `waits` (and so `decides`) set from the responses kept (in place)."""
+    sequences, floors = through_perception(stats, group_index)
+    for label, (triggered, overlapped) in overlaps(stats.turns, floors).items():
+        if label in nodes:        # the demonstrator waited for the responses kept to end
+            waits = 2 * overlapped <= triggered
+            nodes[label] = dataclasses.replace(
+                nodes[label], waits=waits,
+                decides={} if waits else decides_of(stats.nodes[label], nodes[label].timeout,
+                                                    stats.tolerance))
+    return sequences, floors
+
+
+def _continuations(dests: dict, labels: list[str], terminals: dict[str, bool]) -> dict:
+    """Each node's possible next actions, END included where it ended a demonstration."""
+    out = {o: set(ds) | ({END} if terminals[o] else set()) for o, ds in dests.items()}
+    for label in labels:
+        if terminals[label]:
+            out.setdefault(label, {END})
+    return out
+
+
+def _fallback(fallback: str | None, nodes: dict) -> str | None:
+    """The fallback action: `auto` is the node called ABORT (any case) if there is one."""
+    if fallback == "auto":
+        return next((n for n in nodes if n.upper() == "ABORT"), None)
+    if fallback is not None and fallback not in nodes:
+        raise InputError(f"fallback {fallback!r} is not an action of the demonstrations", field="fallback")
+    return fallback
