@@ -94,36 +94,10 @@ def _infer(model: TCGModel, ctx: dict[str, str]) -> Decision | None:
         return None
     group = model.groups[node.group]
     allowed = model.allowed(label, ctx.get("T", TIMEOUT))
-    notes = []
+    notes: list[str] = []
     ctx = dict(ctx)
-    kmap = group.factors.get("K")
-    if kmap is not None and ctx.get("K") not in kmap:
-        seen = _ordinals(kmap)
-        if seen:
-            try:
-                k = int(ctx["K"])
-            except (TypeError, ValueError):
-                k = None
-            if k is not None:
-                below = [v for v in seen if v <= k]
-                as_k = below[-1] if below else seen[0]
-                notes.append(f"K={k} unseen, read as {as_k}")
-                ctx["K"] = str(as_k)
-    rmap = group.factors.get("R")
-    between: set[str] = set()    # an unseen relation between seen ones: what those lead to
-    if rmap is not None and ctx.get("R") not in rmap and model.relations == "allen":
-        # judged among the relations seen with the same trigger (and node, where the
-        # context names it): a stale response seen only with TIMEOUT says nothing about
-        # an answer that overlaps the action
-        rel, why, near = _generalise(ctx["R"], _relations_with(group, ctx) or rmap,
-                                     group.comparisons)
-        if rel is not None:
-            notes.append(why)
-            ctx["R"] = rel
-        elif near:
-            between = _leads_to(group, rmap, near)
-            if between:
-                notes.append(f"relation {ctx['R']} unseen, between {', '.join(near)}")
+    _read_unseen_k(group, ctx, notes)
+    between = _read_unseen_r(model, group, ctx, notes)
     for level, table in enumerate(group.tables):
         if level == 1:       # the learned context is unseen: its sub-contexts that keep what
             #                  matters for this trigger come before the fixed back-off chain
@@ -149,6 +123,45 @@ def _infer(model: TCGModel, ctx: dict[str, str]) -> Decision | None:
                 notes.append("R decided by " + ", ".join(group.comparisons))
             return _chosen(model, group, level, ctx, allowed, counts, table.features, notes)
     return None
+
+
+def _read_unseen_k(group, ctx: dict[str, str], notes: list[str]) -> None:
+    """An occurrence K never seen read as the highest seen below it (else the lowest), in
+    place, with a note."""
+    kmap = group.factors.get("K")
+    if kmap is None or ctx.get("K") in kmap:
+        return
+    seen = _ordinals(kmap)
+    if not seen:
+        return
+    try:
+        k = int(ctx["K"])
+    except (TypeError, ValueError):
+        return
+    below = [v for v in seen if v <= k]
+    as_k = below[-1] if below else seen[0]
+    notes.append(f"K={k} unseen, read as {as_k}")
+    ctx["K"] = str(as_k)
+
+
+def _read_unseen_r(model: TCGModel, group, ctx: dict[str, str], notes: list[str]) -> set[str]:
+    """An unseen Allen relation generalised to a seen one (in place, with a note) or, when it
+    lies between seen ones, the actions those lead to (the set returned; else empty)."""
+    rmap = group.factors.get("R")
+    if rmap is None or ctx.get("R") in rmap or model.relations != "allen":
+        return set()
+    # judged among the relations seen with the same trigger (and node, where the context
+    # names it): a stale response seen only with TIMEOUT says nothing about an answer that
+    # overlaps the action
+    rel, why, near = _generalise(ctx["R"], _relations_with(group, ctx) or rmap, group.comparisons)
+    if rel is not None:
+        notes.append(why)
+        ctx["R"] = rel
+        return set()
+    between = _leads_to(group, rmap, near) if near else set()
+    if between:
+        notes.append(f"relation {ctx['R']} unseen, between {', '.join(near)}")
+    return between
 
 
 def _chosen(model: TCGModel, group, level: int, ctx: dict[str, str], allowed: dict[str, int],
