@@ -285,8 +285,23 @@ class _Loader(_Base):
                                          f"{first.start_mark.line + 1})", key_node.start_mark)
         return super().construct_mapping(node, deep=deep)
 
+    def construct_object(self, node, deep=False):
+        """The safe constructor's value; a scalar it cannot read (`!!float abc`, a date
+        `2001-02-30`, `!!bool maybe`, `!!int ''`) is a YAML error at its line, where the
+        safe loader raises Python's own ValueError, KeyError or IndexError."""
+        try:
+            return super().construct_object(node, deep=deep)
+        except (ValueError, TypeError, KeyError, IndexError, AttributeError, OverflowError):
+            if not isinstance(node, yaml.ScalarNode):
+                raise
+            kind = node.tag.rsplit(":", 1)[-1]
+            raise yaml.constructor.ConstructorError(
+                None, None, f"cannot read {token(node.value)} as {kind}", node.start_mark) from None
+
     def construct_limited_int(self, node):
-        digits = sum(c.isdigit() for c in node.value)
+        # hexadecimal digits too: 0xFFFF... is as long an integer as its digits say
+        digits = sum(c in "0123456789abcdefABCDEF" for c in node.value.partition("0x")[2]
+                     or node.value)
         if digits > MAX_INT_DIGITS:
             raise YAMLLimitError(f"integer of {digits} digits (at most {MAX_INT_DIGITS})",
                                  node.start_mark)

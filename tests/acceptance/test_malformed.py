@@ -54,6 +54,11 @@ DEMO_CASES = [
     ("text_reserved_end.txt", ["field 'label'", "robot action 'END' has a reserved name"]),
     ("text_reserved_start.txt", ["field 'label'", "robot action 'START' has a reserved name"]),
     ("text_not_demonstrations.txt", ["line 1", "expected 'LABEL_k_s TIME' or 'LABEL_k_e TIME', got 1 field"]),
+    # an adversarial pass: scalars the safe constructor cannot build (a ValueError with a traceback)
+    ("yaml_date_out_of_range.yaml", ["line 4", "demonstrations[0].actions[0].start",
+                                     "cannot read '2001-02-30' as timestamp"]),
+    ("yaml_tag_not_an_int.yaml", ["line 4", "demonstrations[0].actions[0].start", "cannot read 'zero' as int"]),
+    ("yaml_hex_huge.yaml", ["line 4", "demonstrations[0].actions[0].start", "integer of 5000 digits (at most 15)"]),
 ]
 
 # what a message must never show: the content of someone else's file beyond the offending token
@@ -92,6 +97,9 @@ MODEL_CASES = [
     ("model_reserved_transition.yaml", ["field 'transitions'", "'TIMEOUT' is reserved (the trigger of a timeout)"]),
     # issue 23: a 3 KB valid-looking model that asked for 2,000,002 decisions of replay
     ("model_zero_lengths_longest_huge.yaml", ["field 'summary.longest'", "must be at most 10000, got 1000000"]),
+    # an adversarial pass: scalars the safe constructor cannot build (a ValueError with a traceback)
+    ("model_tag_not_a_float.yaml", ["line 8", "corrupt model file: cannot read 'fast' as float"]),
+    ("model_date_out_of_range.yaml", ["line 5", "corrupt model file: cannot read '2001-02-30' as timestamp"]),
 ]
 
 

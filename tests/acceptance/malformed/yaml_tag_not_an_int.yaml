@@ -1,0 +1,4 @@
+demonstrations:
+  - name: a
+    actions:
+      - [COMMAND, !!int zero, 2.0]
