@@ -13,6 +13,7 @@ One executor may be shared by several leaves: the TCG runs one action at a time.
 No ``from __future__`` annotations: the XML parser reads the runtime type hints.
 """
 import dataclasses
+import math
 from typing import Any, Callable
 
 import py_trees
@@ -117,6 +118,11 @@ class RobotAction(PortsMixin, py_trees.behaviour.Behaviour):
         action = action or name.rsplit(".", 1)[-1]
         if not action:
             raise ValueError(f"{type(self).__name__} needs an action label")
+        if duration is not None and (isinstance(duration, bool) or not isinstance(duration, (int, float))
+                                     or not 0 <= duration < math.inf):
+            # NaN (an XML duration="nan") would make the action end at once, without a word
+            raise ValueError(f"{type(self).__name__} {action!r}: duration must be a finite number "
+                             f"of seconds >= 0, got {duration!r}")
         super().__init__(name=name or action, behaviour_class_name=behaviour_class_name)
         self.action = self.tcg_action = action
         self.clock, self.duration, self.model = clock, duration, model

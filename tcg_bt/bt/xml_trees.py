@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import functools
 import os
+import re
 import xml.etree.ElementTree as ET
 from functools import partial
 from pathlib import Path
@@ -61,6 +62,7 @@ from .guard import TCGGuard
 from .selector import TCGSelector
 
 INFRASTRUCTURE = ("model", "clock", "human", "seed", "executor")
+INJECTED = ("model", "clock", "human", "executor")      # objects: never an XML attribute
 _USER: dict[str, tuple[type, tuple[str, ...]]] = {}
 
 
@@ -131,10 +133,38 @@ def load_xml(path: str | Path, model: TCGModel, clock: Clock, human: Human | Non
     try:
         return parse_behaviour_tree_xml(str(path), main_tree_id=main_tree_id,
                                         node_registry=registry(model, clock, human, seed, executor,
-                                                               **selector_options))
-    except (XMLParserError, ValueError, TypeError, KeyError) as exc:
+                                                               **selector_options),
+                                        logger=_StrictAttributes())
+    except (XMLParserError, ValueError, TypeError, KeyError, AssertionError, RuntimeError) as exc:
+        # AssertionError: py_trees' check of a <BehaviorTree> with no or two roots;
+        # RuntimeError: a cycle of {key} remappings; NotImplementedError is a RuntimeError
         cause = exc.__cause__ if exc.__cause__ is not None else exc
         raise InputError(f"cannot build the tree: {cause}", str(path), field="TREE") from None
+
+
+class _StrictAttributes:
+    """The parser's logger: an attribute it cannot convert to its constructor's type hint
+    (`<OneShot policy="whenever">`, `<Retry num_failures="x">`, `min_confidence="high"`) is
+    an error, where py_trees warns and passes the string on (to fail in a tick, or never)."""
+
+    def debug(self, msg: str) -> None:
+        pass
+
+    info = debug
+    error = debug
+
+    def warning(self, msg: str) -> None:
+        found = _NOT_CONVERTED.match(msg)
+        if found:
+            kind = found["type"]
+            kind = kind[len("<class '"):-2] if kind.startswith("<class '") else \
+                kind[len("<enum '"):-2] if kind.startswith("<enum '") else kind
+            raise ValueError(f"attribute {found['key']}={token(found['value'])} is not "
+                             f"{'an' if kind[:1].lower() in 'aeiou' else 'a'} {kind}")
+
+
+_NOT_CONVERTED = re.compile(r"Failed to convert '(?P<key>[^:]*): (?P<value>.*)' to type '(?P<type>.*?)'"
+                            r"(?:\. Result: |: )", re.S)
 
 
 # --- limits on XML trees, errors of Python trees --------------------------------------------
@@ -148,9 +178,18 @@ MAX_SIM_SECONDS = 86_400.0    # `tcg-bt run --max-time`: a simulated day
 
 def _parse(path: str) -> ET.Element:
     try:
-        return ET.fromstring(read_bytes(path, "tree"))
+        root = ET.fromstring(read_bytes(path, "tree"))
     except ET.ParseError as exc:
         raise InputError(f"not well-formed XML: {exc}", path, field="TREE") from None
+    except LookupError as exc:      # encoding="klingon" in the XML declaration
+        raise InputError(f"not well-formed XML: {exc}", path, field="TREE") from None
+    for elem in root.iter():
+        given = [a for a in INJECTED if a in elem.attrib]
+        if given:
+            raise InputError(f"attribute {given[0]!r} of <{elem.tag}> (name "
+                             f"{token(elem.attrib.get('name', ''))}): the loader gives the "
+                             f"{', '.join(INJECTED)}, a tree file cannot", path, field="TREE")
+    return root
 
 
 def check_xml(path: str | Path) -> None:

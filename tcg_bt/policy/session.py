@@ -69,6 +69,19 @@ class _Direct:
         return "new", o
 
 
+MAX_OPTION_SECONDS = 1e12      # tolerance and max_wait: as a demonstration's times (files.MAX_SECONDS)
+
+
+def _check_option(name: str, value: Any, hi: float) -> None:
+    """An option of `PolicySelector` (None: the model's) is a number in [0, hi]: NaN, a
+    negative or a string (an XML attribute the parser could not convert, `min_confidence=
+    "high"`) would make every comparison of a tick quietly false or discard every response."""
+    if value is None and name != "min_confidence":
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= hi:
+        raise ValueError(f"{name} must be a number from 0 to {hi:g}, got {value!r}")
+
+
 class PolicySelector:
     """Runs one session at a time over a model; see the module docstring.
 
@@ -82,6 +95,11 @@ class PolicySelector:
                  max_wait: float | None = None, min_confidence: float = 0.0,
                  tolerance: float | None = None, perception: bool = True):
         self.model = model
+        _check_option("tolerance", tolerance, MAX_OPTION_SECONDS)
+        _check_option("max_wait", max_wait, MAX_OPTION_SECONDS)
+        _check_option("min_confidence", min_confidence, 1.0)
+        if not isinstance(perception, bool):
+            raise ValueError(f"perception must be true or false, got {perception!r}")
         self.tol = model.tolerance if tolerance is None else tolerance
         self.fallback = model.fallback if fallback == "auto" else fallback
         if self.fallback is not None and self.fallback not in model.nodes:

@@ -121,6 +121,16 @@ TREE_CASES = [
     ("tree_recurses.py", ["the tree code recursed without end (RecursionError)"]),
     ("tree_sys_exit.py", ["the tree code called sys.exit(0)"]),
     ("tree_not_a_behaviour.py", ["build() returned str, not a py_trees behaviour"]),
+    # an adversarial pass: attributes py_trees leaves as strings, a tree py_trees asserts on, an
+    # encoding expat does not know (each a traceback, exit 1; the first two inside a tick)
+    ("tree_attribute_not_converted.xml", ["field 'TREE'", "attribute policy='whenever' is not an OneShotPolicy"]),
+    ("tree_injected_attribute.xml", ["field 'TREE'", "attribute 'clock' of <TCGSelector> (name 'tcg'): "
+                                                     "the loader gives the model, clock, human, executor"]),
+    ("tree_min_confidence_nan.xml", ["field 'TREE'", "min_confidence must be a number from 0 to 1, got nan"]),
+    ("tree_duration_nan.xml", ["field 'TREE'", "NaoAction 'PROMPT': duration must be a finite number of "
+                                               "seconds >= 0, got nan"]),
+    ("tree_two_roots.xml", ["field 'TREE'", "must have exactly one child (the root node), but found 2"]),
+    ("tree_unknown_encoding.xml", ["field 'TREE'", "not well-formed XML: unknown encoding: klingon"]),
 ]
 
 
