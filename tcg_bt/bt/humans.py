@@ -15,6 +15,7 @@ selector sees what the human did in the same tick; anywhere else it could not ru
 beside the selector, which `setup` reports.
 """
 import heapq
+import os
 import random
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Sequence
@@ -313,7 +314,7 @@ def human_for_model(spec: str | None, model: TCGModel) -> Human | None:
     low = spec.strip().lower()
     if low in ("none", "silent"):
         return Silent() if low == "silent" else None
-    if spec.strip() and Path(spec).exists():
+    if spec.strip() and os.path.exists(spec):
         from ..demonstrations import read_demonstrations
         from ..errors import InputError
         try:

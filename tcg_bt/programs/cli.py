@@ -247,7 +247,7 @@ def _cmd_demos(args) -> int:
         raise InputError(f"--split must be between 1 and {args.n - 1}, got {args.split}", field="--split")
     if args.retracts < 1:
         raise InputError(f"--retracts must be at least 1, got {args.retracts}", field="--retracts")
-    for flag, value, lo, hi in (("--n", args.n, 1, 1_000_000), ("--items", args.items, 1, 1000),
+    for flag, value, lo, hi in (("--n", args.n, 1, 1_000_000), ("--items", args.items, 1, 100),
                                 ("--max-prompts", args.max_prompts, 0, 100),
                                 ("--retracts", args.retracts, 1, 100)):
         if not lo <= value <= hi:
@@ -472,10 +472,13 @@ def _cmd_ros(args) -> int:
                lifecycle=args.lifecycle)
 
 
+MAX_SOAK = 1_000_000     # `soak --n`: sessions of one run
+
+
 def _cmd_soak(args) -> int:
     from .soak import run_soak
-    if args.n < 1:
-        raise InputError(f"--n must be at least 1, got {args.n}", field="--n")
+    if not 1 <= args.n <= MAX_SOAK:      # as demos --n: a run that ends (10,000 take ~1 min)
+        raise InputError(f"--n must be between 1 and {MAX_SOAK}, got {args.n}", field="--n")
     r = run_soak(args.n, seed=args.seed, trace=args.trace,
                  log=lambda line: print(line, file=sys.stderr))
     if args.json:

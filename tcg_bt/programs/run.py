@@ -82,7 +82,7 @@ def choose_human(spec: str | None, task: str | None, model: TCGModel, xml: bool,
     low = spec.strip().lower()
     if low == "none":
         return Silent() if xml or generic else None
-    if spec.strip() and Path(spec).exists():
+    if spec.strip() and os.path.exists(spec):
         return human_for_model(spec, model)
     if not simulated:
         return human_for_model(spec, model)
@@ -115,6 +115,8 @@ def _import_simulated_leaves() -> None:
 
 def run_command(args) -> int:
     """`tcg-bt run TREE|MODEL.yaml [--model M] [--human ...] [--seed S] [--ascii] [--json]`."""
+    if args.model is not None and not args.model:
+        raise InputError("an empty file name", field="--model")     # not "no --model"
     generic = Path(args.tree).suffix in MODEL_SUFFIXES
     if args.tree not in NAMES and args.tree not in TASKS and not Path(args.tree).exists():
         raise InputError(f"no such tree {args.tree!r}: give a .py or .xml file, a model .yaml, "

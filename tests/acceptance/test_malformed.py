@@ -184,7 +184,7 @@ ARG_CASES = [
       "-o", str(HERE)], "is a folder, expected a file name"),
     (["learn", str(HERE.parents[2] / "tcg_bt" / "data" / "packaging" / "train"), "--transitions", "INS",
       "-o", "/dev/null"], "cannot write model: it is a device; refusing to replace it"),
-    (["demos", "packaging", "{out}", "--items", "-2"], "--items must be between 1 and 1000, got -2"),
+    (["demos", "packaging", "{out}", "--items", "-2"], "--items must be between 1 and 100, got -2"),
     (["demos", "object_naming", "{out}", "--max-prompts", "-1"], "--max-prompts must be between 0 and 100"),
     (["demos", "object_naming", "{out}", "--n", "100000000"], "--n must be between 1 and 1000000"),
     (["experiments", "--quick", "--plot", "/no/such/folder/noise.png"], "the folder does not exist"),
@@ -210,7 +210,19 @@ ARG_CASES = [
     (["run", "packaging", "--human", "nan:1"], "field '--human': 'nan' is not a number of seconds (finite, at most 86400)"),
     (["run", "packaging", "--human", "inf"], "field '--human': 'inf' is not a number of seconds"),
     (["run", "packaging", "--human", "5, 2.5, 0.4:1e300"], "field '--human': '1e300' is not a number of seconds"),
+    # an adversarial pass: runs that never end (10^12 sessions), 231 s to refuse 1000 items (each
+    # placement looks at every inspection so far), an empty --model read as no --model
+    (["soak", "--n", str(10**12)], "field '--n': --n must be between 1 and 1000000, got 1000000000000"),
+    (["demos", "packaging", "{out}", "--items", "1000"], "--items must be between 1 and 100, got 1000"),
+    (["run", "packaging", "--model", ""], "field '--model': an empty file name"),
 ]
+
+
+def test_a_script_longer_than_a_file_name_is_a_script(capsys):
+    """`--human` with 10,000 turns is a script, not a file whose name is too long (exit 2,
+    `File name too long` quoting the whole script: Path.exists raises ENAMETOOLONG)."""
+    assert main(["run", "object_naming", "--human", ", ".join(["incorrect"] * 10_000), "--quiet"]) == 0
+    assert "INCORRECT" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("argv,says", ARG_CASES, ids=[" ".join(a[:2]) + "|" + s[:20] for a, s in ARG_CASES])
