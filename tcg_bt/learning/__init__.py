@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import gc
+import numbers
 from collections import defaultdict
 from typing import Iterable, Iterator, Sequence
 
@@ -85,15 +86,38 @@ def learn(demos: Iterable[Demonstration], transitions: Iterable[str], tolerance:
             gc.enable()
 
 
+def check_action(a, where: str, fld: str) -> None:
+    """An action made in code as the readers make them: a text label, finite times within
+    `MAX_SECONDS` of zero, an end not before its start (a NaN, an infinite or a reversed
+    action was learned as a node of that duration, and the model could not be saved)."""
+    if not isinstance(a, tuple) or not hasattr(a, "label"):
+        raise InputError(f"expected an Action, got {type(a).__name__}", where, field=fld)
+    if not isinstance(a.label, str):
+        raise InputError(f"a label must be text, got {type(a.label).__name__}", where,
+                         field=f"{fld}.label")
+    for key in ("start", "end"):
+        t = getattr(a, key)
+        if isinstance(t, bool) or not isinstance(t, numbers.Real) or not -MAX_SECONDS <= t <= MAX_SECONDS:
+            raise InputError(f"{a.label}: time {t!r} is not a number of seconds within "
+                             f"±{MAX_SECONDS:g}", where, field=f"{fld}.{key}")
+    if a.end < a.start:
+        raise InputError(f"{a.label} ends at {a.end} before it starts at {a.start}", where,
+                         field=f"{fld}.end")
+
+
 def checked(demos: Iterable[Demonstration], checker: Checker | None) -> Iterator[Demonstration]:
     """The demonstrations as they come, refused when they name the model's own markers
     (as the readers do, for demonstrations made in code) and fed to the checks."""
     seen: set[tuple[str, bool]] = set()
     for d in demos:
-        for a in d.actions:
+        if not isinstance(d, Demonstration):
+            raise InputError(f"expected a Demonstration, got {type(d).__name__}", field="demos")
+        where = d.source or d.name
+        for i, a in enumerate(d.actions):
+            check_action(a, where, f"actions[{i}]")
             if (a.label, a.transition) not in seen:
                 seen.add((a.label, a.transition))
-                check_label(a.label, a.transition, d.source or d.name)
+                check_label(a.label, a.transition, where)
         if checker is not None:
             checker.add(d)
         yield d

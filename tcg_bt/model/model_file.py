@@ -53,6 +53,8 @@ def save(model: TCGModel, path: str | Path) -> None:
 def checked_dumps(model: TCGModel, where: str = "<model>") -> str:
     """`dumps`, loaded back first: a `ModelError` naming `where` and the field if `load`
     would refuse the text (`save`, and `tcg-bt learn` printing the model)."""
+    if not isinstance(model, TCGModel):
+        raise TypeError(f"expected a TCGModel, got {type(model).__name__}")
     text = dumps(model)
     try:
         loads(text, where)

@@ -94,6 +94,9 @@ class PolicySelector:
     def __init__(self, model: TCGModel, fallback: str | None = "auto",
                  max_wait: float | None = None, min_confidence: float = 0.0,
                  tolerance: float | None = None, perception: bool = True):
+        if not isinstance(model, TCGModel):
+            raise TypeError(f"PolicySelector: model must be a TCGModel, got {type(model).__name__}"
+                            + ("; load it first: tcg_bt.load_model(path)" if isinstance(model, str) else ""))
         self.model = model
         _check_option("tolerance", tolerance, MAX_OPTION_SECONDS)
         _check_option("max_wait", max_wait, MAX_OPTION_SECONDS)

@@ -1,0 +1,67 @@
+"""An adversarial pass over the Python API: what code hands the library is checked as files are.
+
+Each case was broken before: a NaN, infinite or reversed action made in code was learned as a
+node of that duration (and the model could not be saved), a string instead of demonstrations
+or a model ended in an AttributeError, selector options that are NaN or not numbers made every
+response quietly discarded.
+"""
+import math
+
+import pytest
+
+from tcg_bt import Demonstration, InputError, PolicySelector, learn, load_model, save_model
+from tcg_bt.demonstrations import Action
+
+from .test_malformed import HERE
+
+MODEL = HERE.parents[2] / "tcg_bt" / "models" / "packaging.yaml"
+
+
+def _one(*actions):
+    return [Demonstration("code", [Action(*a) for a in actions])]
+
+
+LEARN_CASES = [
+    ("nan_start", _one(("PICK", math.nan, 1.0)),
+     "code, field 'actions[0].start': PICK: time nan is not a number of seconds within ±1e+12"),
+    ("inf_end", _one(("PICK", 0.0, math.inf)),
+     "code, field 'actions[0].end': PICK: time inf is not a number of seconds within ±1e+12"),
+    ("reversed", _one(("PICK", 5.0, 1.0)), "code, field 'actions[0].end': PICK ends at 1.0 before it starts at 5.0"),
+    ("time_text", _one(("PICK", "0", 1.0)), "field 'actions[0].start': PICK: time '0' is not a number"),
+    ("label_int", _one((5, 0.0, 1.0)), "field 'actions[0].label': a label must be text, got int"),
+    ("a_path", "tcg_bt/data/packaging/train", "field 'demos': expected a Demonstration, got str"),
+]
+
+
+@pytest.mark.parametrize("name,demos,says", LEARN_CASES, ids=[c[0] for c in LEARN_CASES])
+def test_learn_checks_demonstrations_made_in_code(name, demos, says):
+    with pytest.raises(InputError) as info:
+        learn(demos, ["INS"])
+    assert says in str(info.value)
+
+
+def test_numbers_of_any_real_type_are_times():
+    import numpy as np
+    m = learn(_one(("PICK", np.float32(0), np.float32(1.5)), ("PLACE", 2, 3)), [])
+    assert m.nodes["PICK"].duration == 1.5
+
+
+@pytest.mark.parametrize("options,says", [
+    ({"min_confidence": math.nan}, "min_confidence must be a number from 0 to 1, got nan"),
+    ({"min_confidence": "high"}, "min_confidence must be a number from 0 to 1, got 'high'"),
+    ({"min_confidence": 2.0}, "min_confidence must be a number from 0 to 1, got 2.0"),
+    ({"tolerance": -0.1}, "tolerance must be a number from 0 to 1e+12, got -0.1"),
+    ({"max_wait": math.inf}, "max_wait must be a number from 0 to 1e+12, got inf"),
+    ({"perception": "no"}, "perception must be true or false, got 'no'"),
+])
+def test_selector_options_are_checked(options, says):
+    with pytest.raises(ValueError, match=None) as info:
+        PolicySelector(load_model(MODEL), **options)
+    assert says in str(info.value)
+
+
+def test_a_model_is_a_model():
+    with pytest.raises(TypeError, match="load it first"):
+        PolicySelector(str(MODEL))
+    with pytest.raises(TypeError, match="expected a TCGModel, got NoneType"):
+        save_model(None, "never-written.yaml")
