@@ -692,6 +692,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         except SystemExit as exc:   # argparse already said what is wrong; its status is 2
             return int(exc.code or 0)
         command = args.command
+        _complete_stdout()
         _ascii_stdout()
         rc = args.func(args)
         sys.stdout.flush()          # a closed pipe is told here, not at the interpreter's exit
@@ -703,7 +704,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except TCGError as exc:
         return _say(f"tcg-bt {command}: error: {exc}", 1)
     except OSError as exc:          # one the command did not name itself
-        return _say(f"tcg-bt {command}: error: {_os_error(exc)}", 2)
+        said = _os_error(exc)
+        if exc.filename is None and not _stdout_settled():
+            said = f"<stdout>: {said}"      # a full disk under `tcg-bt show M > FILE`
+        return _say(f"tcg-bt {command}: error: {said}", 2)
     except KeyboardInterrupt:
         return _interrupted(command)
 
@@ -744,6 +748,36 @@ def _interrupted(command: str = "?") -> int:
         if before is not None:
             signal.signal(signal.SIGINT, before)
     return INTERRUPTED
+
+
+def _complete_stdout() -> None:
+    """Buffer stdout when Python was told not to (PYTHONUNBUFFERED, -u): unbuffered, a
+    write the file system cuts short (a full disk, `ulimit -f`) loses the rest without an
+    error, and `learn > M` left a truncated model with exit 0. Line-buffered, so progress
+    lines still come as they are printed."""
+    import io
+    out = sys.stdout
+    if isinstance(getattr(out, "buffer", None), io.FileIO) and type(out) is io.TextIOWrapper:
+        try:
+            sys.stdout = io.TextIOWrapper(io.BufferedWriter(out.buffer), encoding=out.encoding,
+                                          errors=out.errors, line_buffering=True)
+        except (ValueError, OSError):
+            pass
+
+
+def _stdout_settled() -> bool:
+    """Flush stdout; False if it cannot be written (then it points at /dev/null, so that the
+    interpreter's own flush at exit cannot fail again: `Exception ignored`, status 120)."""
+    try:
+        sys.stdout.flush()
+        return True
+    except (OSError, ValueError):
+        _quiet_stdout()
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
+        return False
 
 
 def _broken_pipe() -> int:

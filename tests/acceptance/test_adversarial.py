@@ -65,3 +65,28 @@ def test_a_model_is_a_model():
         PolicySelector(str(MODEL))
     with pytest.raises(TypeError, match="expected a TCGModel, got NoneType"):
         save_model(None, "never-written.yaml")
+
+
+# --- the command line: stdout that cannot be written ---------------------------------------------
+@pytest.mark.parametrize("unbuffered", ["1", ""], ids=["PYTHONUNBUFFERED", "buffered"])
+@pytest.mark.parametrize("argv", [
+    ["learn", str(HERE.parents[2] / "tcg_bt" / "data" / "packaging" / "train"), "--transitions", "INS"],
+    ["show", str(MODEL)],
+])
+def test_stdout_on_a_full_file_system_is_exit_2_never_a_cut_output(tmp_path, argv, unbuffered):
+    """`tcg-bt learn ... > M` where only 2 KB fit (`ulimit -f 2`): exit 2 naming stdout. Before,
+    unbuffered (PYTHONUNBUFFERED=1) the model was cut at 2 KB with exit 0; buffered, the error
+    was said, then the interpreter's flush at exit failed again (`Exception ignored`, status 120)."""
+    import os
+    import resource
+    import subprocess
+    import sys
+    env = {**os.environ, "PYTHONUNBUFFERED": unbuffered}
+    out = tmp_path / "out"
+    with open(out, "wb") as f:
+        proc = subprocess.run([sys.executable, "-m", "tcg_bt.programs.cli", *argv], stdout=f,
+                              stderr=subprocess.PIPE, env=env, timeout=120,
+                              preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (2048, 2048)))
+    err = proc.stderr.decode()
+    assert proc.returncode == 2, err
+    assert err.strip().splitlines() == [f"tcg-bt {argv[0]}: error: <stdout>: File too large"], err
