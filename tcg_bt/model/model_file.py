@@ -35,10 +35,38 @@ def _perception_from_dict(d: dict) -> Any:
         return None
     from ..perception import PerceptionModel
     try:
-        return PerceptionModel.from_dict(d["perception"])
+        perception = PerceptionModel.from_dict(d["perception"])
     except ValueError as exc:
         where, reason = exc.args
         raise ModelError(reason, field=where) from None
+    _check_perception_names(perception, d)
+    return perception
+
+
+def _check_perception_names(perception: Any, d: dict) -> None:
+    """The perception model names the model's transitions and nodes, each entry once (as
+    the kept statistics must: `tcg_bt.statistics.check_statistics`); an onset window of an
+    unknown action or a label no transition has was loaded and never used, a second
+    entry for one action silently replaced the first."""
+    transitions, nodes = set(d["transitions"]), d["nodes"]
+    for label, p in perception.labels.items():
+        w = f"perception.labels.{label}"
+        if label not in transitions:
+            raise ModelError(f"{token(label)} is not a transition of the model", field=w)
+        seen: set[str] = set()
+        for i, (action, *_rest) in enumerate(p.onsets):
+            if action not in nodes:
+                raise ModelError(f"unknown node {token(action)}", field=f"{w}.onsets[{i}]")
+            if action in seen:
+                raise ModelError(f"the onsets of {token(action)} are listed twice", field=f"{w}.onsets[{i}]")
+            seen.add(action)
+    seen = set()
+    for i, (action, *_rest) in enumerate(perception.turns):
+        if action not in nodes:
+            raise ModelError(f"unknown node {token(action)}", field=f"perception.turns[{i}]")
+        if action in seen:
+            raise ModelError(f"the turns of {token(action)} are listed twice", field=f"perception.turns[{i}]")
+        seen.add(action)
 
 
 def save(model: TCGModel, path: str | Path) -> None:

@@ -100,6 +100,11 @@ MODEL_CASES = [
     # an adversarial pass: scalars the safe constructor cannot build (a ValueError with a traceback)
     ("model_tag_not_a_float.yaml", ["line 8", "corrupt model file: cannot read 'fast' as float"]),
     ("model_date_out_of_range.yaml", ["line 5", "corrupt model file: cannot read '2001-02-30' as timestamp"]),
+    # ... and a perception model naming what the model lacks (loaded without a word before)
+    ("model_onset_unknown_node.yaml", ["field 'perception.labels.CORRECT.onsets[0]'", "unknown node 'DANCE'"]),
+    ("model_perception_not_a_transition.yaml", ["field 'perception.labels.SNEEZE'",
+                                                "'SNEEZE' is not a transition of the model"]),
+    ("model_turns_twice.yaml", ["field 'perception.turns[1]'", "the turns of 'COMMAND' are listed twice"]),
 ]
 
 
