@@ -8,6 +8,7 @@ the robot's placement rule depends on.
 """
 from __future__ import annotations
 
+import math
 import random
 from dataclasses import dataclass
 from typing import Sequence
@@ -79,9 +80,9 @@ class Inspector:
 def _check(item: float | Inspection) -> float | Inspection:
     if isinstance(item, (tuple, list)):
         delay, dur = (float(x) for x in item)
-        if delay < 0 or dur < 0:
-            raise ValueError(f"inspection delay and duration must be >= 0, got {item}")
+        if not (0 <= delay < math.inf and 0 <= dur < math.inf):     # NaN too (an XML script=)
+            raise ValueError(f"inspection delay and duration must be finite and >= 0, got {item}")
         return (delay, dur)
-    if float(item) < 0:
-        raise ValueError(f"inspection duration must be >= 0, got {item}")
+    if not 0 <= float(item) < math.inf:
+        raise ValueError(f"inspection duration must be finite and >= 0, got {item}")
     return float(item)

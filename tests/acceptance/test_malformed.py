@@ -136,12 +136,15 @@ TREE_CASES = [
                                                "seconds >= 0, got nan"]),
     ("tree_two_roots.xml", ["field 'TREE'", "must have exactly one child (the root node), but found 2"]),
     ("tree_unknown_encoding.xml", ["field 'TREE'", "not well-formed XML: unknown encoding: klingon"]),
+    ("tree_inspection_nan.xml", ["field 'TREE'", "inspection delay and duration must be finite and >= 0, "
+                                                 "got (nan, nan)"]),
 ]
 
 
 @pytest.mark.parametrize("name,says", TREE_CASES, ids=[c[0] for c in TREE_CASES])
 def test_malformed_trees(capsys, name, says):
-    model = HERE.parents[2] / "tcg_bt" / "models" / "object_naming.yaml"
+    task = "packaging" if "inspection" in name else "object_naming"
+    model = HERE.parents[2] / "tcg_bt" / "models" / f"{task}.yaml"
     assert main(["run", str(HERE / name), "--model", str(model), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert name in err
