@@ -37,14 +37,31 @@ def _text(node, path: str, fld: str) -> str:
     return node.value
 
 
+_MERGE = "tag:yaml.org,2002:merge"
+
+
 def _mapping(node, path: str, fld: str) -> dict:
-    """A mapping node's entries by key text; keys must be scalars and unique."""
+    """A mapping node's entries by key text; keys must be scalars and unique. A merge key
+    (`<<: *base`, `<<: [*a, *b]`) adds the entries of its mappings that the node does not
+    have, as the safe loader merges them (the first of a list wins); without it a
+    demonstration written with one was refused as "missing list 'actions'"."""
     out: dict[str, object] = {}
+    merges = []
     for k, v in node.value:
         key = _text(k, path, f"{fld}{'.' if fld else ''}<key>")
+        if key == "<<" and (not k.style or k.tag == _MERGE):     # plain: libyaml says ''
+            merges.append(v)
+            continue
         if key in out:
             raise InputError(f"duplicate key {token(key)}", path, _yaml_line(k), fld or key)
         out[key] = v
+    for v in merges:
+        for src in (v.value if isinstance(v, yaml.SequenceNode) else [v]):
+            if not isinstance(src, yaml.MappingNode):
+                raise InputError("expected a mapping or list of mappings for merging", path,
+                                 _yaml_line(src), fld or "<<")
+            for key, value in _mapping(src, path, fld).items():
+                out.setdefault(key, value)
     return out
 
 

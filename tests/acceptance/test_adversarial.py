@@ -90,3 +90,31 @@ def test_stdout_on_a_full_file_system_is_exit_2_never_a_cut_output(tmp_path, arg
     err = proc.stderr.decode()
     assert proc.returncode == 2, err
     assert err.strip().splitlines() == [f"tcg-bt {argv[0]}: error: <stdout>: File too large"], err
+
+
+# --- YAML demonstrations with merge keys ------------------------------------------------------------
+MERGED = """format: tcg-bt-demos/1
+demonstrations:
+  - &first
+    name: a
+    actions:
+      - [COMMAND, 0.0, 2.0]
+      - [CORRECT, 2.5, 3.0]
+      - [REWARD, 3.5, 5.0]
+  - <<: *first
+    name: b
+  - <<: [{name: c}, *first]
+"""
+
+
+def test_yaml_demonstrations_with_merge_keys_read_as_the_safe_loader_reads_them():
+    """Before: "missing list 'actions'" (a merge key was read as a key named <<)."""
+    import yaml
+    from tcg_bt.demonstrations.yaml_format import parse_yaml
+    demos, _ = parse_yaml(MERGED, "merged.yaml", ["CORRECT"])
+    data = yaml.safe_load(MERGED)["demonstrations"]
+    assert [d.name for d in demos] == [d["name"] for d in data] == ["a", "b", "c"]
+    assert all([[a.label, a.start, a.end] for a in d.actions] == dd["actions"]
+               for d, dd in zip(demos, data))
+    with pytest.raises(InputError, match="line 2, field 'demonstrations.0.'|expected a mapping or list"):
+        parse_yaml("demonstrations:\n  - {<<: 5, name: a, actions: [[A, 0, 1]]}\n", "m.yaml", [])
