@@ -10,6 +10,8 @@ Infrastructure reaches the behaviours as py_trees_ros hands it over: through
 """
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -96,8 +98,10 @@ def run(root: py_trees.behaviour.Behaviour, clock: SimClock, hz: float = 10.0,
     `on_change(root)` is called after each tick on which the tree's snapshot changed.
     With `setup`, the behaviours are set up first with ``clock=`` and `infrastructure`.
     """
-    if not hz > 0:
-        raise ValueError(f"hz must be > 0, got {hz}")
+    if not 0 < hz < math.inf:
+        raise ValueError(f"hz must be a finite number > 0, got {hz}")
+    if not 0 < max_time < math.inf:     # NaN or inf never cut a run whose tree never ends
+        raise ValueError(f"max_time must be a finite number of seconds > 0, got {max_time}")
     selector = find_selector(root)
     tree = setup_tree(root, clock, **infrastructure) if setup else BehaviourTree(root)
     changes = py_trees.visitors.SnapshotVisitor()

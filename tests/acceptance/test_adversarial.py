@@ -118,3 +118,19 @@ def test_yaml_demonstrations_with_merge_keys_read_as_the_safe_loader_reads_them(
                for d, dd in zip(demos, data))
     with pytest.raises(InputError, match="line 2, field 'demonstrations.0.'|expected a mapping or list"):
         parse_yaml("demonstrations:\n  - {<<: 5, name: a, actions: [[A, 0, 1]]}\n", "m.yaml", [])
+
+
+@pytest.mark.parametrize("options,says", [
+    ({"max_time": math.nan}, "max_time must be a finite number of seconds > 0, got nan"),
+    ({"max_time": math.inf}, "max_time must be a finite number of seconds > 0, got inf"),
+    ({"hz": math.inf}, "hz must be a finite number > 0, got inf"),
+])
+def test_a_run_is_bounded(options, says):
+    """`tcg_bt.bt.run` of a tree that never ends (here: its clock is not the run's) ran for ever
+    with max_time NaN or inf, and with hz inf (the clock never advanced)."""
+    from tcg_bt import SimClock
+    from tcg_bt.bt import generic_tree, run
+    model = load_model(MODEL)
+    with pytest.raises(ValueError) as info:
+        run(generic_tree(model, SimClock()), SimClock(), **options)
+    assert says in str(info.value)
