@@ -15,6 +15,7 @@ from tcg_bt.bt.humans import SimHuman
 from tcg_bt.bt.blackboard import ACTION, OBSERVATIONS
 from tcg_bt.bt.xml_trees import register_behaviour
 from tcg_bt.clock import Clock
+from tcg_bt.files import token as quoted
 from tcg_bt.protocols import Human
 
 from .inspector import Inspector
@@ -42,7 +43,7 @@ def inspector(script: str | None = "random") -> Inspector:
             delay, sep, dur = raw.partition(":")
             items.append((float(delay), float(dur)) if sep else float(delay))
         except ValueError:
-            raise ValueError(f"inspection {raw!r}: expected a duration or delay:duration "
+            raise ValueError(f"inspection {quoted(raw)}: expected a duration or delay:duration "
                              f"in seconds") from None
     return Inspector.scripted(items)
 

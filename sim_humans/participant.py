@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Iterable, Sequence
 
 from tcg_bt.demonstrations import Action
+from tcg_bt.files import token as quoted
 from tcg_bt.protocols import script_turns
 from tcg_bt.tasks import OBJECT_NAMING
 
@@ -71,7 +72,7 @@ def parse_script(text: str) -> list[Turn]:
     for i, answer, timing, token in script_turns(text):
         answer, timing = answer.lower(), timing.lower()
         if answer not in ANSWERS:
-            raise ValueError(f"turn {i}: unknown answer {answer!r}, expected one of {ANSWERS}")
+            raise ValueError(f"turn {i}: unknown answer {quoted(answer)}, expected one of {ANSWERS}")
         if answer == "silent":
             if timing:
                 raise ValueError(f"turn {i}: silence has no timing ({token!r})")
@@ -79,7 +80,7 @@ def parse_script(text: str) -> list[Turn]:
             continue
         timing = timing or "after"
         if timing not in TIMINGS:
-            raise ValueError(f"turn {i}: unknown timing {timing!r}, expected one of {TIMINGS}")
+            raise ValueError(f"turn {i}: unknown timing {quoted(timing)}, expected one of {TIMINGS}")
         turns.append((answer, timing))
     return turns
 
@@ -174,10 +175,10 @@ class Participant:
 def _check_turn(turn: Iterable | str) -> Turn:
     answer, timing = (turn, None) if isinstance(turn, str) else tuple(turn)
     if answer not in ANSWERS:
-        raise ValueError(f"unknown answer {answer!r}, expected one of {ANSWERS}")
+        raise ValueError(f"unknown answer {quoted(answer)}, expected one of {ANSWERS}")
     if answer == "silent":
         return ("silent", None)
     timing = timing or "after"
     if timing not in TIMINGS:
-        raise ValueError(f"unknown timing {timing!r}, expected one of {TIMINGS}")
+        raise ValueError(f"unknown timing {quoted(timing)}, expected one of {TIMINGS}")
     return (answer, timing)

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from typing import Iterable, Sequence
 
 from tcg_bt.demonstrations import Action
+from tcg_bt.files import token as quoted
 from tcg_bt.protocols import script_turns
 
 OFFER = "Offer_Item"
@@ -156,12 +157,12 @@ class Receiver:
 def _check_turn(turn: Iterable | str, where: str = "") -> Turn:
     answer, timing = (turn, None) if isinstance(turn, str) else tuple(turn)
     if answer not in ANSWERS:
-        raise ValueError(f"{where}unknown answer {answer!r}, expected one of {ANSWERS}")
+        raise ValueError(f"{where}unknown answer {quoted(answer)}, expected one of {ANSWERS}")
     if answer == "none":
         if timing:
             raise ValueError(f"{where}'none' has no timing")
         return ("none", None)
     timing = timing or "after"
     if timing not in TIMINGS:
-        raise ValueError(f"{where}unknown timing {timing!r}, expected one of {TIMINGS}")
+        raise ValueError(f"{where}unknown timing {quoted(timing)}, expected one of {TIMINGS}")
     return (answer, timing)

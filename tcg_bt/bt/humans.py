@@ -26,6 +26,7 @@ from py_trees.ports import PortsMixin
 
 from ..clock import Clock
 from ..demonstrations import Action, Demonstration
+from ..files import token as quoted
 from ..model import TCGModel
 from ..observation import Observation
 from ..protocols import Human, script_turns
@@ -251,11 +252,11 @@ def parse_turns(script: str, transitions: Iterable[str]) -> list[tuple[str, str 
             turns.append(("silent", None))
             continue
         if name.lower() not in labels:
-            raise ValueError(f"turn {i}: unknown response {name!r}, expected silent or one of "
+            raise ValueError(f"turn {i}: unknown response {quoted(name)}, expected silent or one of "
                              f"{', '.join(labels.values())}")
         timing = timing or "after"
         if timing not in TIMINGS:
-            raise ValueError(f"turn {i}: unknown timing {timing!r}, expected one of {TIMINGS}")
+            raise ValueError(f"turn {i}: unknown timing {quoted(timing)}, expected one of {TIMINGS}")
         turns.append((labels[name.lower()], timing))
     return turns
 
