@@ -754,13 +754,20 @@ def _complete_stdout() -> None:
     """Buffer stdout when Python was told not to (PYTHONUNBUFFERED, -u): unbuffered, a
     write the file system cuts short (a full disk, `ulimit -f`) loses the rest without an
     error, and `learn > M` left a truncated model with exit 0. Line-buffered, so progress
-    lines still come as they are printed."""
+    lines still come as they are printed. And a character stdout cannot encode is written
+    as a backslash escape, never a UnicodeEncodeError."""
     import io
     out = sys.stdout
     if isinstance(getattr(out, "buffer", None), io.FileIO) and type(out) is io.TextIOWrapper:
         try:
             sys.stdout = io.TextIOWrapper(io.BufferedWriter(out.buffer), encoding=out.encoding,
                                           errors=out.errors, line_buffering=True)
+        except (ValueError, OSError):
+            pass
+    out = sys.stdout
+    if getattr(out, "errors", None) == "strict" and hasattr(out, "reconfigure"):
+        try:        # a file name that is not UTF-8 (x\xff.txt) in replay's report, under
+            out.reconfigure(errors="backslashreplace")     # PYTHONIOENCODING=utf-8
         except (ValueError, OSError):
             pass
 

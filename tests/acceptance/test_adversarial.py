@@ -134,3 +134,20 @@ def test_a_run_is_bounded(options, says):
     with pytest.raises(ValueError) as info:
         run(generic_tree(model, SimClock()), SimClock(), **options)
     assert says in str(info.value)
+
+
+def test_a_file_name_that_is_not_utf8_is_printed_escaped_with_a_strict_stdout(tmp_path):
+    """`replay M DIR` with `x\\xff.txt` under PYTHONIOENCODING=utf-8 (strict): a
+    UnicodeEncodeError traceback before."""
+    import os
+    import subprocess
+    import sys
+    src = HERE.parents[2] / "tcg_bt" / "data" / "packaging" / "validation"
+    folder = tmp_path / "nu"
+    folder.mkdir()
+    (folder / os.fsdecode(b"x\xff.txt")).write_bytes(sorted(src.iterdir())[0].read_bytes())
+    proc = subprocess.run([sys.executable, "-m", "tcg_bt.programs.cli", "replay", str(MODEL), str(folder)],
+                          capture_output=True, timeout=120,
+                          env={**os.environ, "PYTHONIOENCODING": "utf-8"})
+    assert proc.returncode == 0, proc.stderr.decode()
+    assert b"ok  x\\udcff: PICK" in proc.stdout
