@@ -15,6 +15,7 @@ selector sees what the human did in the same tick; anywhere else it could not ru
 beside the selector, which `setup` reports.
 """
 import heapq
+import os
 import random
 from pathlib import Path
 from typing import Any, Iterable, Sequence
@@ -25,6 +26,7 @@ from py_trees.ports import PortsMixin
 
 from ..clock import Clock
 from ..demonstrations import Action, Demonstration
+from ..limits import token as quoted
 from ..model import TCGModel
 from ..observation import Observation
 from ..protocols import Human, script_turns
@@ -250,11 +252,11 @@ def parse_turns(script: str, transitions: Iterable[str]) -> list[tuple[str, str 
             turns.append(("silent", None))
             continue
         if name.lower() not in labels:
-            raise ValueError(f"turn {i}: unknown response {name!r}, expected silent or one of "
+            raise ValueError(f"turn {i}: unknown response {quoted(name)}, expected silent or one of "
                              f"{', '.join(labels.values())}")
         timing = timing or "after"
         if timing not in TIMINGS:
-            raise ValueError(f"turn {i}: unknown timing {timing!r}, expected one of {TIMINGS}")
+            raise ValueError(f"turn {i}: unknown timing {quoted(timing)}, expected one of {TIMINGS}")
         turns.append((labels[name.lower()], timing))
     return turns
 
@@ -313,7 +315,7 @@ def human_for_model(spec: str | None, model: TCGModel) -> Human | None:
     low = spec.strip().lower()
     if low in ("none", "silent"):
         return Silent() if low == "silent" else None
-    if spec.strip() and Path(spec).exists():
+    if spec.strip() and os.path.exists(spec):
         from ..demonstrations import read_demonstrations
         from ..errors import InputError
         try:

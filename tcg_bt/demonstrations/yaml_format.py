@@ -20,7 +20,7 @@ import yaml
 
 from ..errors import InputError
 from ..limits import MAX_SECONDS, token
-from ..yaml_written import Written, load_written, written_value
+from ..yaml_written import Tagged, Written, load_written, written_value
 from .demonstration import Action, Demonstration, check_time, checked_demonstration
 
 DEMOS_FORMAT = "tcg-bt-demos/1"
@@ -51,14 +51,36 @@ def _text(value: Any, path: str, line: int | None, fld: str) -> str:
     return str(value)
 
 
+_MERGE = "tag:yaml.org,2002:merge"
+
+
+def _is_merge(key: Any) -> bool:
+    """A merge key: a plain `<<`, or one tagged `!!merge`."""
+    return (key.__class__ is str and key == "<<") or \
+        (isinstance(key, Tagged) and key.tag == _MERGE)
+
+
 def _mapping(w: Written, path: str, fld: str) -> dict[str, tuple[Any, int]]:
-    """A mapping's values by key text, with their lines; keys must be scalars and unique."""
+    """A mapping's values by key text, with their lines; keys must be scalars and unique. A
+    merge key (`<<: *base`, `<<: [*a, *b]`) adds the entries of its mappings that the mapping
+    does not have, as the safe loader merges them (the first of a list wins)."""
     out: dict[str, tuple[Any, int]] = {}
+    merges = []
     for (k, v), line, at in zip(w.items, w.lines, w.value_lines):
+        if _is_merge(k):
+            merges.append((v, at))
+            continue
         key = _text(k, path, line, f"{fld}{'.' if fld else ''}<key>")
         if key in out:
             raise InputError(f"duplicate key {token(key)}", path, line, fld or key)
         out[key] = (v, at)
+    for v, at in merges:
+        for src in (v.items if isinstance(v, Written) and not v.mapping else [v]):
+            if not (isinstance(src, Written) and src.mapping):
+                raise InputError("expected a mapping or list of mappings for merging", path,
+                                 _line(src, at), fld or "<<")
+            for key, value in _mapping(src, path, fld).items():
+                out.setdefault(key, value)
     return out
 
 

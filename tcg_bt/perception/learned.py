@@ -277,7 +277,7 @@ def _pair(v: Any, field: str, expected: str) -> tuple[float, float]:
 
 
 def _count(x: Any, lo: int = 0) -> bool:
-    """An int (not a bool) from `lo` that the model file can hold (`files.MAX_INT_DIGITS`
+    """An int (not a bool) from `lo` that the model file can hold (`limits.MAX_INT_DIGITS`
     digits: a larger one would be written and then refused when read)."""
     return isinstance(x, int) and not isinstance(x, bool) and lo <= x < 10 ** MAX_INT_DIGITS
 

@@ -250,7 +250,7 @@ def _cmd_demos(args) -> int:
         raise InputError(f"--split must be between 1 and {args.n - 1}, got {args.split}", field="--split")
     if args.retracts < 1:
         raise InputError(f"--retracts must be at least 1, got {args.retracts}", field="--retracts")
-    for flag, value, lo, hi in (("--n", args.n, 1, 1_000_000), ("--items", args.items, 1, 1000),
+    for flag, value, lo, hi in (("--n", args.n, 1, 1_000_000), ("--items", args.items, 1, 100),
                                 ("--max-prompts", args.max_prompts, 0, 100),
                                 ("--retracts", args.retracts, 1, 100)):
         if not lo <= value <= hi:
@@ -475,10 +475,13 @@ def _cmd_ros(args) -> int:
                lifecycle=args.lifecycle)
 
 
+MAX_SOAK = 1_000_000     # `soak --n`: sessions of one run
+
+
 def _cmd_soak(args) -> int:
     from .soak import run_soak
-    if args.n < 1:
-        raise InputError(f"--n must be at least 1, got {args.n}", field="--n")
+    if not 1 <= args.n <= MAX_SOAK:      # as demos --n: a run that ends (10,000 take ~1 min)
+        raise InputError(f"--n must be between 1 and {MAX_SOAK}, got {args.n}", field="--n")
     r = run_soak(args.n, seed=args.seed, trace=args.trace,
                  log=lambda line: print(line, file=sys.stderr))
     if args.json:
@@ -692,6 +695,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         except SystemExit as exc:   # argparse already said what is wrong; its status is 2
             return int(exc.code or 0)
         command = args.command
+        _complete_stdout()
         _ascii_stdout()
         rc = args.func(args)
         sys.stdout.flush()          # a closed pipe is told here, not at the interpreter's exit
@@ -703,7 +707,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except TCGError as exc:
         return _say(f"tcg-bt {command}: error: {exc}", 1)
     except OSError as exc:          # one the command did not name itself
-        return _say(f"tcg-bt {command}: error: {_os_error(exc)}", 2)
+        said = _os_error(exc)
+        if exc.filename is None and not _stdout_settled():
+            said = f"<stdout>: {said}"      # a full disk under `tcg-bt show M > FILE`
+        return _say(f"tcg-bt {command}: error: {said}", 2)
     except KeyboardInterrupt:
         return _interrupted(command)
 
@@ -744,6 +751,43 @@ def _interrupted(command: str = "?") -> int:
         if before is not None:
             signal.signal(signal.SIGINT, before)
     return INTERRUPTED
+
+
+def _complete_stdout() -> None:
+    """Buffer stdout when Python was told not to (PYTHONUNBUFFERED, -u): unbuffered, a
+    write the file system cuts short (a full disk, `ulimit -f`) loses the rest without an
+    error, and `learn > M` left a truncated model with exit 0. Line-buffered, so progress
+    lines still come as they are printed. And a character stdout cannot encode is written
+    as a backslash escape, never a UnicodeEncodeError."""
+    import io
+    out = sys.stdout
+    if isinstance(getattr(out, "buffer", None), io.FileIO) and type(out) is io.TextIOWrapper:
+        try:
+            sys.stdout = io.TextIOWrapper(io.BufferedWriter(out.buffer), encoding=out.encoding,
+                                          errors=out.errors, line_buffering=True)
+        except (ValueError, OSError):
+            pass
+    out = sys.stdout
+    if getattr(out, "errors", None) == "strict" and hasattr(out, "reconfigure"):
+        try:        # a file name that is not UTF-8 (x\xff.txt) in replay's report, under
+            out.reconfigure(errors="backslashreplace")     # PYTHONIOENCODING=utf-8
+        except (ValueError, OSError):
+            pass
+
+
+def _stdout_settled() -> bool:
+    """Flush stdout; False if it cannot be written (then it points at /dev/null, so that the
+    interpreter's own flush at exit cannot fail again: `Exception ignored`, status 120)."""
+    try:
+        sys.stdout.flush()
+        return True
+    except (OSError, ValueError):
+        _quiet_stdout()
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
+        return False
 
 
 def _broken_pipe() -> int:

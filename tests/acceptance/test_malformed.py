@@ -55,6 +55,11 @@ DEMO_CASES = [
     ("text_reserved_end.txt", ["field 'label'", "robot action 'END' has a reserved name"]),
     ("text_reserved_start.txt", ["field 'label'", "robot action 'START' has a reserved name"]),
     ("text_not_demonstrations.txt", ["line 1", "expected 'LABEL_k_s TIME' or 'LABEL_k_e TIME', got 1 field"]),
+    # an adversarial pass: scalars the safe constructor cannot build (a ValueError with a traceback)
+    ("yaml_date_out_of_range.yaml", ["line 4", "demonstrations[0].actions[0].start",
+                                     "cannot read '2001-02-30' as timestamp"]),
+    ("yaml_tag_not_an_int.yaml", ["line 4", "demonstrations[0].actions[0].start", "cannot read 'zero' as int"]),
+    ("yaml_hex_huge.yaml", ["line 4", "demonstrations[0].actions[0].start", "integer of 5000 digits (at most 15)"]),
 ]
 
 # what a message must never show: the content of someone else's file beyond the offending token
@@ -93,6 +98,14 @@ MODEL_CASES = [
     ("model_reserved_transition.yaml", ["field 'transitions'", "'TIMEOUT' is reserved (the trigger of a timeout)"]),
     # issue 23: a 3 KB valid-looking model that asked for 2,000,002 decisions of replay
     ("model_zero_lengths_longest_huge.yaml", ["field 'summary.longest'", "must be at most 10000, got 1000000"]),
+    # an adversarial pass: scalars the safe constructor cannot build (a ValueError with a traceback)
+    ("model_tag_not_a_float.yaml", ["line 8", "corrupt model file: cannot read 'fast' as float"]),
+    ("model_date_out_of_range.yaml", ["line 5", "corrupt model file: cannot read '2001-02-30' as timestamp"]),
+    # ... and a perception model naming what the model lacks (loaded without a word before)
+    ("model_onset_unknown_node.yaml", ["field 'perception.labels.CORRECT.onsets[0]'", "unknown node 'DANCE'"]),
+    ("model_perception_not_a_transition.yaml", ["field 'perception.labels.SNEEZE'",
+                                                "'SNEEZE' is not a transition of the model"]),
+    ("model_turns_twice.yaml", ["field 'perception.turns[1]'", "the turns of 'COMMAND' are listed twice"]),
 ]
 
 
@@ -114,12 +127,25 @@ TREE_CASES = [
     ("tree_recurses.py", ["the tree code recursed without end (RecursionError)"]),
     ("tree_sys_exit.py", ["the tree code called sys.exit(0)"]),
     ("tree_not_a_behaviour.py", ["build() returned str, not a py_trees behaviour"]),
+    # an adversarial pass: attributes py_trees leaves as strings, a tree py_trees asserts on, an
+    # encoding expat does not know (each a traceback, exit 1; the first two inside a tick)
+    ("tree_attribute_not_converted.xml", ["field 'TREE'", "attribute policy='whenever' is not an OneShotPolicy"]),
+    ("tree_injected_attribute.xml", ["field 'TREE'", "attribute 'clock' of <TCGSelector> (name 'tcg'): "
+                                                     "the loader gives the model, clock, human, executor"]),
+    ("tree_min_confidence_nan.xml", ["field 'TREE'", "min_confidence must be a number from 0 to 1, got nan"]),
+    ("tree_duration_nan.xml", ["field 'TREE'", "NaoAction 'PROMPT': duration must be a finite number of "
+                                               "seconds >= 0, got nan"]),
+    ("tree_two_roots.xml", ["field 'TREE'", "must have exactly one child (the root node), but found 2"]),
+    ("tree_unknown_encoding.xml", ["field 'TREE'", "not well-formed XML: unknown encoding: klingon"]),
+    ("tree_inspection_nan.xml", ["field 'TREE'", "inspection delay and duration must be finite and >= 0, "
+                                                 "got (nan, nan)"]),
 ]
 
 
 @pytest.mark.parametrize("name,says", TREE_CASES, ids=[c[0] for c in TREE_CASES])
 def test_malformed_trees(capsys, name, says):
-    model = HERE.parents[2] / "tcg_bt" / "models" / "object_naming.yaml"
+    task = "packaging" if "inspection" in name else "object_naming"
+    model = HERE.parents[2] / "tcg_bt" / "models" / f"{task}.yaml"
     assert main(["run", str(HERE / name), "--model", str(model), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert name in err
@@ -167,7 +193,7 @@ ARG_CASES = [
       "-o", str(HERE)], "is a folder, expected a file name"),
     (["learn", str(HERE.parents[2] / "tcg_bt" / "data" / "packaging" / "train"), "--transitions", "INS",
       "-o", "/dev/null"], "cannot write model: it is a device; refusing to replace it"),
-    (["demos", "packaging", "{out}", "--items", "-2"], "--items must be between 1 and 1000, got -2"),
+    (["demos", "packaging", "{out}", "--items", "-2"], "--items must be between 1 and 100, got -2"),
     (["demos", "object_naming", "{out}", "--max-prompts", "-1"], "--max-prompts must be between 0 and 100"),
     (["demos", "object_naming", "{out}", "--n", "100000000"], "--n must be between 1 and 1000000"),
     (["experiments", "--quick", "--plot", "/no/such/folder/noise.png"], "the folder does not exist"),
@@ -193,7 +219,22 @@ ARG_CASES = [
     (["run", "packaging", "--human", "nan:1"], "field '--human': 'nan' is not a number of seconds (finite, at most 86400)"),
     (["run", "packaging", "--human", "inf"], "field '--human': 'inf' is not a number of seconds"),
     (["run", "packaging", "--human", "5, 2.5, 0.4:1e300"], "field '--human': '1e300' is not a number of seconds"),
+    # an adversarial pass: runs that never end (10^12 sessions), 231 s to refuse 1000 items (each
+    # placement looks at every inspection so far), an empty --model read as no --model
+    (["soak", "--n", str(10**12)], "field '--n': --n must be between 1 and 1000000, got 1000000000000"),
+    (["demos", "packaging", "{out}", "--items", "1000"], "--items must be between 1 and 100, got 1000"),
+    (["run", "packaging", "--model", ""], "field '--model': an empty file name"),
+    # ... and a script's bad token quoted whole (500 characters), as no other message does
+    (["run", "object_naming", "--human", "correct@" + "x" * 500],
+     "unknown timing 'xxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxx'... (500 characters)"),
 ]
+
+
+def test_a_script_longer_than_a_file_name_is_a_script(capsys):
+    """`--human` with 10,000 turns is a script, not a file whose name is too long (exit 2,
+    `File name too long` quoting the whole script: Path.exists raises ENAMETOOLONG)."""
+    assert main(["run", "object_naming", "--human", ", ".join(["incorrect"] * 10_000), "--quiet"]) == 0
+    assert "INCORRECT" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("argv,says", ARG_CASES, ids=[" ".join(a[:2]) + "|" + s[:20] for a, s in ARG_CASES])

@@ -59,9 +59,9 @@ def test_bad_yaml(text, line, field, message):
      6, "demonstrations[0].actions[0].end", "cannot read time: integer of 16 digits (at most 15)"),
     # a tag whose constructor refuses the text: an error, never a traceback
     ("demonstrations:\n  - name: a\n    actions:\n      - [A, !!int ero, 2.0]\n", 4,
-     "demonstrations[0].actions[0].start", "cannot read time 'ero'"),
+     "demonstrations[0].actions[0].start", "cannot read 'ero' as int"),
     ("demonstrations:\n  - name: a\n    actions:\n      - [A, !!float , 2.0]\n", 4,
-     "demonstrations[0].actions[0].start", "cannot read time ''"),
+     "demonstrations[0].actions[0].start", "cannot read '' as float"),
     ("demonstrations:\n  - 5\n", 2, "demonstrations[0]", "each demonstration must be a mapping"),
     ("demonstrations:\n  - name: a\n    actions: 5\n", 2, "demonstrations[0].actions", "missing list 'actions'"),
     ("transitions: {X: 1}\ndemonstrations: []\n", 1, "transitions", "must be a list of labels"),
