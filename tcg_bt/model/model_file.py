@@ -32,7 +32,7 @@ def _perception_from_dict(d: dict) -> Any:
 
 def _check_perception_names(perception: Any, d: dict) -> None:
     """The perception model names the model's transitions and nodes, each entry once (as
-    the kept statistics must: `tcg_bt.statistics.check_statistics`); an onset window of an
+    the kept statistics must: `tcg_bt.model.statistics_schema.check_statistics`); an onset window of an
     unknown action or a label no transition has was loaded and never used, a second
     entry for one action silently replaced the first."""
     transitions, nodes = set(d["transitions"]), d["nodes"]
