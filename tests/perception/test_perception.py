@@ -263,7 +263,7 @@ def test_a_short_clean_response_after_another_decides_as_without_the_model(namin
     # issue 20: a genuine short answer after a longer one (no confidence: clean input) is
     # the latest response, with the perception model as without it, where training had
     # turns answered twice (issue 21: where it never had, of two at most one is real, and
-    # the short one yields: tests/test_runtime_perception.py)
+    # the short one yields: tests/perception/test_run_filter.py)
     twice = dataclasses.replace(naming, perception=dataclasses.replace(
         naming.perception, turns=(("COMMAND", 80, 3), ("PROMPT", 150, 0))))
     for model, perception in ((twice, True), (naming, False)):
@@ -335,7 +335,7 @@ def test_ros_parameter_switches_the_perception_model_off():
     from tcg_bt.ros.trees import build_tree, policy_of
     from pathlib import Path
     assert PARAMETERS["perception_model"][0] is True
-    model = load_model(Path(__file__).resolve().parent.parent / "models" / "object_naming.yaml")
+    model = load_model(Path(__file__).resolve().parents[2] / "models" / "object_naming.yaml")
     clock = SimClock()
     on = policy_of(build_tree("tcg", model, clock, SimExecutor(clock))[1])
     off = policy_of(build_tree("tcg", model, clock, SimExecutor(clock), perception=False)[1])
