@@ -127,63 +127,84 @@ def _factor(examples: Counter, subset: tuple[str, ...], continuations: dict[str,
     idx = [FEATURES.index(f) for f in subset]
     maps: list[dict | None] = [None] * len(subset)
     for j, f in enumerate(subset):
-        # majority action per (rest of the context, value of this feature)
-        by_rest: dict[tuple, dict[str, str]] = defaultdict(dict)
-        for key, counts in _project(examples, idx, maps).items():
-            rest = key[:j] + key[j + 1:]
-            if len(counts) == 1:
-                by_rest[rest][key[j]] = next(iter(counts))
-            else:       # the majority; a tie is the set of the tied (never a label's spelling)
-                top = max(counts.values())
-                tied = [a for a, n in counts.items() if n == top]
-                by_rest[rest][key[j]] = tied[0] if len(tied) == 1 else frozenset(tied)
-        freq: Counter = Counter()
-        for v, n in examples.items():
-            freq[v[0][idx[j]]] += n
-        behaviour = {v: {r: m[v] for r, m in by_rest.items() if v in m} for v in freq}
-        factors: list[list[str]] = []
-        unions: list[dict] = []     # per factor, what its members do (they agree, so one dict):
-        #                             checking a value against it is checking it against each
+        freq, behaviour = _behaviour(examples, idx, maps, j)
         if f == "K":
-            for v in sorted(freq, key=_ordinal):
-                if factors and _compatible(behaviour[v], unions[-1]):
-                    factors[-1].append(v)
-                    unions[-1].update(behaviour[v])
-                else:
-                    factors.append([v])
-                    unions.append(dict(behaviour[v]))
+            factors = _ordinal_factors(freq, behaviour)
         else:
-            # robot actions merge only when the graph shows them interchangeable
-            if f == "L" and continuations is not None:
-                graph = lambda v, w: bool(continuations.get(v, set()) & continuations.get(w, set()))
-            elif f == "T":
-                # responses never merge: two that agree wherever both were seen can still
-                # mean different things where only one was (a timed answer and a counted
-                # one); which response it was is the n-gram's input, and back-off
-                # generalises across them where the context is unseen
-                graph = lambda v, w: False
-            elif f == "R" and comparisons:
-                # relations merge only when they agree on the end points that decide
-                graph = lambda v, w: (signs(v, comparisons) is None or signs(w, comparisons) is None
-                                      or signs(v, comparisons) == signs(w, comparisons))
-            else:
-                graph = lambda v, w: True
-            # a relation merges only with relations seen in a context they share (leading to
-            # the same actions there): never seen in one context is no evidence of one meaning
-            shared = (lambda b, u: any(r in u for r in b)) if f == "R" else (lambda b, u: True)
-            for v in sorted(freq, key=lambda v: _visit_order(v, freq, behaviour)):
-                for fac, union in zip(factors, unions):
-                    if _compatible(behaviour[v], union) and shared(behaviour[v], union) \
-                            and all(graph(v, w) for w in fac):
-                        fac.append(v)
-                        union.update(behaviour[v])
-                        break
-                else:
-                    factors.append([v])
-                    unions.append(dict(behaviour[v]))
+            factors = _evidence_factors(f, freq, behaviour, continuations, comparisons)
             factors.sort(key=min)   # ids numbered by spelling only for a stable file; they mean nothing
         maps[j] = {v: str(fi) for fi, fac in enumerate(factors) for v in fac}
     return {f: maps[j] for j, f in enumerate(subset)}
+
+
+def _behaviour(examples: Counter, idx: list[int], maps: list, j: int) -> tuple[Counter, dict]:
+    """For feature `j` of a context (the features before it factored by `maps`): each value's
+    evidence and its behaviour, the majority action per rest of the context it was seen in
+    (a tie is the set of the tied, never a label's spelling)."""
+    by_rest: dict[tuple, dict[str, str]] = defaultdict(dict)
+    for key, counts in _project(examples, idx, maps).items():
+        rest = key[:j] + key[j + 1:]
+        if len(counts) == 1:
+            by_rest[rest][key[j]] = next(iter(counts))
+        else:
+            top = max(counts.values())
+            tied = [a for a, n in counts.items() if n == top]
+            by_rest[rest][key[j]] = tied[0] if len(tied) == 1 else frozenset(tied)
+    freq: Counter = Counter()
+    for v, n in examples.items():
+        freq[v[0][idx[j]]] += n
+    return freq, {v: {r: m[v] for r, m in by_rest.items() if v in m} for v in freq}
+
+
+def _ordinal_factors(freq: Counter, behaviour: dict) -> list[list[str]]:
+    """Occurrence indices merged with their neighbours only, in order (ranges)."""
+    factors: list[list[str]] = []
+    unions: list[dict] = []     # per factor, what its members do (they agree, so one dict):
+    #                             checking a value against it is checking it against each
+    for v in sorted(freq, key=_ordinal):
+        if factors and _compatible(behaviour[v], unions[-1]):
+            factors[-1].append(v)
+            unions[-1].update(behaviour[v])
+        else:
+            factors.append([v])
+            unions.append(dict(behaviour[v]))
+    return factors
+
+
+def _evidence_factors(f: str, freq: Counter, behaviour: dict, continuations, comparisons) -> list[list[str]]:
+    """Values of feature `f` merged by evidence: each, most frequent first, joins the first
+    factor it agrees with where the graph allows it."""
+    # robot actions merge only when the graph shows them interchangeable
+    if f == "L" and continuations is not None:
+        graph = lambda v, w: bool(continuations.get(v, set()) & continuations.get(w, set()))
+    elif f == "T":
+        # responses never merge: two that agree wherever both were seen can still
+        # mean different things where only one was (a timed answer and a counted
+        # one); which response it was is the n-gram's input, and back-off
+        # generalises across them where the context is unseen
+        graph = lambda v, w: False
+    elif f == "R" and comparisons:
+        # relations merge only when they agree on the end points that decide
+        graph = lambda v, w: (signs(v, comparisons) is None or signs(w, comparisons) is None
+                              or signs(v, comparisons) == signs(w, comparisons))
+    else:
+        graph = lambda v, w: True
+    # a relation merges only with relations seen in a context they share (leading to
+    # the same actions there): never seen in one context is no evidence of one meaning
+    shared = (lambda b, u: any(r in u for r in b)) if f == "R" else (lambda b, u: True)
+    factors: list[list[str]] = []
+    unions: list[dict] = []     # per factor, what its members do (as in `_ordinal_factors`)
+    for v in sorted(freq, key=lambda v: _visit_order(v, freq, behaviour)):
+        for fac, union in zip(factors, unions):
+            if _compatible(behaviour[v], union) and shared(behaviour[v], union) \
+                    and all(graph(v, w) for w in fac):
+                fac.append(v)
+                union.update(behaviour[v])
+                break
+        else:
+            factors.append([v])
+            unions.append(dict(behaviour[v]))
+    return factors
 
 
 def _visit_order(v: str, freq: Counter, behaviour: dict) -> tuple:
