@@ -70,7 +70,7 @@ def run(overrides: dict, ros_args: Sequence[str] = (), lifecycle: bool = False) 
         except Exception as exc:      # noqa: BLE001 - rcl's argument errors, as one line
             return _error(f"bad ROS arguments {' '.join(ros_args)!r}: "
                           f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}")
-        node = None
+        node = executor = None
         try:
             try:
                 node = (TCGLifecycleNode if lifecycle else TCGNode)("tcg", overrides)
@@ -94,6 +94,8 @@ def run(overrides: dict, ros_args: Sequence[str] = (), lifecycle: bool = False) 
                 executor.spin_once(timeout_sec=0.01)
             return 0
         finally:
+            if executor is not None:    # before the context goes: else its __del__ at exit
+                executor.shutdown(timeout_sec=1.0)      # raises (InvalidHandle) on stderr
             if node is not None:
                 node.destroy_node()
             rclpy.try_shutdown()
