@@ -52,6 +52,7 @@ class _Ending:
     lost: bool = False           # the server went away meanwhile (its goals with it)
     asked: float | None = None   # ROS time its cancel was last requested
     answered: bool = False       # the server answered that cancel
+    restart: bool = False        # canceled because the server restarted (`_check_restart`)
 
 
 class ActionExecutor:
@@ -212,7 +213,17 @@ class ActionExecutor:
         if self.result is None:
             ending = self.ending.get(self._key)
             if not self._sent and ending is not None:
-                if now - ending.since >= self.cancel_timeout:
+                if now - ending.since >= self.cancel_timeout and ending.restart \
+                        and not ending.answered:
+                    # no instance answered the cancel a restart asked for: the old instance
+                    # is gone with its goal (a killed server's endpoints linger a while)
+                    del self.ending[self._key]
+                    self.node.get_logger().warning(
+                        f"action server {self._spec.server} restarted and no instance answered "
+                        f"the cancel of {ending.label} within cancel_timeout "
+                        f"{self.cancel_timeout:g} s: that goal is taken as gone")
+                    self._try_send(now)
+                elif now - ending.since >= self.cancel_timeout:
                     self.counts["cancel_timeouts"] += 1
                     ending.reported = True
                     self._finish(Status.FAILURE, self._blocked(ending, now), now)
@@ -282,10 +293,13 @@ class ActionExecutor:
             self.node.get_logger().warning(
                 f"action server {key[0]} restarted: asking it again to cancel the goal of "
                 f"{e.label} it had not ended (a new instance does not know it)")
+            e.restart = True
             self._request_cancel(key, e, now)
         if self.label is not None and self.result is None and self._sent:
             if self._acked:
                 self._give_up(now)
+                if key in self.ending:
+                    self.ending[key].restart = True
             else:                     # never answered: no goal to cancel, nothing to wait for
                 self._token += 1      # (an answer still coming is canceled at once)
             self._finish(Status.FAILURE, f"action server {key[0]} restarted while the goal of "
