@@ -37,7 +37,7 @@ from ..model import Edge, Group, TCGModel, allowed_destinations, mates
 from .statistics import Statistics, count
 from .ngrams import HISTORY_COST, MAX_CONTEXT, SLACK, examples_of, learn_group, score
 from .perceived import overlaps, through_perception, with_floors
-from .structure import nodes as structure_nodes, role_groups
+from .structure import decides as decides_of, nodes as structure_nodes, role_groups
 
 __all__ = ["HISTORY_COST", "MAX_CONTEXT", "SLACK", "checked", "counted_apart", "fit", "learn",
            "through_perception", "update"]
@@ -265,11 +265,15 @@ def _allowed_rule(edges: list[Edge], terminals: dict[str, bool]):
 
 def _perceived(stats: Statistics, nodes: dict, group_index: dict[str, int]) -> tuple:
     """The sequences and floors of a set recorded through perception (`through_perception`),
-    each node's `waits` set from the responses kept (in place)."""
+    each node's `waits` (and so `decides`) set from the responses kept (in place)."""
     sequences, floors = through_perception(stats, group_index)
     for label, (triggered, overlapped) in overlaps(stats.turns, floors).items():
         if label in nodes:        # the demonstrator waited for the responses kept to end
-            nodes[label] = dataclasses.replace(nodes[label], waits=2 * overlapped <= triggered)
+            waits = 2 * overlapped <= triggered
+            nodes[label] = dataclasses.replace(
+                nodes[label], waits=waits,
+                decides={} if waits else decides_of(stats.nodes[label], nodes[label].timeout,
+                                                    stats.tolerance))
     return sequences, floors
 
 

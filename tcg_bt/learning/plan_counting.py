@@ -40,7 +40,7 @@ from ..demonstrations import DemonstrationStream, Planned
 from ..demonstrations.text_format import LONG, build_planned as _built, make_action as _make_action, \
     times_getter as _getter
 from ..intervals import _BY_SIGNS, POINT
-from .statistics import Statistics
+from .statistics import Statistics, Total
 from ..model.statistics_schema import MAX_SOURCES
 
 
@@ -352,6 +352,11 @@ class _Counter:
                 node.onset = top
             node.late += sum(map((0.0).__lt__, onsets))
             node.overlapped += sum(map(lt, nxt_s, map(sub, o_e, repeat(tol))))
+            if node.decided is not None:    # when the next action was decided on it
+                w = node.decided.get(shape.ol[j])
+                if w is None:
+                    w = node.decided[shape.ol[j]] = Total()
+                w.values.extend(map(sub, nxt_s, map(max, a_e, o_s)))
         if O:
             self._perception(shape, cls, starts, ends)
 

@@ -99,6 +99,10 @@ class NodeStats:
     triggered: int = 0
     late: int = 0           # responses that began after the action ended
     onset: float | None = None   # the latest a response began after the action ended
+    # per trigger, the waits from its onset (or the action's end, when later) to the next
+    # action: when the demonstrator decided on a response (`Node.decides`); None: counted
+    # before these were (a block kept without them), so unknown
+    decided: dict[str, Total] | None = field(default_factory=dict)
 
     def count_trigger(self, action: Action, nxt: Action, trig: Action, tol: float) -> None:
         """A decision after `action` triggered by `trig` (a response), `nxt` the action taken:
@@ -111,23 +115,41 @@ class NodeStats:
             self.late += 1
         if nxt.start < trig.end - tol:
             self.overlapped += 1
+        if self.decided is not None:
+            w = self.decided.get(trig.label)
+            if w is None:
+                w = self.decided[trig.label] = Total()
+            w.values.append(nxt.start - max(action.end, trig.start))
 
     @classmethod
     def from_dict(cls, nd: Any, where: str) -> "NodeStats":
         """A node's kept counts (checked by `check_statistics`)."""
         onset = nd.get("onset")
+        decided = nd.get("decided")
         return cls(Total.from_list(nd["duration"], f"{where}.duration"),
                    Total.from_list(nd["timeout"], f"{where}.timeout"),
                    Total.from_list(nd["gap"], f"{where}.gap"), int(nd["start"]),
                    int(nd["terminal"]), int(nd["overlapped"]), int(nd["triggered"]),
-                   int(nd["late"]), None if onset is None else float(onset))
+                   int(nd["late"]), None if onset is None else float(onset),
+                   None if decided is None else
+                   {str(t): Total.from_list(v, f"{where}.decided.{t}") for t, v in decided.items()})
 
     def merged(self, o: "NodeStats") -> "NodeStats":
         onsets = [x for x in (self.onset, o.onset) if x is not None]
+        decided = None
+        if self.decided is not None and o.decided is not None:      # else unknown
+            decided = {t: self.decided.get(t, Total()).merged(o.decided.get(t, Total()))
+                       for t in sorted(set(self.decided) | set(o.decided))}
         return NodeStats(self.duration.merged(o.duration), self.timeout.merged(o.timeout),
                          self.gap.merged(o.gap), self.start + o.start, self.terminal + o.terminal,
                          self.overlapped + o.overlapped, self.triggered + o.triggered,
-                         self.late + o.late, max(onsets) if onsets else None)
+                         self.late + o.late, max(onsets) if onsets else None, decided)
+
+    def decided_dict(self) -> dict[str, Any]:
+        """What `to_dict` keeps of `decided`: nothing when unknown."""
+        if self.decided is None:
+            return {}
+        return {"decided": {t: w.to_list() for t, w in sorted(self.decided.items())}}
 
 
 @dataclass
@@ -236,7 +258,7 @@ class Statistics:
             "nodes": {k: {"duration": n.duration.to_list(), "timeout": n.timeout.to_list(),
                           "gap": n.gap.to_list(), "start": n.start, "terminal": n.terminal,
                           "overlapped": n.overlapped, "triggered": n.triggered, "late": n.late,
-                          "onset": n.onset}
+                          "onset": n.onset, **n.decided_dict()}
                       for k, n in sorted(self.nodes.items())},
             "edges": [[o, d, t, *w.to_list()] for (o, d, t), w in sorted(self.edges.items())],
             "sequences": [[n, [list(step) for step in seq]]

@@ -13,7 +13,7 @@ from typing import Iterable
 from ..context import TIMEOUT
 from ..model import Node
 
-__all__ = ["UnionFind", "nodes", "role_groups"]
+__all__ = ["UnionFind", "decides", "nodes", "role_groups"]
 
 
 class UnionFind:
@@ -90,8 +90,27 @@ def nodes(stats, group_index: dict[str, int]) -> tuple[dict[str, Node], dict[str
     out = {}
     for label in labels:
         n = nstats[label]
-        out[label] = Node(label=label, duration=n.duration.mean(), timeout=listens(label),
+        # the demonstrator waited for responses to end, most of the time
+        waits = 2 * n.overlapped <= n.triggered
+        window = listens(label)
+        out[label] = Node(label=label, duration=n.duration.mean(), timeout=window,
                           count=n.duration.n, terminal=n.terminal, start=n.start,
-                          # the demonstrator waited for responses to end, most of the time
-                          waits=2 * n.overlapped <= n.triggered, group=group_index[label])
+                          waits=waits, group=group_index[label],
+                          decides={} if waits else decides(n, window, tol))
     return out, dests
+
+
+def decides(n, window: float, tol: float) -> dict[str, float]:
+    """`Node.decides` of a node that acts during responses (its `NodeStats`, its listening
+    window omega_n): per trigger, the mean wait from the response's onset (or the action's
+    end, when later) to the next action. Only where the demonstrator decided on the
+    responses: after one, the next action came sooner than after the window (by more than
+    the tolerance; the packaging robot places an item when its PICK is done, whatever the
+    inspection); none where the waits were not counted (statistics kept before them)."""
+    triggered = n.gap.n - n.timeout.n
+    if n.decided is None or not triggered:
+        return {}
+    after = (n.gap.total() - n.timeout.total()) / triggered
+    if not after + tol < window:
+        return {}
+    return {t: max(0.0, w.mean()) for t, w in sorted(n.decided.items()) if w.n}

@@ -27,6 +27,9 @@ class Node:
     start: int = 0           # demonstrations that began with this action
     waits: bool = True       # the demonstrator waited for a response to end before acting
     group: int = 0           # role group (actions that are alternatives at one decision)
+    # a node that acts during responses: per trigger, how long after its onset (or the
+    # action's end, when later) the demonstrator decided; empty: at the listening window
+    decides: dict[str, float] = field(default_factory=dict)
 
     @property
     def is_terminal(self) -> bool:
@@ -186,9 +189,11 @@ class TCGModel:
             flags = [f for f, on in (("start", n.start), ("terminal", n.terminal),
                                      (f"never timed out: listens up to max_wait "
                                       f"{self.max_wait:g} s", n.label in silent)) if on]
+            decides = "".join(f", decides {w:.2f} s after a {t} begins"
+                              for t, w in sorted(n.decides.items()))
             yield (f"  {n.label:<10} duration {n.duration:6.2f} s  timeout {n.timeout:6.2f} s  "
                    f"seen {n.count:>5}  {'waits' if n.waits else 'acts during responses'}"
-                   f"{'  [' + ', '.join(flags) + ']' if flags else ''}")
+                   f"{decides}{'  [' + ', '.join(flags) + ']' if flags else ''}")
         yield from ["", "edges:"]
         for e in self.edges:
             yield (f"  {e.origin:<10} --{e.trigger}--> {e.destination:<10} "
@@ -372,7 +377,8 @@ def to_dict(model: TCGModel) -> dict[str, Any]:
         "fallback": model.fallback,
         "max_wait": model.max_wait,
         "transitions": list(model.transitions),
-        "nodes": {k: {f: v for f, v in asdict(n).items() if f != "label"}
+        "nodes": {k: {f: v for f, v in asdict(n).items()
+                      if f != "label" and (f != "decides" or v)}       # decides: when known
                   for k, n in sorted(model.nodes.items())},
         "edges": [asdict(e) for e in model.edges],
         "groups": [{

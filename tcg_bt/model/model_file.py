@@ -105,7 +105,8 @@ def _from_dict(d: Any, consume: bool = False) -> TCGModel:
     check(d, _check_statistics)
     # checked: built as read, numbers that are times as floats
     nodes = {label: Node(label, float(nd["duration"]), float(nd["timeout"]), nd["count"],
-                         nd["terminal"], nd["start"], nd["waits"], nd["group"])
+                         nd["terminal"], nd["start"], nd["waits"], nd["group"],
+                         {str(t): float(w) for t, w in (nd.get("decides") or {}).items()})
              for label, nd in d["nodes"].items()}
     # consumed: each row is replaced by its edge, one at a time (the memory of one is the next's)
     edges = d["edges"] if consume else list(d["edges"])

@@ -187,6 +187,15 @@ def _check_node(label: Any, nd: Any, transitions: list[str]) -> None:
     _int(nd, "start", w, 0, count)
     _typed(nd, "waits", bool, w, "bool")
     _int(nd, "group", w, 0)
+    decides = nd.get("decides")         # optional (files before it: decide at the window)
+    if decides is not None:
+        if not isinstance(decides, dict):
+            raise ModelError(f"expected a mapping of transitions to seconds, got "
+                             f"{type(decides).__name__}", field=f"{w}decides")
+        for t in decides:
+            if t not in transitions:
+                raise ModelError(f"{token(t)} is not a transition", field=f"{w}decides")
+            _num(decides, t, f"{w}decides.", 0.0, MAX_DURATION)
 
 
 def _check_edge(ed: Any, transitions: list[str], w: str) -> None:

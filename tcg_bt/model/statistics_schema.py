@@ -166,7 +166,25 @@ def _check_node(label: Any, nd: Any, head: _Head, where: str) -> tuple[int, int,
                          field=f"{w}.onset")
     if onset is not None:
         number(onset, f"{w}.onset", -MAX_DURATION, MAX_DURATION, error=ModelError)
+    if "decided" in nd:           # optional: a block kept before it has none (unknown)
+        _check_decided(nd["decided"], c["triggered"], head, f"{w}.decided")
     return n, gap, timeout
+
+
+def _check_decided(decided: Any, triggered: int, head: _Head, w: str) -> None:
+    """Per trigger, the waits from its onset (or the action's end) to the next action: one
+    sum per transition label, their counts adding up to the node's triggered steps."""
+    if not isinstance(decided, dict):
+        raise ModelError(f"expected a mapping of transitions to sums, got "
+                         f"{type(decided).__name__}", field=w)
+    total = 0
+    for t, v in decided.items():
+        if not isinstance(t, str) or t not in head.transitions:
+            raise ModelError(f"{token(t)} is not a transition", field=w)
+        total += _total(v, f"{w}.{t}", -1, 1, least=1)
+    if total != triggered:
+        raise ModelError(f"counts disagree: {total} waits, expected {triggered} (triggered)",
+                         field=w)
 
 
 def _check_edges(edges: Any, nodes: dict, head: _Head, where: str) -> dict[tuple[str, str, str], int]:

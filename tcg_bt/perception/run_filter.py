@@ -245,6 +245,10 @@ class PerceptionFilter:
                 best = until if best is None else max(best, until)
         return best
 
+    def ready(self, r: Response) -> float:
+        """When the open detection `r` is accepted if it is still going on then (`advance`)."""
+        return r.start + self._required(r)
+
     def pending(self) -> list[Response]:
         if not self.unsettled:
             return []

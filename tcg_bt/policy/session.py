@@ -320,6 +320,8 @@ class PolicySelector:
         deadline = end + (self.max_wait if self._never_timed_out(label) else node.timeout)
         if node.waits:
             deadline = self._waited(label, end, node, deadline)
+        elif node.decides:
+            deadline = self._judged(end, node, deadline)
         self._held = None
         if self.perception is not None:    # a detection too young to judge: wait a little
             hold = self.perception.hold_until(deadline, self._matters)
@@ -362,6 +364,39 @@ class PolicySelector:
                 return new
             deadline = new
         return deadline
+
+    def _judged(self, end: float, node: Any, window: float) -> float:
+        """The deadline of a node that acts during responses and was seen deciding on them
+        (`Node.decides`): the learned wait after the onset of a response it listens for,
+        begun in the listening window (or after the action's end, when later), with the
+        response as it stands then (still going on, as the recording's next action
+        overlapped it); the earliest such; without one, the window. A doubted weak
+        response does not count. Never sooner than the tolerance after the action's end (a
+        response still going on then ends later than the action by more than the tolerance,
+        so its relation is the one learning read from the recording, `recorded_steps`, with
+        its real end) nor after the response's onset (the decision hears it: begun more
+        than the tolerance before)."""
+        found = math.inf
+        tol = self.tol
+        lo = self.actions[-1][1] - tol
+        doubted = self.perception.doubted if self._weak_seen else None
+        for o in self._observed.between(lo, window):
+            wait = node.decides.get(o.label)
+            if wait is None or not self._valid(o.label) or (doubted is not None and doubted(o)):
+                continue
+            found = min(found, max(max(end, o.start) + wait, o.start + 2 * tol, end + tol))
+        if self.perception is not None:
+            # an open detection the filter will accept if it goes on: decide then, at the
+            # earliest (`step` accepts it first; dropped, the deadline is found again)
+            p = self.perception
+            for r in p.pending():
+                wait = node.decides.get(r.label)
+                if wait is None or r.end is not None or not lo <= r.start < window \
+                        or not self._valid(r.label):
+                    continue
+                found = min(found, max(max(end, r.start) + wait, r.start + 2 * tol, end + tol,
+                                       p.ready(r)))
+        return window if found == math.inf else found
 
     def step(self, t: float) -> Decision | None:
         """Decide if the deadline has passed: returns the decision, else None."""

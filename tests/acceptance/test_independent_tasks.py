@@ -73,13 +73,10 @@ def test_the_nth_of_one_action_is_counted_apart_from_its_alternatives():
     assert outcome.task == "cleaner15" and outcome.learnable == outcome.reproduced == 30
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "a node that acts during responses (the teacher acted once the response was judged, "
-    "before it ended) decides only when its silence window ends (tcg_bt/policy/session.py, "
-    "deadline: only a node that waits reads its trigger): the take that overlapped HOLD's "
-    "start in the recording has ended by then, its relation to HOLD is b instead of o, and "
-    "the robot retracts. Every failure of rules the context holds comes from it."))
 def test_a_node_that_acts_during_responses_decides_on_the_response():
+    """The teacher judged the take once it had begun and moved on while it went on: the
+    robot decides the learned wait after its onset (`Node.decides`), with the take still
+    going on, so HOLD overlaps it as in the recording (`o`, not `b`) and the robot releases."""
     from tcg_bt.policy import PolicySelector
     from tcg_bt.replay import replay_one
     import tempfile

@@ -39,3 +39,22 @@ def test_malformed_perceived_counts_are_refused_naming_their_field(edit, field, 
     with pytest.raises(ModelError) as err:
         Statistics.from_dict(d)
     assert err.value.field == field and err.value.reason == message
+
+
+def test_a_block_kept_before_decided_waits_were_counted_decides_at_the_window():
+    from tests.policy.test_session import _handover
+    model = _handover()
+    from tcg_bt.demonstrations import Action as A, Demonstration as D
+    demos = [D("a", [A("OFFER", 0, 2), A("TAKE", 1.5, 3.5, True), A("HOLD", 2.25, 4),
+                     A("RELEASE", 6.5, 7.5)]),
+             D("b", [A("OFFER", 0, 2), A("TAKE", 2.5, 3.75, True), A("RELEASE", 3, 4)]),
+             D("c", [A("OFFER", 0, 2), A("RETRACT", 4.5, 6)])]
+    d = count(demos, ["TAKE"], 0.05).to_dict()
+    assert d["nodes"]["OFFER"]["decided"] == {"TAKE": ["3/4", 2]}     # 0.25 and 0.5 s
+    assert fit(Statistics.from_dict(d)).nodes["OFFER"].decides == {"TAKE": 0.375}
+    del d["nodes"]["OFFER"]["decided"]                  # as kept before: unknown, not none
+    old = Statistics.from_dict(d)
+    assert old.nodes["OFFER"].decided is None and "decided" not in old.to_dict()["nodes"]["OFFER"]
+    merged = old.merged(count(demos, ["TAKE"], 0.05))
+    assert merged.nodes["OFFER"].decided is None
+    assert fit(merged).nodes["OFFER"].decides == {} and model.nodes["OFFER"].decides

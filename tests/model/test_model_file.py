@@ -34,6 +34,16 @@ def test_wrong_version_and_corrupt_files(tmp_path):
         load_model(tmp_path / "missing.yaml")
 
 
+def test_decides_round_trip_and_are_left_out_where_there_are_none(tmp_path):
+    from tests.policy.test_session import _handover
+    m = _handover()
+    save_model(m, tmp_path / "m.yaml")
+    back = load_model(tmp_path / "m.yaml")
+    assert back == m and back.nodes["OFFER"].decides == m.nodes["OFFER"].decides != {}
+    text = (tmp_path / "m.yaml").read_text()
+    assert text.count("decides") == 1            # OFFER's; the nodes that wait have none
+
+
 def test_a_big_model_loads_from_its_file_piece_by_piece_as_from_its_text(tmp_path):
     """`load` reads the file in pieces as libyaml asks (never the bytes whole): the same model
     as `loads` of the text, labels whose UTF-8 bytes the pieces cut included."""

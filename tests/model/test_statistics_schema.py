@@ -27,6 +27,11 @@ EDITS = [
      "statistics.nodes.B.late", "must be at most 0 (triggered), got 1"),
     ("node: onset of a node never triggered", set_at(["nodes", "B", "onset"], 1.0),
      "statistics.nodes.B.onset", "must be null exactly when the node was never triggered"),
+    ("node: decided waits of an unknown label", set_at(["nodes", "A", "decided", "y"], ["1/1", 1]),
+     "statistics.nodes.A.decided", "'y' is not a transition"),
+    ("node: decided waits that do not count the triggered steps",
+     set_at(["nodes", "A", "decided", "x"], ["1/1", 3]),
+     "statistics.nodes.A.decided", "counts disagree: 3 waits, expected 4 (triggered)"),
     ("edges: a timeout edge counted as triggered", set_at(["edges", 3, 2], "x"),
      "statistics.nodes.B.timeout", "counts disagree: the timeout edges from B count 0, the "
                                    "node's timeouts 1"),

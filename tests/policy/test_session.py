@@ -191,3 +191,63 @@ def test_fallback_and_cut_decisions_carry_the_context_they_were_taken_in(naming)
     again.action_ended("COMMAND", 2.0)
     second = again.step(50.0)
     assert second.context["T"] != "changed" and "X" not in second.candidates
+
+
+def _handover(n=4):
+    """A teacher who acts during responses: a take begun while the arm moves is judged once
+    begun (HOLD 0.3 s after OFFER ends, the take still going on; then RELEASE after a
+    silence), a take after it 0.5 s after its onset (RELEASE), silence: RETRACT."""
+    from tcg_bt.demonstrations import Action as A, Demonstration as D
+    out = []
+    for k in range(n):
+        j = 0.01 * k
+        out += [D(f"across{k}", [A("OFFER", 0, 2), A("TAKE", 1.6 + j, 3.6, True),
+                                 A("HOLD", 2.3 + j, 4), A("RELEASE", 6.5, 7.5)]),
+                D(f"after{k}", [A("OFFER", 0, 2), A("TAKE", 2.6 + j, 3.8, True),
+                                A("RELEASE", 3.1 + j, 4.1)]),
+                D(f"silent{k}", [A("OFFER", 0, 2), A("RETRACT", 4.5 + j, 6)])]
+    return learn(out, ["TAKE"], check=False)
+
+
+def test_a_node_that_acts_during_responses_decides_after_the_onset():
+    model = _handover()
+    offer = model.nodes["OFFER"]
+    assert not offer.waits and offer.decides == {"TAKE": pytest.approx(0.4 + 0.0075)}
+    sel = PolicySelector(model, perception=False)
+    sel.start(0.0)
+    sel.observe(Observation("TAKE", 1.6))              # an onset: the take goes on
+    sel.action_ended("OFFER", 2.0)
+    assert sel.deadline == pytest.approx(2.4075)       # not at the window (2 + 2.5)
+    d = sel.step(2.41)
+    assert d.action == "HOLD" and d.context["R"] == "oi"
+    sel.observe(Observation("TAKE", 1.6, 3.6))         # ends while HOLD goes on, as recorded
+    sel.action_ended("HOLD", 4.0)
+    d = sel.step(7.0)
+    assert d.action == "RELEASE" and d.context["R"] == "o"
+
+
+def test_a_node_without_decides_decides_at_its_window_as_older_models_do():
+    import dataclasses
+    model = _handover()
+    model.nodes["OFFER"] = dataclasses.replace(model.nodes["OFFER"], decides={})
+    sel = PolicySelector(model, perception=False)
+    sel.start(0.0)
+    sel.observe(Observation("TAKE", 1.6))
+    sel.action_ended("OFFER", 2.0)
+    assert sel.deadline == pytest.approx(2.0 + model.nodes["OFFER"].timeout)
+
+
+def test_a_teacher_who_decided_at_the_window_whatever_the_response_keeps_it(packaging):
+    # the packaging robot places an item when its PICK is done, whatever the inspection
+    assert [n.decides for n in packaging.nodes.values() if not n.waits] == [{}, {}, {}]
+
+
+def test_decides_are_reproduced_through_perception():
+    model = _handover()
+    from tcg_bt.demonstrations import Action as A, Demonstration as D
+    demo = D("held", [A("OFFER", 0, 2), A("TAKE", 1.7, 3.9, True), A("HOLD", 2.4, 4),
+                      A("RELEASE", 6.5, 7.5)])
+    sel = PolicySelector(model)
+    r = replay_one(model, demo, selector=sel)
+    assert r.match, r.reason
+    assert sel.decisions[1].time < 3.9                 # HOLD began while the take went on
