@@ -37,7 +37,7 @@ from ..model import Edge, Group, TCGModel, allowed_destinations, mates
 from .statistics import Statistics, count
 from .ngrams import HISTORY_COST, MAX_CONTEXT, SLACK, examples_of, learn_group, score
 from .perceived import overlaps, through_perception, with_floors
-from .structure import decides as decides_of, nodes as structure_nodes, role_groups
+from .structure import decides as decides_of, heard_alone, nodes as structure_nodes, role_groups
 
 __all__ = ["HISTORY_COST", "MAX_CONTEXT", "SLACK", "checked", "counted_apart", "fit", "learn",
            "through_perception", "update"]
@@ -273,7 +273,8 @@ def _perceived(stats: Statistics, nodes: dict, group_index: dict[str, int]) -> t
             nodes[label] = dataclasses.replace(
                 nodes[label], waits=waits,
                 decides={} if waits else decides_of(stats.nodes[label], nodes[label].timeout,
-                                                    stats.tolerance))
+                                                    stats.tolerance,
+                                                    heard_alone(stats, group_index, label)))
     return sequences, floors
 
 

@@ -13,7 +13,7 @@ from typing import Iterable
 from ..context import TIMEOUT
 from ..model import Node
 
-__all__ = ["UnionFind", "decides", "nodes", "role_groups"]
+__all__ = ["UnionFind", "decides", "heard_alone", "nodes", "role_groups"]
 
 
 class UnionFind:
@@ -96,19 +96,33 @@ def nodes(stats, group_index: dict[str, int]) -> tuple[dict[str, Node], dict[str
         out[label] = Node(label=label, duration=n.duration.mean(), timeout=window,
                           count=n.duration.n, terminal=n.terminal, start=n.start,
                           waits=waits, group=group_index[label],
-                          decides={} if waits else decides(n, window, tol))
+                          decides={} if waits else decides(n, window, tol,
+                                                           heard_alone(stats, group_index, label)))
     return out, dests
 
 
-def decides(n, window: float, tol: float) -> dict[str, float]:
+def heard_alone(stats, group_index: dict[str, int], label: str) -> bool:
+    """Whether a response to `label` is heard alone: its role group was triggered by one
+    kind of response only (a second of the same kind during it is the same response to a
+    recogniser), and no robot action was ever answered by two responses or more
+    (`PerceptionCounts.one_at_a_time`)."""
+    g = group_index[label]
+    kinds = {t for (o, _d, t) in stats.edges if t != TIMEOUT and group_index.get(o) == g}
+    return len(kinds) <= 1 and stats.perception.one_at_a_time()
+
+
+def decides(n, window: float, tol: float, alone: bool) -> dict[str, float]:
     """`Node.decides` of a node that acts during responses (its `NodeStats`, its listening
-    window omega_n): per trigger, the mean wait from the response's onset (or the action's
-    end, when later) to the next action. Only where the demonstrator decided on the
-    responses: after one, the next action came sooner than after the window (by more than
-    the tolerance; the packaging robot places an item when its PICK is done, whatever the
-    inspection); none where the waits were not counted (statistics kept before them)."""
+    window omega_n, whether its responses are heard alone, `heard_alone`): per trigger, the
+    mean wait from the response's onset (or the action's end, when later) to the next
+    action. Only where the demonstrator decided on the responses: after one, the next action came sooner than after the window
+    (by more than the tolerance; the packaging robot places an item when its PICK is done,
+    whatever the inspection); and only where a response is heard alone (else a second one
+    may still begin during the first: the demonstrator, who heard both, decided on the
+    later, and the node listens for its window); none where the waits were not counted
+    (statistics kept before them)."""
     triggered = n.gap.n - n.timeout.n
-    if n.decided is None or not triggered:
+    if n.decided is None or not triggered or not alone:
         return {}
     after = (n.gap.total() - n.timeout.total()) / triggered
     if not after + tol < window:

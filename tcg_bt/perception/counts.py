@@ -353,6 +353,12 @@ class PerceptionCounts:
         turns = tuple((a, n, two) for a, (n, two) in sorted((self.turns or {}).items()))
         return PerceptionModel(out, self.max_dropout, turns=turns)
 
+    def one_at_a_time(self) -> bool:
+        """Whether no robot action was ever answered by two responses or more (a person's
+        habit, not an action's: `PerceptionModel.one_at_a_time`); False where the turns were
+        not counted (counts kept before them)."""
+        return self.turns is not None and not any(two for _n, two in self.turns.values())
+
     def to_dict(self) -> dict[str, Any]:
         return {"max_dropout": self.max_dropout, "complete": self.complete,
                 "any_gap": None if not math.isfinite(self.any_gap) else self.any_gap,

@@ -58,6 +58,7 @@ class PerceptionFilter:
         self.barrier = -math.inf          # the start of the latest robot action (`PolicySelector`)
         self.action_end: float | None = None    # ... and its end, once it ended
         self.action: str | None = None    # ... and its label
+        self.closed = False               # the robot decided on the responses begun before it
 
     # --- reports ------------------------------------------------------------------------
     def report(self, label: str, start: float, end: float | None, confidence: float | None,
@@ -81,11 +82,8 @@ class PerceptionFilter:
             self._auto += 1
             ident = ("auto", self._auto)
         for r in reversed(self.responses):
-            # never across the start of a robot action (`barrier`): a piece after it answers
-            # the new action, not the one the earlier response answered
-            if r.label == label and start >= r.start - self.tol \
-                    and (r.end is None or (start <= r.end + merge
-                                           and not r.end < self.barrier + self.tol <= start + self.tol)):
+            if r.label == label and start >= r.start - self.tol and not self._across(r, start) \
+                    and (r.end is None or start <= r.end + merge):
                 r.pieces[ident] = [start, end]
                 r.refresh()
                 if confidence is not None:
@@ -110,6 +108,21 @@ class PerceptionFilter:
                 del self._pending[0]
         self._judge(r)
         return "new", r
+
+    def _across(self, r: Response, start: float) -> bool:
+        """Whether a piece begun at `start` answers the latest robot action (begun at
+        `barrier`) rather than continues `r`: never across the action's start when `r` had
+        ended before it; nor, once the robot decided on the responses begun before it (the
+        node before it acts during responses and decides on them, `Node.decides`: `closed`),
+        for any `r` begun before it, going on or not. A response decided on is answered: the
+        person's next one, however soon after it or during it, answers the new action, as
+        it does without the perception model (a dropout then splits a response in two, as it
+        does for any response begun after the action)."""
+        if not self.barrier + self.tol <= start + self.tol:
+            return False
+        if r.end is not None and r.end < self.barrier + self.tol:
+            return True
+        return self.closed and r.start < self.barrier - self.tol
 
     def _update(self, r: Response, key: Any, piece: list, end: float | None,
                 confidence: float | None) -> tuple[str, Response]:

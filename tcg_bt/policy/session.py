@@ -181,6 +181,9 @@ class PolicySelector:
         if self.perception is not None:
             p = self.perception
             p.barrier, p.action_end, p.action = t, None, label
+            # the node before it decided on its responses (`_judged`): they are answered
+            p.closed = len(self.actions) > 1 \
+                and bool(self.model.nodes[self.actions[-2][0]].decides)
         # what the decision after this action needs of it, made once
         known = self._labels.get(label)
         if known is None:

@@ -251,3 +251,39 @@ def test_decides_are_reproduced_through_perception():
     r = replay_one(model, demo, selector=sel)
     assert r.match, r.reason
     assert sel.decisions[1].time < 3.9                 # HOLD began while the take went on
+
+
+def test_a_node_answered_by_two_kinds_of_response_listens_for_its_window():
+    """The teacher heard every response begun in the window and decided on the latest: where
+    a second kind of response may begin during the first, deciding on the first's onset
+    would cut the second off (the generated tasks: RESET heard YES, then POINTS)."""
+    from tcg_bt.demonstrations import Action as A, Demonstration as D
+    out = []
+    for k in range(4):
+        j = 0.01 * k
+        out += [D(f"take{k}", [A("OFFER", 0, 2), A("TAKE", 1.6 + j, 3.6, True),
+                               A("HOLD", 2.3 + j, 4), A("RELEASE", 6.5, 7.5)]),
+                D(f"stop{k}", [A("OFFER", 0, 2), A("STOP", 1.6 + j, 3.6, True),
+                               A("RETRACT", 2.3 + j, 4)]),
+                D(f"silent{k}", [A("OFFER", 0, 2), A("RETRACT", 4.5 + j, 6)])]
+    model = learn(out, ["TAKE", "STOP"], check=False)
+    assert not model.nodes["OFFER"].waits and model.nodes["OFFER"].decides == {}
+
+
+def test_a_response_decided_on_is_answered_through_perception():
+    """After a node that decided on a take's onset, a take begun during HOLD (the person
+    answering HOLD while the first take still goes on) is a response to HOLD, as it is
+    without the perception model: never merged into the first."""
+    model = _handover()
+    sels = []
+    for perception in (True, False):
+        sel = PolicySelector(model, perception=perception)
+        sel.start(0.0)
+        sel.observe(Observation("TAKE", 1.6, None, None, "a"))
+        sel.action_ended("OFFER", 2.0)
+        assert sel.step(2.41).action == "HOLD"
+        sel.observe(Observation("TAKE", 3.0, None, None, "b"))   # the first still goes on
+        sel.observe(Observation("TAKE", 1.6, 3.6, None, "a"))
+        sel.observe(Observation("TAKE", 3.0, 3.9, None, "b"))
+        sels.append([(o.start, o.end) for o in sel.observations])
+    assert sels[0] == sels[1] == [(1.6, 3.6), (3.0, 3.9)]
