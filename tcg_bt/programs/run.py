@@ -73,6 +73,8 @@ def choose_human(spec: str | None, task: str | None, model: TCGModel, xml: bool,
                  generic: bool) -> Human | None:
     """What --human means for this tree and model (see the module docstring)."""
     simulated = _has_simulated_human(task)
+    if spec is not None and not spec.strip():   # not the default human, silently
+        raise InputError("empty: give random, none, a script or a file", field="--human")
     if spec is None:                    # an XML tree's own script= attributes, else random
         if xml:
             return None

@@ -224,6 +224,7 @@ ARG_CASES = [
     (["soak", "--n", str(10**12)], "field '--n': --n must be between 1 and 1000000, got 1000000000000"),
     (["demos", "packaging", "{out}", "--items", "1000"], "--items must be between 1 and 100, got 1000"),
     (["run", "packaging", "--model", ""], "field '--model': an empty file name"),
+    (["run", "object_naming", "--human", ""], "field '--human': empty: give random, none, a script or a file"),
     # ... and a script's bad token quoted whole (500 characters), as no other message does
     (["run", "object_naming", "--human", "correct@" + "x" * 500],
      "unknown timing 'xxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxxx'... (500 characters)"),
