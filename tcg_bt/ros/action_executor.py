@@ -213,17 +213,14 @@ class ActionExecutor:
         if self.result is None:
             ending = self.ending.get(self._key)
             if not self._sent and ending is not None:
-                if now - ending.since >= self.cancel_timeout and \
-                        (ending.lost or ending.restart and not ending.answered):
-                    # the server went away (its goals with it), or no instance answered the
-                    # cancel a restart asked for (a killed server's endpoints linger a
-                    # while): the old goal is gone; the action waits for the server as any
-                    # does, at most server_timeout
+                if now - ending.since >= self.cancel_timeout and ending.restart \
+                        and not ending.answered:
+                    # no instance answered the cancel a restart asked for: the old instance
+                    # is gone with its goal (a killed server's endpoints linger a while)
                     del self.ending[self._key]
                     self.node.get_logger().warning(
-                        f"action server {self._spec.server} "
-                        f"{'went away' if ending.lost else 'restarted and no instance answered the cancel'}"
-                        f" and the goal of {ending.label} had not ended within cancel_timeout "
+                        f"action server {self._spec.server} restarted and no instance answered "
+                        f"the cancel of {ending.label} within cancel_timeout "
                         f"{self.cancel_timeout:g} s: that goal is taken as gone")
                     self._try_send(now)
                 elif now - ending.since >= self.cancel_timeout:
